@@ -1,0 +1,45 @@
+"""ovf_pin: collision-free trajectory planning for manipulators on free-floating satellites.
+
+The obstacle vector field (OVF) method of T. Rybus (2022), with the artificial potential field
+(APF) and rapidly exploring random tree (RRT) planners it is compared against, on a Pinocchio
+multibody model and Coal distance queries.
+"""
+
+from ovf_pin.errors import (
+    ConfigurationError,
+    GeometryError,
+    MissingDependencyError,
+    ModelError,
+    OvfPinError,
+    PlanningInputError,
+    ScenarioError,
+    TrajectoryError,
+    UnknownPlannerError,
+)
+from ovf_pin.geometry import CollisionChecker, Proximity
+from ovf_pin.model import BaseType, FreeFloatingRobot, Kinematics, LinkPoint, Momentum, State
+from ovf_pin.obstacles import Box
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "BaseType",
+    "Box",
+    "CollisionChecker",
+    "ConfigurationError",
+    "FreeFloatingRobot",
+    "GeometryError",
+    "Kinematics",
+    "LinkPoint",
+    "MissingDependencyError",
+    "ModelError",
+    "Momentum",
+    "OvfPinError",
+    "PlanningInputError",
+    "Proximity",
+    "ScenarioError",
+    "State",
+    "TrajectoryError",
+    "UnknownPlannerError",
+    "__version__",
+]

@@ -1,0 +1,67 @@
+"""Input checks shared by the public functions: shapes, finiteness, positivity."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ovf_pin.errors import ConfigurationError, OvfPinError
+
+
+def as_vector(
+    value: Any,
+    size: int | tuple[int, ...],
+    name: str,
+    *,
+    error: type[OvfPinError] = ConfigurationError,
+) -> np.ndarray:
+    """Return ``value`` as a finite float vector of an allowed length.
+
+    Args:
+        value: Anything ``numpy.asarray`` accepts.
+        size: The required length, or a tuple of allowed lengths.
+        name: What the vector is, for the error message.
+        error: The exception class to raise.
+
+    Returns:
+        A new 1-D float64 array.
+
+    Raises:
+        error: If the value is not numeric, has the wrong shape or is not finite.
+    """
+    sizes = (size,) if isinstance(size, int) else tuple(size)
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise error(f"{name} must be a vector of numbers, got {value!r}") from exc
+    if arr.ndim != 1 or arr.shape[0] not in sizes:
+        want = " or ".join(str(s) for s in sizes)
+        raise error(f"{name} must be a vector of length {want}, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise error(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def as_positive(value: Any, name: str, *, error: type[OvfPinError] = ConfigurationError) -> float:
+    """Return ``value`` as a finite float > 0, or raise ``error`` saying so."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise error(f"{name} must be a positive number, got {value!r}") from exc
+    if not np.isfinite(x) or x <= 0.0:
+        raise error(f"{name} must be a positive number, got {value!r}")
+    return x
+
+
+def as_nonnegative(
+    value: Any, name: str, *, error: type[OvfPinError] = ConfigurationError
+) -> float:
+    """Return ``value`` as a finite float >= 0, or raise ``error`` saying so."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise error(f"{name} must be a non-negative number, got {value!r}") from exc
+    if not np.isfinite(x) or x < 0.0:
+        raise error(f"{name} must be a non-negative number, got {value!r}")
+    return x

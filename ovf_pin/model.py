@@ -1,0 +1,625 @@
+"""The free-floating satellite-manipulator model on Pinocchio.
+
+A :class:`FreeFloatingRobot` is built from any URDF whose root link is the satellite body and
+whose joints form a serial chain of 1-DoF joints (revolute or prismatic). The satellite gets a
+floating base: planar (``pinocchio.JointModelPlanar``, motion in the world XY plane) or spatial
+(``pinocchio.JointModelFreeFlyer``). Gravity is zero (free fall, Rybus 2022, eq. 18).
+
+Conventions:
+    * ``q`` (nq,) and ``v`` (nv,) are Pinocchio's configuration and velocity. The base velocity
+      inside ``v`` is expressed in the *base (satellite) frame*, as Pinocchio does. Use
+      :meth:`FreeFloatingRobot.base_velocity_world` and :meth:`FreeFloatingRobot.velocity` to
+      work with world-frame base velocities.
+    * Positions are world-frame vectors with ``robot.dim`` components: 2 for a planar base
+      (x, y), 3 for a spatial one. Units are SI: [m], [rad], [kg], [s].
+    * Links are numbered 0..n-1 in code; link k is the segment from joint k to joint k+1 (the
+      last one ends at the end-effector frame). The paper numbers them 1..n.
+    * Configuration arithmetic goes through ``pin.integrate`` / ``pin.difference``, never ``+``
+      on raw ``q`` (it holds cos/sin or a quaternion).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from ovf_pin._validation import as_vector
+from ovf_pin.errors import ConfigurationError, ModelError
+
+__all__ = [
+    "BaseType",
+    "FreeFloatingRobot",
+    "Kinematics",
+    "LinkPoint",
+    "Momentum",
+    "State",
+]
+
+_ARG1 = pin.ArgumentPosition.ARG1
+
+
+class BaseType(str, Enum):
+    """The floating joint that carries the satellite."""
+
+    PLANAR = "planar"  #: x, y, yaw in the world XY plane (nq 4, nv 3)
+    FREE_FLYER = "free_flyer"  #: full 3D pose (nq 7 with quaternion, nv 6)
+
+    @classmethod
+    def parse(cls, value: BaseType | str) -> BaseType:
+        """Return the base type named by ``value`` ("planar" or "free_flyer")."""
+        if isinstance(value, BaseType):
+            return value
+        try:
+            return cls(str(value).lower().replace("-", "_"))
+        except ValueError:
+            names = ", ".join(repr(b.value) for b in cls)
+            raise ModelError(f"unknown base type {value!r}; use one of {names}") from None
+
+
+@dataclass(frozen=True)
+class State:
+    """A state of the satellite-manipulator system.
+
+    Attributes:
+        q: Configuration (nq,): base position, base orientation (cos/sin of the yaw for a
+            planar base, quaternion x, y, z, w for a free flyer), then joint positions [rad]/[m].
+        v: Velocity (nv,): base velocity in the base frame, then joint rates [rad/s]/[m/s].
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+
+    def __post_init__(self) -> None:
+        q = np.array(self.q, dtype=float)
+        v = np.array(self.v, dtype=float)
+        q.setflags(write=False)
+        v.setflags(write=False)
+        object.__setattr__(self, "q", q)
+        object.__setattr__(self, "v", v)
+
+
+class Momentum(NamedTuple):
+    """Total momentum of the system, world frame.
+
+    Attributes:
+        linear: Linear momentum (3,) [kg m/s].
+        angular: Angular momentum about the world origin (3,) [kg m^2/s].
+    """
+
+    linear: np.ndarray
+    angular: np.ndarray
+
+
+@dataclass(frozen=True)
+class LinkPoint:
+    """A point on the segment that stands for a link.
+
+    Attributes:
+        link: Link index k in 0..n-1 (link k runs from joint k to joint k+1 or the end effector).
+        s: Position along the segment in [0, 1] (0 at joint k, 1 at the far end).
+    """
+
+    link: int
+    s: float
+
+
+class Kinematics:
+    """Everything of a configuration that depends on ``q`` alone, computed once.
+
+    Built by :meth:`FreeFloatingRobot.kinematics`. It owns copies of what it needs, so it stays
+    valid when the robot is used for other configurations afterwards.
+
+    Attributes:
+        q: The configuration (nq,).
+        points: World positions (n+1, dim) of the joints P_1..P_n then the end effector P_ee
+            (eq. 4) [m].
+        reaction: The zero-momentum base map G (nb, n) with v_b = G theta_dot, i.e.
+            G = -M_bb^-1 M_bm (eq. 15); v_b in Pinocchio's base-frame convention.
+    """
+
+    __slots__ = ("_jac", "_robot", "points", "q", "reaction")
+
+    def __init__(self, robot: FreeFloatingRobot, q: np.ndarray):
+        model, data = robot.model, robot._data
+        self._robot = robot
+        self.q = q
+        pin.computeJointJacobians(model, data, q)  # also does forward kinematics
+        self._jac = data.J.copy()  # (6, nv) spatial columns, world frame, at the world origin
+        d = robot.dim
+        pts = np.empty((robot.n_joints + 1, d))
+        for k, jid in enumerate(robot._joint_ids):
+            pts[k] = data.oMi[jid].translation[:d]
+        pts[-1] = data.oMi[robot._ee_joint].act(robot._ee_local)[:d]
+        self.points = pts
+        M = pin.crba(model, data, q)
+        nb = robot.nb
+        # CRBA fills the upper triangle reliably; symmetrize the base block, the base-joint
+        # block lies in the upper triangle already.
+        m_bb = np.triu(M[:nb, :nb])
+        m_bb = m_bb + np.triu(m_bb, 1).T
+        self.reaction = -np.linalg.solve(m_bb, M[:nb, nb:])
+
+    @property
+    def ee(self) -> np.ndarray:
+        """End-effector position P_ee (dim,) [m], world frame."""
+        return self.points[-1]
+
+    def segments(self) -> np.ndarray:
+        """Link segments (n, 2, dim): row k is [P_k, P_k+1] in the world frame [m]."""
+        return np.stack([self.points[:-1], self.points[1:]], axis=1)
+
+    def point(self, where: LinkPoint) -> np.ndarray:
+        """World position (dim,) of a point on a link [m]."""
+        k = where.link
+        return self.points[k] + where.s * (self.points[k + 1] - self.points[k])
+
+    def point_jacobian(self, where: LinkPoint | None = None) -> np.ndarray:
+        """Fixed-base-style Jacobian of a point, all of ``v`` (dim, nv), world frame.
+
+        The linear velocity of the point is ``J @ v`` [m/s] for the full velocity ``v`` (base
+        part in the base frame). Columns of joints after the point's link are zero.
+
+        Args:
+            where: The point; ``None`` for the end effector.
+        """
+        robot = self._robot
+        if where is None:
+            p = self.points[-1]
+            last = robot.n_joints - 1
+        else:
+            p = self.point(where)
+            last = where.link
+        jac = self._jac
+        d = robot.dim
+        # v_p = v_O + omega x p for each spatial column [v_O; omega] at the world origin.
+        lin = jac[:3]
+        ang = jac[3:]
+        if d == 2:
+            out = lin[:2].copy()
+            out[0] -= ang[2] * p[1]
+            out[1] += ang[2] * p[0]
+        else:
+            out = lin + np.cross(ang.T, p).T
+        out[:, robot.nb + last + 1 :] = 0.0
+        return out
+
+    def generalized_jacobian(self, where: LinkPoint | None = None) -> np.ndarray:
+        """Generalized (dynamic) Jacobian J_D (dim, n) of a point, eq. (16), world frame.
+
+        ``J_D @ theta_dot`` is the point's linear velocity [m/s] when the system moves at zero
+        momentum: J_D = J_m + J_b G = J_m - J_b M_bb^-1 M_bm. Through the base reaction every
+        joint moves the point, so columns of joints after the point's link are not zero.
+
+        Args:
+            where: The point; ``None`` for the end effector.
+        """
+        nb = self._robot.nb
+        jac = self.point_jacobian(where)
+        return jac[:, nb:] + jac[:, :nb] @ self.reaction
+
+
+class FreeFloatingRobot:
+    """A serial manipulator on a free-floating satellite, modelled with Pinocchio.
+
+    Implements the dynamics of Rybus (2022), Section 2, eqs. (1)-(23), through Pinocchio:
+    CRBA for the mass matrix, ABA for forward dynamics (eq. 23) with zero base wrench, frame
+    Jacobians for eqs. (5)-(7) and (16), centroidal momentum for eq. (9).
+
+    Args:
+        urdf_path: URDF whose root link is the satellite body and whose movable joints form a
+            serial chain of revolute or prismatic joints.
+        base: ``"planar"`` (motion in the world XY plane; every joint must keep the arm in that
+            plane) or ``"free_flyer"``.
+        ee_frame: Name of the end-effector frame, attached to the last link.
+        package_dirs: Where ``package://`` mesh paths resolve (visual meshes only).
+
+    Raises:
+        ModelError: Missing or malformed URDF, unsupported joints, a branching tree, an
+            unknown end-effector frame, or a planar base with joints that leave the plane.
+    """
+
+    def __init__(
+        self,
+        urdf_path: str | Path,
+        base: BaseType | str = BaseType.PLANAR,
+        ee_frame: str = "end_effector",
+        package_dirs: list[str] | None = None,
+    ):
+        path = Path(urdf_path)
+        if not path.is_file():
+            raise ModelError(f"URDF file not found: {path}")
+        self.urdf_path = path.resolve()
+        self.base_type = BaseType.parse(base)
+        root = (
+            pin.JointModelPlanar()
+            if self.base_type is BaseType.PLANAR
+            else pin.JointModelFreeFlyer()
+        )
+        try:
+            model = pin.buildModelFromUrdf(str(path), root)
+        except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with C++ text
+            raise ModelError(f"cannot parse URDF {path}: {exc}") from exc
+        model.gravity = pin.Motion.Zero()
+        self.model: pin.Model = model
+        self._data = model.createData()
+        self.dim = 2 if self.base_type is BaseType.PLANAR else 3
+        self.nb = model.joints[1].nv  # base velocity dimension: 3 or 6
+        self.nbq = model.joints[1].nq  # base configuration dimension: 4 or 7
+        self._check_joints()
+        self.n_joints = model.njoints - 2
+        self._joint_ids = list(range(2, model.njoints))
+        self.joint_names: tuple[str, ...] = tuple(model.names[j] for j in self._joint_ids)
+        self.ee_frame = ee_frame
+        self._ee_frame_id = self._find_ee_frame(ee_frame)
+        frame = model.frames[self._ee_frame_id]
+        self._ee_joint = frame.parentJoint
+        self._ee_local = frame.placement.translation.copy()
+        # Far end of each link segment, in that link's joint frame (n, 3).
+        ends = [model.jointPlacements[j + 1].translation.copy() for j in self._joint_ids[:-1]]
+        ends.append(self._ee_local.copy())
+        self._segment_end_local = np.array(ends)
+        self.link_lengths = np.linalg.norm(self._segment_end_local, axis=1)
+        nb_q = self.nbq
+        self.lower_limits = model.lowerPositionLimit[nb_q:].copy()
+        self.upper_limits = model.upperPositionLimit[nb_q:].copy()
+        self.total_mass = float(sum(model.inertias[j].mass for j in range(1, model.njoints)))
+        if self.total_mass <= 0.0:
+            raise ModelError(f"{path}: the system has no mass; give the links <inertial> tags")
+        if self.base_type is BaseType.PLANAR:
+            self._check_planar()
+
+    # ------------------------------------------------------------------ construction checks
+    def _check_joints(self) -> None:
+        model = self.model
+        if model.njoints < 3:
+            raise ModelError(
+                f"{self.urdf_path}: no movable joint found; the URDF must describe an arm "
+                "(revolute or prismatic joints) attached to the satellite root link"
+            )
+        for j in range(2, model.njoints):
+            jm = model.joints[j]
+            if jm.nq != 1 or jm.nv != 1:
+                raise ModelError(
+                    f"{self.urdf_path}: joint '{model.names[j]}' is a {jm.shortname()} "
+                    f"(nq={jm.nq}, nv={jm.nv}); only 1-DoF revolute or prismatic joints with "
+                    "limits are supported (a 'continuous' joint: give it a 'revolute' type "
+                    "and limits)"
+                )
+            if model.parents[j] != j - 1:
+                raise ModelError(
+                    f"{self.urdf_path}: joint '{model.names[j]}' branches from "
+                    f"'{model.names[model.parents[j]]}'; ovf_pin supports serial arms only"
+                )
+
+    def _find_ee_frame(self, name: str) -> int:
+        model = self.model
+        if not model.existFrame(name):
+            names = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+            raise ModelError(
+                f"{self.urdf_path}: no frame named '{name}'; frames of links are: "
+                + ", ".join(names)
+            )
+        fid = model.getFrameId(name)
+        parent = model.frames[fid].parentJoint
+        if parent != model.njoints - 1:
+            raise ModelError(
+                f"{self.urdf_path}: end-effector frame '{name}' is attached to joint "
+                f"'{model.names[parent]}', not to the last joint "
+                f"'{model.names[model.njoints - 1]}'; pick a frame on the last link"
+            )
+        return fid
+
+    def _check_planar(self) -> None:
+        rng = np.random.default_rng(0)
+        data = self.model.createData()
+        for _ in range(5):
+            q = self.configuration(
+                rng.uniform(-1, 1, 3), rng.uniform(-1.5, 1.5, self.n_joints), check=False
+            )
+            pin.forwardKinematics(self.model, data, q)
+            for jid in self._joint_ids:
+                placement = data.oMi[jid]
+                p = placement.translation
+                axis_z = placement.rotation[:, 2]
+                if abs(p[2]) > 1e-9 or abs(abs(axis_z[2]) - 1.0) > 1e-9:
+                    raise ModelError(
+                        f"{self.urdf_path}: joint '{self.model.names[jid]}' leaves the XY "
+                        "plane; a planar base needs revolute joints about z and prismatic "
+                        "joints in the plane, with joint origins at z = 0. Use "
+                        "base='free_flyer' for a spatial arm."
+                    )
+
+    # ------------------------------------------------------------------ states
+    @property
+    def nq(self) -> int:
+        """Configuration size (base + joints)."""
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        """Velocity size (base + joints)."""
+        return self.model.nv
+
+    @property
+    def base_pose_size(self) -> int:
+        """Length of a base pose: 3 (x, y, yaw) planar, 7 (x, y, z, qx, qy, qz, qw) spatial."""
+        return 3 if self.base_type is BaseType.PLANAR else 7
+
+    def configuration(
+        self, base_pose: np.ndarray, joints: np.ndarray, *, check: bool = True
+    ) -> np.ndarray:
+        """Build ``q`` (nq,) from a base pose and joint positions.
+
+        Args:
+            base_pose: Planar: (x [m], y [m], yaw [rad]). Free flyer: (x, y, z [m], qx, qy, qz,
+                qw), a unit quaternion (normalized here; a zero quaternion is an error).
+            joints: Joint positions (n,) [rad] or [m].
+            check: Raise if a joint is outside its limits.
+
+        Raises:
+            ConfigurationError: Wrong length, non-finite value or joint outside its limits.
+        """
+        pose = as_vector(base_pose, self.base_pose_size, "base pose")
+        theta = as_vector(joints, self.n_joints, "joint positions")
+        if check:
+            self.check_joint_limits(theta)
+        if self.base_type is BaseType.PLANAR:
+            base_q = [pose[0], pose[1], np.cos(pose[2]), np.sin(pose[2])]
+        else:
+            quat = pose[3:]
+            norm = np.linalg.norm(quat)
+            if norm < 1e-12:
+                raise ConfigurationError("base pose quaternion must not be zero")
+            base_q = [*pose[:3], *(quat / norm)]
+        return np.concatenate([base_q, theta])
+
+    def check_joint_limits(self, joints: np.ndarray) -> None:
+        """Raise :class:`ConfigurationError` naming each joint outside its limits."""
+        bad = [
+            f"{name}={x:.6g} not in [{lo:.6g}, {hi:.6g}]"
+            for name, x, lo, hi in zip(
+                self.joint_names, joints, self.lower_limits, self.upper_limits, strict=True
+            )
+            if not lo <= x <= hi
+        ]
+        if bad:
+            raise ConfigurationError("joint outside its limits: " + "; ".join(bad))
+
+    def within_limits(self, joints: np.ndarray) -> bool:
+        """Whether every joint position is inside its limits (inclusive)."""
+        return bool(np.all(joints >= self.lower_limits) and np.all(joints <= self.upper_limits))
+
+    def split(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return (base pose, joint positions) of ``q``; the inverse of :meth:`configuration`.
+
+        The base pose is (x, y, yaw) for a planar base, (x, y, z, qx, qy, qz, qw) otherwise.
+        """
+        q = np.asarray(q, dtype=float)
+        b = self.nbq
+        if self.base_type is BaseType.PLANAR:
+            pose = np.array([q[0], q[1], np.arctan2(q[3], q[2])])
+        else:
+            pose = q[:7].copy()
+        return pose, q[b:].copy()
+
+    def base_rotation(self, q: np.ndarray) -> np.ndarray:
+        """Rotation matrix (3, 3) from the satellite frame to the world frame."""
+        if self.base_type is BaseType.PLANAR:
+            c, s = q[2], q[3]
+            return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        return pin.Quaternion(q[6], q[3], q[4], q[5]).normalized().toRotationMatrix()
+
+    def base_velocity_world(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Base velocity in the world frame.
+
+        Returns:
+            Planar: (vx, vy [m/s], yaw rate [rad/s]). Free flyer: (vx, vy, vz, wx, wy, wz),
+            linear velocity of the satellite frame origin and angular velocity, world axes.
+        """
+        R = self.base_rotation(q)
+        if self.base_type is BaseType.PLANAR:
+            lin = R[:2, :2] @ v[:2]
+            return np.array([lin[0], lin[1], v[2]])
+        return np.concatenate([R @ v[:3], R @ v[3:6]])
+
+    def velocity(
+        self,
+        q: np.ndarray,
+        joint_rates: np.ndarray | None = None,
+        base_velocity_world: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Build ``v`` (nv,) from joint rates and a world-frame base velocity.
+
+        Args:
+            q: Configuration (nq,).
+            joint_rates: Joint rates (n,) [rad/s]; zero if omitted.
+            base_velocity_world: As returned by :meth:`base_velocity_world`. If omitted, the
+                zero-momentum base velocity of eq. (15) for these joint rates.
+        """
+        q = self.check_q(q)
+        rates = (
+            np.zeros(self.n_joints)
+            if joint_rates is None
+            else as_vector(joint_rates, self.n_joints, "joint rates")
+        )
+        if base_velocity_world is None:
+            return np.concatenate([self.kinematics(q).reaction @ rates, rates])
+        bw = as_vector(base_velocity_world, self.nb, "base velocity")
+        R = self.base_rotation(q)
+        if self.base_type is BaseType.PLANAR:
+            lin = R[:2, :2].T @ bw[:2]
+            base = np.array([lin[0], lin[1], bw[2]])
+        else:
+            base = np.concatenate([R.T @ bw[:3], R.T @ bw[3:]])
+        return np.concatenate([base, rates])
+
+    def state(
+        self,
+        base_pose: np.ndarray,
+        joints: np.ndarray,
+        joint_rates: np.ndarray | None = None,
+        base_velocity_world: np.ndarray | None = None,
+    ) -> State:
+        """Build a :class:`State` from a base pose, joint positions and velocities.
+
+        With no velocities given the system is at rest. With joint rates but no base velocity,
+        the base moves at the zero-momentum velocity of eq. (15).
+        """
+        q = self.configuration(base_pose, joints)
+        return State(q, self.velocity(q, joint_rates, base_velocity_world))
+
+    def check_q(self, q: np.ndarray) -> np.ndarray:
+        """Return ``q`` as a float array after checking its length and finiteness."""
+        return as_vector(q, self.nq, "configuration q")
+
+    def check_v(self, v: np.ndarray) -> np.ndarray:
+        """Return ``v`` as a float array after checking its length and finiteness."""
+        return as_vector(v, self.nv, "velocity v")
+
+    def joints_of(self, q: np.ndarray) -> np.ndarray:
+        """Joint positions (n,) of a configuration."""
+        return np.asarray(q)[self.nbq :]
+
+    # ------------------------------------------------------------------ kinematics
+    def kinematics(self, q: np.ndarray) -> Kinematics:
+        """Forward kinematics, joint Jacobians and the zero-momentum map at ``q``."""
+        return Kinematics(self, q)
+
+    def points(self, q: np.ndarray) -> np.ndarray:
+        """World positions (n+1, dim) of the joints P_1..P_n and the end effector [m], eq. (4)."""
+        return self.kinematics(self.check_q(q)).points
+
+    def ee_position(self, q: np.ndarray) -> np.ndarray:
+        """End-effector position P_ee (dim,) [m], world frame."""
+        return self.points(q)[-1]
+
+    def link_segments(self, q: np.ndarray) -> np.ndarray:
+        """Link segments (n, 2, dim): row k is [P_k, P_k+1] [m], world frame."""
+        return self.kinematics(self.check_q(q)).segments()
+
+    def link_point_local(self, where: LinkPoint) -> np.ndarray:
+        """Position (3,) of a point on link ``where.link`` in that link's joint frame [m]."""
+        self._check_link(where.link)
+        return where.s * self._segment_end_local[where.link]
+
+    def joint_id(self, link: int) -> int:
+        """Pinocchio joint index of the joint at the start of link ``link``."""
+        self._check_link(link)
+        return self._joint_ids[link]
+
+    def _check_link(self, link: int) -> None:
+        if not 0 <= link < self.n_joints:
+            raise ConfigurationError(f"link index {link} not in 0..{self.n_joints - 1}")
+
+    def zero_momentum_base_velocity(self, q: np.ndarray, joint_rates: np.ndarray) -> np.ndarray:
+        """Base velocity (nb,) that keeps the total momentum at zero, eq. (15).
+
+        v_b = -M_bb^-1 M_bm theta_dot, in Pinocchio's convention (base frame).
+        """
+        q = self.check_q(q)
+        rates = as_vector(joint_rates, self.n_joints, "joint rates")
+        return self.kinematics(q).reaction @ rates
+
+    def generalized_jacobian(self, q: np.ndarray, where: LinkPoint | None = None) -> np.ndarray:
+        """Generalized Jacobian J_D (dim, n) of the end effector or of a point on a link, eq. (16).
+
+        See :meth:`Kinematics.generalized_jacobian`.
+        """
+        q = self.check_q(q)
+        if where is not None:
+            self._check_link(where.link)
+        return self.kinematics(q).generalized_jacobian(where)
+
+    # ------------------------------------------------------------------ momentum
+    def momentum(self, q: np.ndarray, v: np.ndarray) -> Momentum:
+        """Total linear momentum and angular momentum about the world origin, eq. (9)."""
+        model, data = self.model, self._data
+        hg = pin.computeCentroidalMomentum(model, data, q, v)
+        lin = hg.linear.copy()
+        ang = hg.angular + np.cross(data.com[0], lin)
+        return Momentum(lin, ang)
+
+    def link_momentum_scale(self, q: np.ndarray, v: np.ndarray) -> float:
+        """Sum over the arm links of m_i |v_ci| [kg m/s]: the scale of momenta that cancel.
+
+        Used to state momentum-conservation bounds relative to what the links carry.
+        """
+        model, data = self.model, self._data
+        pin.forwardKinematics(model, data, q, v)
+        total = 0.0
+        for j in self._joint_ids:
+            inertia = model.inertias[j]
+            vel = data.v[j]  # local frame of joint j
+            v_com = vel.linear + np.cross(vel.angular, inertia.lever)
+            total += inertia.mass * float(np.linalg.norm(v_com))
+        return total
+
+    def center_of_mass(self, q: np.ndarray) -> np.ndarray:
+        """System centre of mass (3,) [m], world frame."""
+        return pin.centerOfMass(self.model, self._data, q).copy()
+
+    # ------------------------------------------------------------------ dynamics
+    def forward_dynamics(self, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Accelerations (nv,) from eq. (23) with zero base wrench and joint torques ``u`` (n,).
+
+        Computed by ABA; the base part is the time derivative of the base-frame base velocity.
+        """
+        tau = np.zeros(self.nv)
+        tau[self.nb :] = u
+        return pin.aba(self.model, self._data, q, v, tau).copy()
+
+    def rk4_step(
+        self, q: np.ndarray, v: np.ndarray, u: np.ndarray, dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Advance the state by ``dt`` [s] with torques ``u`` (n,) [N m] held constant.
+
+        Fourth-order Runge-Kutta on the configuration manifold (Runge-Kutta-Munthe-Kaas): the
+        configuration is q exp(Omega) with Omega' = Jr(Omega)^-1 v, Jr the right Jacobian of
+        ``pin.integrate``; the velocity is integrated as a vector. Base-frame velocity stages
+        are thereby mapped consistently, which keeps the base pose fourth-order accurate.
+
+        Returns:
+            (q_next (nq,), v_next (nv,)).
+        """
+        model, data = self.model, self._data
+        nb = self.nb
+        tau = np.zeros(self.nv)
+        tau[nb:] = u
+        integ = pin.integrate
+        aba = pin.aba
+
+        def dexpinv(omega: np.ndarray, vel: np.ndarray) -> np.ndarray:
+            jr = pin.dIntegrate(model, q, omega, _ARG1)
+            out = vel.copy()
+            out[:nb] = np.linalg.solve(jr[:nb, :nb], vel[:nb])
+            return out
+
+        h = dt
+        a1 = aba(model, data, q, v, tau).copy()
+        k1 = v
+        o2 = 0.5 * h * k1
+        v2 = v + 0.5 * h * a1
+        a2 = aba(model, data, integ(model, q, o2), v2, tau).copy()
+        k2 = dexpinv(o2, v2)
+        o3 = 0.5 * h * k2
+        v3 = v + 0.5 * h * a2
+        a3 = aba(model, data, integ(model, q, o3), v3, tau).copy()
+        k3 = dexpinv(o3, v3)
+        o4 = h * k3
+        v4 = v + h * a3
+        a4 = aba(model, data, integ(model, q, o4), v4, tau).copy()
+        k4 = dexpinv(o4, v4)
+        q_next = integ(model, q, (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
+        v_next = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        return q_next, v_next
+
+    def __repr__(self) -> str:
+        return (
+            f"FreeFloatingRobot({self.urdf_path.name!r}, base={self.base_type.value!r}, "
+            f"joints={list(self.joint_names)}, ee_frame={self.ee_frame!r})"
+        )

@@ -559,6 +559,35 @@ class FreeFloatingRobot:
             total += inertia.mass * float(np.linalg.norm(v_com))
         return total
 
+    def max_reach_from_com(self) -> float:
+        """Upper bound [m] on |P_ee - c| over all configurations, c the system CoM.
+
+        At zero momentum c stays fixed, so a target farther than this from c is unreachable.
+        Virtual-manipulator construction (Vafa and Dubowsky): P_ee - c = sum_k R_k W_k with
+        body-fixed W_k = a_k (sum_{i<=k} m_i) / M - (m_k / M) l_k (a_k: joint k+1 origin in
+        body k, l_k: body k's CoM), W_n = e - (m_n / M) l_n (e: end-effector point), so
+        |P_ee - c| <= sum_k |W_k|. Joint limits are ignored (it is a bound). Infinite if the
+        arm has a prismatic joint.
+        """
+        model = self.model
+        # Arm joints are 1-DoF: revolute (JointModelR*) or prismatic (JointModelP*).
+        if any(model.joints[j].shortname().startswith("JointModelP") for j in self._joint_ids):
+            return float("inf")
+        total = self.total_mass
+        bodies = [1, *self._joint_ids]  # base joint then arm joints
+        reach = 0.0
+        cumulative = 0.0
+        for k, jid in enumerate(bodies):
+            inertia = model.inertias[jid]
+            cumulative += inertia.mass
+            if k < len(bodies) - 1:
+                a_k = model.jointPlacements[bodies[k + 1]].translation
+                w = a_k * (cumulative / total) - (inertia.mass / total) * inertia.lever
+            else:
+                w = self._ee_local - (inertia.mass / total) * inertia.lever
+            reach += float(np.linalg.norm(w))
+        return reach
+
     def center_of_mass(self, q: np.ndarray) -> np.ndarray:
         """System centre of mass (3,) [m], world frame."""
         return pin.centerOfMass(self.model, self._data, q).copy()

@@ -1,0 +1,273 @@
+"""The obstacle vector field (OVF) planner: T. Rybus (2022), Section 3, Algorithm 1.
+
+Each obstacle's FIRAS potential (eq. 25) only gives a direction: the unit vector η̂ away from
+the obstacle and its perpendicular ζ̂ (eq. 27), turned one way or the other by γ_i = ±1. Their
+weighted sum v̂ (eq. 30) drives the closest point of the arm around the obstacle with the
+force F_R (eq. 31); the target pulls the end effector with F_A (eq. 24). Joint rates follow
+from eq. (32) and torques from eq. (33); the free-floating dynamics are integrated with RK4.
+The 2^m γ sets are tried in the order of eq. (29) until one reaches the target.
+
+Readings of the paper that reproduce its numbers (see the README):
+    * η̂_i points from the obstacle's closest point P_D to the arm's closest point P_r, away
+      from the obstacle (eq. 26 calls it the gradient of U; eq. 30 needs this sign).
+    * J_Di of a point on link j (eq. 32): columns of joints 1..j of the generalized Jacobian at
+      P_r, pseudo-inverted; joints after j get no rate from that term.
+    * J_Di is expressed in the world frame, so no extra rotation T_γ(φ_i) is applied to F_R.
+    * "Γ_i lies between P_ee and P_T" is tested against the enlarged obstacle.
+    * F_A (eq. 24) is zero exactly when some obstacle is within d_a of the arm and meets the
+      segment P_ee -> P_T; otherwise it takes the first case's value.
+    * γ sets follow eq. (29): z = 1 is (-1, -1, ..., -1).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ovf_pin.errors import PlanningInputError
+from ovf_pin.planners._field import (
+    Field,
+    FieldOptions,
+    FieldPlanner,
+    StepContext,
+    check_planar,
+    pinv_small,
+)
+from ovf_pin.planners.base import Attempt, PlanResult, Status
+
+__all__ = [
+    "OVFOptions",
+    "OVFPlanner",
+    "attractive_force",
+    "firas",
+    "firas_gradient",
+    "gamma_set",
+    "gamma_sets",
+    "perpendicular",
+    "repulsive_direction",
+]
+
+
+@dataclass(frozen=True)
+class OVFOptions(FieldOptions):
+    """OVF parameters; defaults are those of Section 4.3 ("selected by trial and error").
+
+    Attributes:
+        g_A1: Attractive gain of eq. (24).
+        g_A2: Attractive exponent rate of eq. (24) [1/m].
+        g_A3: Attractive offset of eq. (24).
+        d_a: Distance below which a blocking obstacle switches F_A off, eq. (24) [m].
+        g_P: FIRAS gain of eq. (25) [m^2].
+        d_0: FIRAS range of eq. (25) [m].
+        g_w: Steepness of the arctangent switch of eq. (30) [1/m].
+        g_h: Weight of the tangential direction ζ̂ in eq. (30).
+        d_v: Distance at which v_i turns from repulsive to attractive, eq. (30) [m].
+        g_R1: Repulsive gain of eq. (31).
+        g_R2: Repulsive exponent rate of eq. (31) [1/m].
+        g_R3: Repulsive offset of eq. (31).
+        gamma: Force one γ set (a tuple of ±1, one per obstacle) instead of trying all.
+        try_all: Run every γ set even after one succeeds (their outcomes go in ``attempts``;
+            the first success is returned).
+    """
+
+    g_A1: float = 10.0
+    g_A2: float = 70.0
+    g_A3: float = 1.0
+    d_a: float = 0.1
+    g_P: float = 0.005
+    d_0: float = 10.0
+    g_w: float = 1.0e4
+    g_h: float = 2.0
+    d_v: float = 0.02
+    g_R1: float = 0.5
+    g_R2: float = 50.0
+    g_R3: float = 1.0
+    gamma: tuple[int, ...] | None = None
+    try_all: bool = False
+
+    def validate(self) -> None:
+        """Check ranges and the forced γ set."""
+        super().validate()
+        self._positive("d_0", "g_P")
+        self._nonnegative("d_a", "g_h", "g_w")
+        if self.gamma is not None:
+            try:
+                gamma = tuple(int(g) for g in self.gamma)
+            except (TypeError, ValueError):
+                raise PlanningInputError(
+                    f"option gamma must be a sequence of +1/-1, got {self.gamma!r}"
+                ) from None
+            if any(g not in (-1, 1) for g in gamma):
+                raise PlanningInputError(f"option gamma must hold only +1 and -1, got {gamma}")
+            object.__setattr__(self, "gamma", gamma)
+
+
+# ---------------------------------------------------------------------- the field, eqs. 24-31
+def gamma_set(z: int, m: int) -> tuple[int, ...]:
+    """The z-th set of γ coefficients for m obstacles, eq. (29), z in 1..2^m.
+
+    γ_i = (-1)^floor((z + 2^(i-1) - 1) / 2^(i-1)); z = 1 gives (-1, ..., -1).
+    """
+    if not 1 <= z <= 2**m:
+        raise PlanningInputError(f"γ set index z={z} not in 1..{2**m}")
+    return tuple(
+        -1 if ((z + 2 ** (i - 1) - 1) // 2 ** (i - 1)) % 2 else 1 for i in range(1, m + 1)
+    )
+
+
+def gamma_sets(m: int) -> list[tuple[int, ...]]:
+    """All 2^m γ sets in the order of Algorithm 1 (eq. 29)."""
+    return [gamma_set(z, m) for z in range(1, 2**m + 1)]
+
+
+def firas(d: float, g_P: float, d_0: float) -> float:
+    """FIRAS potential U at distance d [m] from the obstacle, eq. (25)."""
+    if 0.0 < d < d_0:
+        x = 1.0 / d - 1.0 / d_0
+        return 0.5 * g_P * x * x
+    return 0.0
+
+
+def firas_gradient(p: np.ndarray, p_d: np.ndarray, g_P: float, d_0: float) -> np.ndarray:
+    """Gradient of U with respect to the point p, for the closest obstacle point p_d, eq. (26).
+
+    ∇U = -g_P (1/d - 1/d_0) / d^2 * (p - p_d) / d: it points towards the obstacle. The OVF
+    direction η̂ is the opposite unit vector (see the module notes).
+    """
+    diff = np.asarray(p, dtype=float) - np.asarray(p_d, dtype=float)
+    d = float(np.linalg.norm(diff))
+    if not 0.0 < d < d_0:
+        return np.zeros_like(diff)
+    return -g_P * (1.0 / d - 1.0 / d_0) / (d * d) * diff / d
+
+
+def perpendicular(eta: np.ndarray, gamma: int) -> np.ndarray:
+    """ζ = T_γ(γ π/2) η, eqs. (27)-(28): η turned by +90° (γ = 1) or -90° (γ = -1)."""
+    if gamma == 1:
+        return np.array([-eta[1], eta[0]])
+    return np.array([eta[1], -eta[0]])
+
+
+def attractive_force(
+    error: np.ndarray, blocked_near: bool, g_A1: float, g_A2: float, g_A3: float
+) -> np.ndarray:
+    """F_A of eq. (24).
+
+    Args:
+        error: P_T - P_ee (dim,) [m].
+        blocked_near: Whether some obstacle is within d_a of the arm and meets P_ee -> P_T.
+        g_A1, g_A2, g_A3: The gains.
+
+    Returns:
+        Zero if ``blocked_near``, else g_A1 (e^(-g_A2 |e|) + g_A3) e / |e|.
+    """
+    dist = math.sqrt(float(error @ error))
+    if blocked_near or dist == 0.0:
+        return np.zeros_like(error)
+    return g_A1 * (math.exp(-g_A2 * dist) + g_A3) * error / dist
+
+
+def repulsive_direction(
+    eta: np.ndarray, zeta: np.ndarray, d: float, blocks: bool, g_h: float, g_w: float, d_v: float
+) -> np.ndarray:
+    """v̂_i, the unit direction of the repulsive force, eq. (30).
+
+    Args:
+        eta: η̂_i, unit vector away from the obstacle.
+        zeta: ζ̂_i, its perpendicular for this γ_i.
+        d: Distance d_i from the arm to the obstacle [m].
+        blocks: Whether the obstacle meets the segment P_ee -> P_T.
+        g_h, g_w, d_v: The coefficients of eq. (30).
+    """
+    weight = -math.atan(g_w * (d - d_v)) / (0.5 * math.pi) if blocks else 1.0
+    vec = weight * eta + g_h * zeta
+    norm = math.sqrt(float(vec @ vec))
+    return vec / norm if norm > 0.0 else vec
+
+
+# ---------------------------------------------------------------------- the planner
+class OVFPlanner(FieldPlanner):
+    """Obstacle vector field planner (Rybus 2022, Algorithm 1) for planar systems.
+
+    ``plan(target)`` tries the γ sets of eq. (29) in order (or only ``options.gamma``) and
+    returns the first that succeeds; ``extras["gamma"]`` is that set and
+    ``extras["attempts"]`` the outcome of every set tried. When none succeeds the result
+    carries the status and trajectory of the attempt that ended closest to the target.
+    """
+
+    name = "ovf"
+    Options = OVFOptions
+
+    def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
+        super().__init__(scenario, options, **overrides)
+        check_planar(self, "the OVF vector field (eqs. 27-30)")
+        m = len(self.scenario.obstacles)
+        if self.options.gamma is not None and len(self.options.gamma) != m:
+            raise PlanningInputError(
+                f"option gamma has {len(self.options.gamma)} entries; the scenario has {m} "
+                "obstacles"
+            )
+
+    def _gamma_order(self) -> list[tuple[int, ...]]:
+        if self.options.gamma is not None:
+            return [self.options.gamma]
+        return gamma_sets(len(self.scenario.obstacles))
+
+    def _field(self, gammas: Sequence[int]) -> Field:
+        """The OVF joint-rate law (eqs. 24-32) for one γ set."""
+        o = self.options
+        g_v = o.g_v
+        n = self.scenario.robot.n_joints
+        d_a, g_P, d_0 = o.d_a, o.g_P, o.d_0
+
+        def rates(ctx: StepContext) -> np.ndarray:
+            out = np.zeros(n)
+            blocked_near = any(
+                b and p.distance <= d_a for b, p in zip(ctx.blocks, ctx.proximities, strict=True)
+            )
+            f_a = attractive_force(ctx.error, blocked_near, o.g_A1, o.g_A2, o.g_A3)
+            if not blocked_near:
+                out += pinv_small(ctx.kin.generalized_jacobian(None)) @ (g_v * f_a)
+            scale = o.g_R1 * (-math.exp(-o.g_R2 * ctx.distance) + o.g_R3)  # eq. (31)
+            for p, b, gamma in zip(ctx.proximities, ctx.blocks, gammas, strict=True):
+                u_i = firas(p.distance, g_P, d_0)
+                if u_i == 0.0:
+                    continue
+                diff = p.arm_point - p.obstacle_point
+                eta = diff / math.sqrt(diff @ diff)  # away from the obstacle
+                vec = repulsive_direction(
+                    eta, perpendicular(eta, gamma), p.distance, b, o.g_h, o.g_w, o.d_v
+                )
+                k = p.where.link + 1
+                jac = ctx.kin.generalized_jacobian(p.where)[:, :k]  # j-DoF J_Di, eq. (32)
+                out[:k] += pinv_small(jac) @ ((scale * u_i * g_v) * vec)
+            return out
+
+        return rates
+
+    def _plan(self, target: np.ndarray) -> PlanResult:
+        attempts: list[Attempt] = []
+        best: Any = None
+        best_gamma: tuple[int, ...] = ()
+        success = None
+        for gammas in self._gamma_order():
+            run = self._run(target, self._field(gammas))
+            attempts.append(
+                Attempt(run.status, run.steps, run.final_distance, run.min_clearance, list(gammas))
+            )
+            if run.status is Status.SUCCESS and success is None:
+                success = (run, gammas)
+                if not self.options.try_all:
+                    break
+            if best is None or run.final_distance < best.final_distance:
+                best, best_gamma = run, gammas
+        if success is not None:
+            run, gammas = success
+            return self._result(target, run, attempts, {"gamma": list(gammas)})
+        return self._result(
+            target, best, attempts, {"gamma": None, "closest_gamma": list(best_gamma)}
+        )

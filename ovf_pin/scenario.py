@@ -1,0 +1,545 @@
+"""Scenarios: a robot, its initial state, obstacles, safe zone, targets; TOML files.
+
+A scenario file (TOML) looks like::
+
+    name = "case1"
+    description = "Rybus (2022), Section 4.3"
+    safe_zone = 0.04                     # z_Γ [m]
+
+    [robot]
+    urdf = "../urdf/planar_2dof.urdf"    # relative to this file
+    base = "planar"                      # or "free_flyer"
+    ee_frame = "end_effector"
+
+    [initial]
+    base_pose = [0.0, 0.0, 0.0]          # x [m], y [m], yaw [rad]
+    joints = [0.982, -2.608]             # [rad]; or joints_deg = [...]
+
+    [[obstacles]]
+    name = "Γ1"
+    center = [0.9, -0.215]               # [m]
+    width = 0.06                         # [m]
+    height = 0.21                        # [m]
+    angle_deg = 0.0                      # or angle = ... [rad]
+
+    [target]
+    default = [1.0, -0.25]               # [m]
+
+    [grid]                               # the effectiveness-map targets Π_T
+    x = [0.7, 1.6]                       # [m]
+    y = [-0.4, 0.5]                      # [m]
+    n = 64                               # n x n points (or nx, ny)
+
+    [planner.ovf]                        # optional option overrides, per planner
+    k_step = 2000
+
+Angles are radians unless the key ends in ``_deg``. A spatial (free_flyer) scenario gives
+``base_pose = [x, y, z, qx, qy, qz, qw]`` (or ``base_position`` + ``base_rpy``/``base_rpy_deg``)
+and obstacles with ``center`` (3), ``size`` (3) and an optional ``rpy``/``rpy_deg``.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from ovf_pin._validation import as_nonnegative
+from ovf_pin.errors import OvfPinError, ScenarioError
+from ovf_pin.geometry import CollisionChecker
+from ovf_pin.model import BaseType, FreeFloatingRobot, State
+from ovf_pin.obstacles import Box
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+__all__ = [
+    "BUNDLED_SCENARIOS",
+    "Scenario",
+    "TargetGrid",
+    "bundled_scenario_path",
+    "load_scenario",
+    "resolve_scenario_path",
+]
+
+#: Names of the scenario files shipped with ovf_pin.
+BUNDLED_SCENARIOS = ("case1", "case2", "case3")
+
+
+@dataclass(frozen=True)
+class TargetGrid:
+    """A regular grid of target positions Π_T (Section 4.4).
+
+    Attributes:
+        lower: Lower corner (dim,) [m], world frame.
+        upper: Upper corner (dim,) [m].
+        shape: Points per axis (dim,), x first.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    shape: tuple[int, ...]
+
+    def __post_init__(self) -> None:
+        lo = np.array(self.lower, dtype=float)
+        hi = np.array(self.upper, dtype=float)
+        shape = tuple(int(s) for s in self.shape)
+        if lo.shape != hi.shape or lo.ndim != 1 or len(shape) != lo.shape[0]:
+            raise OvfPinError("grid lower, upper and shape must have the same length")
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            raise OvfPinError("grid bounds must be finite")
+        if np.any(hi <= lo):
+            raise OvfPinError(f"grid upper bounds {hi.tolist()} must exceed lower {lo.tolist()}")
+        if any(s < 1 for s in shape):
+            raise OvfPinError(f"grid needs at least one point per axis, got {shape}")
+        object.__setattr__(self, "lower", lo)
+        object.__setattr__(self, "upper", hi)
+        object.__setattr__(self, "shape", shape)
+
+    @property
+    def dim(self) -> int:
+        """Number of axes (2 or 3)."""
+        return len(self.shape)
+
+    @property
+    def size(self) -> int:
+        """Number of targets |Π_T|."""
+        return int(np.prod(self.shape))
+
+    def axes(self) -> list[np.ndarray]:
+        """Coordinates along each axis [m]; a single point sits at the lower bound."""
+        return [
+            np.linspace(lo, hi, n) if n > 1 else np.array([lo])
+            for lo, hi, n in zip(self.lower, self.upper, self.shape, strict=True)
+        ]
+
+    def points(self) -> np.ndarray:
+        """All targets (size, dim) [m], x varying fastest."""
+        mesh = np.meshgrid(*self.axes(), indexing="ij")
+        return np.stack([m.ravel(order="F") for m in mesh], axis=1)
+
+    def with_shape(self, n: int) -> TargetGrid:
+        """The same area sampled with n points per axis."""
+        return TargetGrid(self.lower, self.upper, (int(n),) * self.dim)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A planning problem family: robot, initial state, obstacles, safe zone, targets.
+
+    Build one in code or with :func:`load_scenario`. Construction checks that the initial
+    state is within joint limits and collision-free against the enlarged obstacles.
+
+    Attributes:
+        robot: The satellite-manipulator model.
+        initial: Initial state x(t=0); the paper starts at rest.
+        obstacles: Real obstacles Γ_1..Γ_m.
+        safe_zone: z_Γ [m], added to each side length of every obstacle for planning.
+        name: Short name.
+        description: Free text.
+        default_target: Target P_T (dim,) [m] used when none is given, or ``None``.
+        grid: Target grid for effectiveness maps, or ``None``.
+        planner_options: Per-planner option overrides, e.g. ``{"ovf": {"k_step": 3000}}``.
+        path: The file it was loaded from, if any.
+    """
+
+    robot: FreeFloatingRobot
+    initial: State
+    obstacles: tuple[Box, ...] = ()
+    safe_zone: float = 0.0
+    name: str = "scenario"
+    description: str = ""
+    default_target: np.ndarray | None = None
+    grid: TargetGrid | None = None
+    planner_options: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    path: Path | None = None
+    checker: CollisionChecker = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        robot = self.robot
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        object.__setattr__(
+            self, "safe_zone", as_nonnegative(self.safe_zone, "safe_zone", error=ScenarioError)
+        )
+        q, v = self.initial.q, self.initial.v
+        if q.shape != (robot.nq,) or v.shape != (robot.nv,):
+            raise ScenarioError(
+                f"initial state has q {q.shape}, v {v.shape}; the robot needs "
+                f"({robot.nq},), ({robot.nv},)",
+                path=self.path,
+                key="initial",
+            )
+        try:
+            robot.check_joint_limits(robot.joints_of(q))
+        except OvfPinError as exc:
+            raise ScenarioError(str(exc), path=self.path, key="initial.joints") from None
+        try:
+            checker = CollisionChecker(robot, self.obstacles, self.safe_zone)
+        except OvfPinError as exc:
+            raise ScenarioError(str(exc), path=self.path, key="obstacles") from None
+        pairs = checker.colliding_pairs(q)
+        if pairs:
+            names = ", ".join(
+                f"link {k} with obstacle {i} ({self.obstacles[i].name or i})" for k, i in pairs
+            )
+            raise ScenarioError(
+                f"initial state is in collision with the enlarged obstacles: {names}; move "
+                "the obstacles, reduce safe_zone or change the initial joints",
+                path=self.path,
+                key="initial",
+            )
+        object.__setattr__(self, "checker", checker)
+        if self.default_target is not None:
+            t = np.array(self.default_target, dtype=float)
+            if t.shape != (robot.dim,) or not np.all(np.isfinite(t)):
+                raise ScenarioError(
+                    f"default target must be {robot.dim} finite numbers, got {t.tolist()}",
+                    path=self.path,
+                    key="target.default",
+                )
+            object.__setattr__(self, "default_target", t)
+        if self.grid is not None and self.grid.dim != robot.dim:
+            raise ScenarioError(
+                f"grid has {self.grid.dim} axes but the robot moves in {robot.dim}D",
+                path=self.path,
+                key="grid",
+            )
+
+    @property
+    def enlarged_obstacles(self) -> tuple[Box, ...]:
+        """Obstacles enlarged by the safe zone (what the planners avoid)."""
+        return self.checker.enlarged
+
+    def options_for(self, planner: str) -> dict[str, Any]:
+        """The option overrides this scenario gives for ``planner`` (may be empty)."""
+        return dict(self.planner_options.get(planner, {}))
+
+
+# ---------------------------------------------------------------------- file loading
+_TOP_KEYS = {
+    "name",
+    "description",
+    "safe_zone",
+    "robot",
+    "initial",
+    "obstacles",
+    "target",
+    "grid",
+    "planner",
+}
+
+
+class _Reader:
+    """Typed access to a TOML table that names the file and key in every error."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def fail(self, key: str, message: str) -> ScenarioError:
+        return ScenarioError(message, path=self.path, key=key)
+
+    def table(self, parent: Mapping[str, Any], key: str, prefix: str = "") -> dict[str, Any]:
+        full = prefix + key
+        value = parent.get(key)
+        if not isinstance(value, dict):
+            raise self.fail(full, f"missing table [{full}]" if value is None else "must be a table")
+        return value
+
+    def check_keys(self, table: Mapping[str, Any], allowed: set[str], where: str) -> None:
+        unknown = sorted(set(table) - allowed)
+        if unknown:
+            key = f"{where}.{unknown[0]}" if where else unknown[0]
+            raise self.fail(
+                key,
+                f"unknown key(s) {unknown}; allowed keys here: {sorted(allowed)}",
+            )
+
+    def number(self, table: Mapping[str, Any], key: str, where: str) -> float:
+        value = table[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(f"{where}.{key}", f"must be a number, got {value!r}")
+        if not np.isfinite(value):
+            raise self.fail(f"{where}.{key}", f"must be finite, got {value!r}")
+        return float(value)
+
+    def positive(self, table: Mapping[str, Any], key: str, where: str) -> float:
+        value = self.number(table, key, where)
+        if value <= 0.0:
+            raise self.fail(f"{where}.{key}", f"must be positive, got {value!r}")
+        return value
+
+    def vector(self, table: Mapping[str, Any], key: str, length: int, where: str) -> np.ndarray:
+        value = table[key]
+        full = f"{where}.{key}" if where else key
+        if not isinstance(value, list) or not all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) for x in value
+        ):
+            raise self.fail(full, f"must be a list of {length} numbers, got {value!r}")
+        if len(value) != length:
+            raise self.fail(full, f"must have {length} numbers, got {len(value)}: {value!r}")
+        arr = np.array(value, dtype=float)
+        if not np.all(np.isfinite(arr)):
+            raise self.fail(full, f"must be finite, got {value!r}")
+        return arr
+
+    def angle_vector(
+        self, table: Mapping[str, Any], key: str, length: int, where: str, required: bool
+    ) -> np.ndarray | None:
+        """A vector under ``key`` [rad] or ``key_deg`` [deg], converted to radians."""
+        deg_key = f"{key}_deg"
+        if key in table and deg_key in table:
+            raise self.fail(f"{where}.{key}", f"give either '{key}' or '{deg_key}', not both")
+        if key in table:
+            return self.vector(table, key, length, where)
+        if deg_key in table:
+            return np.deg2rad(self.vector(table, deg_key, length, where))
+        if required:
+            raise self.fail(f"{where}.{key}", f"missing '{key}' (radians) or '{deg_key}'")
+        return None
+
+    def angle(self, table: Mapping[str, Any], key: str, where: str) -> float:
+        deg_key = f"{key}_deg"
+        if key in table and deg_key in table:
+            raise self.fail(f"{where}.{key}", f"give either '{key}' or '{deg_key}', not both")
+        if key in table:
+            return self.number(table, key, where)
+        if deg_key in table:
+            return float(np.deg2rad(self.number(table, deg_key, where)))
+        return 0.0
+
+
+def _load_robot(reader: _Reader, doc: Mapping[str, Any]) -> FreeFloatingRobot:
+    tab = reader.table(doc, "robot")
+    reader.check_keys(tab, {"urdf", "base", "ee_frame"}, "robot")
+    if "urdf" not in tab or not isinstance(tab["urdf"], str):
+        raise reader.fail("robot.urdf", "missing: the path of the URDF, relative to this file")
+    urdf = (reader.path.parent / tab["urdf"]).resolve()
+    if not urdf.is_file():
+        raise reader.fail("robot.urdf", f"URDF file not found: {urdf}")
+    base = tab.get("base", "planar")
+    ee_frame = tab.get("ee_frame", "end_effector")
+    try:
+        return FreeFloatingRobot(urdf, BaseType.parse(base), ee_frame=ee_frame)
+    except OvfPinError as exc:
+        key = "robot.ee_frame" if "frame" in str(exc) else "robot"
+        raise reader.fail(key, str(exc)) from None
+
+
+def _load_initial(reader: _Reader, doc: Mapping[str, Any], robot: FreeFloatingRobot) -> State:
+    tab = reader.table(doc, "initial")
+    w = "initial"
+    planar = robot.base_type is BaseType.PLANAR
+    allowed = {"joints", "joints_deg", "joint_rates"}
+    allowed |= (
+        {"base_pose", "base_pose_deg"}
+        if planar
+        else {"base_pose", "base_position", "base_rpy", "base_rpy_deg"}
+    )
+    reader.check_keys(tab, allowed, w)
+    joints = reader.angle_vector(tab, "joints", robot.n_joints, w, required=True)
+    if planar:
+        if "base_pose_deg" in tab:
+            raise reader.fail(
+                f"{w}.base_pose_deg", "mixes metres and degrees; use base_pose [x, y, yaw_rad]"
+            )
+        pose = (
+            reader.vector(tab, "base_pose", 3, w) if "base_pose" in tab else np.zeros(3)
+        )
+    elif "base_pose" in tab:
+        if {"base_position", "base_rpy", "base_rpy_deg"} & set(tab):
+            raise reader.fail(f"{w}.base_pose", "give base_pose or base_position + base_rpy")
+        pose = reader.vector(tab, "base_pose", 7, w)
+        if np.linalg.norm(pose[3:]) < 1e-12:
+            raise reader.fail(f"{w}.base_pose", "quaternion (qx, qy, qz, qw) must not be zero")
+    else:
+        pos = reader.vector(tab, "base_position", 3, w) if "base_position" in tab else np.zeros(3)
+        rpy = reader.angle_vector(tab, "base_rpy", 3, w, required=False)
+        rot = pin.rpy.rpyToMatrix(*(rpy if rpy is not None else np.zeros(3)))
+        quat = pin.Quaternion(rot).coeffs()  # x, y, z, w
+        pose = np.concatenate([pos, quat])
+    rates = (
+        reader.vector(tab, "joint_rates", robot.n_joints, w) if "joint_rates" in tab else None
+    )
+    try:
+        return robot.state(pose, joints, joint_rates=rates)
+    except OvfPinError as exc:
+        raise reader.fail(f"{w}.joints", str(exc)) from None
+
+
+def _load_obstacles(
+    reader: _Reader, doc: Mapping[str, Any], robot: FreeFloatingRobot
+) -> tuple[Box, ...]:
+    raw = doc.get("obstacles", [])
+    if not isinstance(raw, list):
+        raise reader.fail("obstacles", "must be an array of tables: [[obstacles]]")
+    boxes = []
+    for i, tab in enumerate(raw):
+        w = f"obstacles[{i}]"
+        if not isinstance(tab, dict):
+            raise reader.fail(w, "must be a table")
+        name = tab.get("name", f"Γ{i + 1}")
+        if not isinstance(name, str):
+            raise reader.fail(f"{w}.name", "must be a string")
+        if robot.dim == 2:
+            reader.check_keys(tab, {"name", "center", "width", "height", "angle", "angle_deg"}, w)
+            for key in ("center", "width", "height"):
+                if key not in tab:
+                    raise reader.fail(f"{w}.{key}", "missing")
+            center = reader.vector(tab, "center", 2, w)
+            width = reader.positive(tab, "width", w)
+            height = reader.positive(tab, "height", w)
+            boxes.append(Box.planar(center, width, height, reader.angle(tab, "angle", w), name))
+        else:
+            reader.check_keys(tab, {"name", "center", "size", "rpy", "rpy_deg"}, w)
+            for key in ("center", "size"):
+                if key not in tab:
+                    raise reader.fail(f"{w}.{key}", "missing")
+            center = reader.vector(tab, "center", 3, w)
+            size = reader.vector(tab, "size", 3, w)
+            if np.any(size <= 0.0):
+                raise reader.fail(f"{w}.size", f"side lengths must be positive, got {size}")
+            rpy = reader.angle_vector(tab, "rpy", 3, w, required=False)
+            rot = pin.rpy.rpyToMatrix(*(rpy if rpy is not None else np.zeros(3)))
+            boxes.append(Box.spatial(center, size, rot, name))
+    return tuple(boxes)
+
+
+def _load_grid(reader: _Reader, doc: Mapping[str, Any], dim: int) -> TargetGrid | None:
+    if "grid" not in doc:
+        return None
+    tab = reader.table(doc, "grid")
+    axes = ["x", "y", "z"][:dim]
+    counts = {"n"} | {f"n{a}" for a in axes}
+    reader.check_keys(tab, set(axes) | counts, "grid")
+    lower, upper = [], []
+    for a in axes:
+        if a not in tab:
+            raise reader.fail(f"grid.{a}", f"missing [min, max] range of {a} [m]")
+        lo, hi = reader.vector(tab, a, 2, "grid")
+        if hi <= lo:
+            raise reader.fail(f"grid.{a}", f"max must exceed min, got [{lo}, {hi}]")
+        lower.append(lo)
+        upper.append(hi)
+    shape = []
+    for a in axes:
+        key = f"n{a}" if f"n{a}" in tab else "n"
+        if key not in tab:
+            raise reader.fail("grid.n", "missing the number of points per axis (n or nx, ny)")
+        value = tab[key]
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise reader.fail(f"grid.{key}", f"must be a positive integer, got {value!r}")
+        shape.append(value)
+    return TargetGrid(np.array(lower), np.array(upper), tuple(shape))
+
+
+def _load_planner_options(reader: _Reader, doc: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
+    if "planner" not in doc:
+        return {}
+    tab = reader.table(doc, "planner")
+    out: dict[str, dict[str, Any]] = {}
+    for name, opts in tab.items():
+        if not isinstance(opts, dict):
+            raise reader.fail(f"planner.{name}", "must be a table of option overrides")
+        out[name] = dict(opts)
+    # Validate names and option keys against the registry when planners are available.
+    try:
+        from ovf_pin.planners import validate_options
+    except ImportError:  # pragma: no cover - planners are part of the package
+        return out
+    for name, opts in out.items():
+        try:
+            validate_options(name, opts)
+        except OvfPinError as exc:
+            raise reader.fail(f"planner.{name}", str(exc)) from None
+    return out
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load and validate a scenario file (TOML).
+
+    Args:
+        path: A file path, or the name of a bundled scenario ("case1", "case2", "case3").
+
+    Raises:
+        ScenarioError: Naming the file and the key: unknown keys, wrong vector lengths,
+            non-positive sizes, a missing URDF or frame, an initial state in collision or
+            outside joint limits.
+    """
+    file = resolve_scenario_path(path)
+    try:
+        text = file.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(f"cannot read: {exc}", path=file) from None
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"not valid TOML: {exc}", path=file) from None
+    reader = _Reader(file)
+    reader.check_keys(doc, _TOP_KEYS, "")
+    robot = _load_robot(reader, doc)
+    initial = _load_initial(reader, doc, robot)
+    obstacles = _load_obstacles(reader, doc, robot)
+    safe_zone = 0.0
+    if "safe_zone" in doc:
+        safe_zone = reader.number(doc, "safe_zone", "")
+        if safe_zone < 0.0:
+            raise reader.fail("safe_zone", f"must be >= 0 [m], got {safe_zone}")
+    target = None
+    if "target" in doc:
+        tab = reader.table(doc, "target")
+        reader.check_keys(tab, {"default"}, "target")
+        if "default" in tab:
+            target = reader.vector(tab, "default", robot.dim, "target")
+    grid = _load_grid(reader, doc, robot.dim)
+    options = _load_planner_options(reader, doc)
+    name = doc.get("name", file.stem)
+    description = doc.get("description", "")
+    if not isinstance(name, str) or not isinstance(description, str):
+        raise reader.fail("name", "name and description must be strings")
+    return Scenario(
+        robot=robot,
+        initial=initial,
+        obstacles=obstacles,
+        safe_zone=safe_zone,
+        name=name,
+        description=description,
+        default_target=target,
+        grid=grid,
+        planner_options=options,
+        path=file,
+    )
+
+
+def bundled_scenario_path(name: str) -> Path:
+    """Path of a bundled scenario file ("case1", "case2" or "case3")."""
+    if name not in BUNDLED_SCENARIOS:
+        raise ScenarioError(
+            f"no bundled scenario named {name!r}; bundled: {', '.join(BUNDLED_SCENARIOS)}"
+        )
+    # A source checkout (or editable install) has scenarios/ beside the package; an installed
+    # wheel carries them as ovf_pin._data.scenarios.
+    checkout = Path(__file__).resolve().parent.parent / "scenarios" / f"{name}.toml"
+    if checkout.is_file():
+        return checkout
+    return Path(str(resources.files("ovf_pin._data.scenarios").joinpath(f"{name}.toml")))
+
+
+def resolve_scenario_path(path: str | Path) -> Path:
+    """Turn a path or a bundled scenario name into an existing file path."""
+    p = Path(path)
+    if p.is_file():
+        return p.resolve()
+    if str(path) in BUNDLED_SCENARIOS:
+        return bundled_scenario_path(str(path))
+    raise ScenarioError(
+        f"scenario file not found: {p} (bundled scenarios: {', '.join(BUNDLED_SCENARIOS)})"
+    )
+

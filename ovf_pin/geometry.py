@@ -69,9 +69,7 @@ class CollisionChecker:
         GeometryError: Obstacles of the wrong dimension or a negative safe zone.
     """
 
-    def __init__(
-        self, robot: FreeFloatingRobot, obstacles: Sequence[Box], safe_zone: float = 0.0
-    ):
+    def __init__(self, robot: FreeFloatingRobot, obstacles: Sequence[Box], safe_zone: float = 0.0):
         self.robot = robot
         self.safe_zone = as_nonnegative(safe_zone, "safe zone", error=GeometryError)
         self.obstacles: tuple[Box, ...] = tuple(obstacles)

@@ -350,9 +350,7 @@ def _load_initial(reader: _Reader, doc: Mapping[str, Any], robot: FreeFloatingRo
             raise reader.fail(
                 f"{w}.base_pose_deg", "mixes metres and degrees; use base_pose [x, y, yaw_rad]"
             )
-        pose = (
-            reader.vector(tab, "base_pose", 3, w) if "base_pose" in tab else np.zeros(3)
-        )
+        pose = reader.vector(tab, "base_pose", 3, w) if "base_pose" in tab else np.zeros(3)
     elif "base_pose" in tab:
         if {"base_position", "base_rpy", "base_rpy_deg"} & set(tab):
             raise reader.fail(f"{w}.base_pose", "give base_pose or base_position + base_rpy")
@@ -365,9 +363,7 @@ def _load_initial(reader: _Reader, doc: Mapping[str, Any], robot: FreeFloatingRo
         rot = pin.rpy.rpyToMatrix(*(rpy if rpy is not None else np.zeros(3)))
         quat = pin.Quaternion(rot).coeffs()  # x, y, z, w
         pose = np.concatenate([pos, quat])
-    rates = (
-        reader.vector(tab, "joint_rates", robot.n_joints, w) if "joint_rates" in tab else None
-    )
+    rates = reader.vector(tab, "joint_rates", robot.n_joints, w) if "joint_rates" in tab else None
     try:
         return robot.state(pose, joints, joint_rates=rates)
     except OvfPinError as exc:
@@ -542,4 +538,3 @@ def resolve_scenario_path(path: str | Path) -> Path:
     raise ScenarioError(
         f"scenario file not found: {p} (bundled scenarios: {', '.join(BUNDLED_SCENARIOS)})"
     )
-

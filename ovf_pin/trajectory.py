@@ -83,9 +83,7 @@ class Trajectory:
         ee: np.ndarray,
     ) -> Trajectory:
         """A trajectory of ``robot`` from stacked states."""
-        return cls(
-            t, q, v, ee, robot.joint_names, robot.base_type.value, robot.urdf_path.name
-        )
+        return cls(t, q, v, ee, robot.joint_names, robot.base_type.value, robot.urdf_path.name)
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
@@ -148,8 +146,13 @@ class Trajectory:
             raise TrajectoryError(f"t_f must be a positive time [s], got {t_f}")
         if len(self) < 2 or self.duration <= 0.0:
             return Trajectory(
-                self.t.copy(), self.q, self.v * 0.0, self.ee, self.joint_names,
-                self.base_type, self.robot_name,
+                self.t.copy(),
+                self.q,
+                self.v * 0.0,
+                self.ee,
+                self.joint_names,
+                self.base_type,
+                self.robot_name,
             )
         scale = t_f / self.duration
         return Trajectory(

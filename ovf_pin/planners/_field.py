@@ -202,16 +202,22 @@ class FieldPlanner(Planner):
                 or np.max(np.abs(v_next)) > max_rate
             ):
                 status = Status.DIVERGED
-                message = (
-                    f"integration blew up at step {j + 1} (|v| > {max_rate:g} or not finite)"
-                )
+                message = f"integration blew up at step {j + 1} (|v| > {max_rate:g} or not finite)"
                 break
             q, v = q_next, v_next
             j += 1
         final = float(np.linalg.norm(ees[n_rec - 1] - target))
         return _Run(
-            status, message, n_rec - 1, ts[:n_rec].copy(), qs[:n_rec].copy(),
-            vs[:n_rec].copy(), ees[:n_rec].copy(), min_clear, final, extras,
+            status,
+            message,
+            n_rec - 1,
+            ts[:n_rec].copy(),
+            qs[:n_rec].copy(),
+            vs[:n_rec].copy(),
+            ees[:n_rec].copy(),
+            min_clear,
+            final,
+            extras,
         )
 
     def _result(
@@ -229,8 +235,15 @@ class FieldPlanner(Planner):
             more["attempts"] = [a.to_dict() for a in attempts]
             more["total_steps"] = int(sum(a.steps for a in attempts))
         return PlanResult(
-            run.status, self.name, target, traj, 0.0, run.steps, run.min_clearance,
-            run.message, more,
+            run.status,
+            self.name,
+            target,
+            traj,
+            0.0,
+            run.steps,
+            run.min_clearance,
+            run.message,
+            more,
         )
 
 

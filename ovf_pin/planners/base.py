@@ -256,9 +256,7 @@ class Planner(ABC):
     name: ClassVar[str]
     Options: ClassVar[type[PlannerOptions]]
 
-    def __init__(
-        self, scenario: Scenario, options: PlannerOptions | None = None, **overrides: Any
-    ):
+    def __init__(self, scenario: Scenario, options: PlannerOptions | None = None, **overrides: Any):
         if not isinstance(scenario, Scenario):
             raise PlanningInputError(f"expected a Scenario, got {type(scenario).__name__}")
         self.scenario = scenario
@@ -266,8 +264,7 @@ class Planner(ABC):
             options = self.Options.from_mapping(scenario.options_for(self.name), **overrides)
         elif not isinstance(options, self.Options):
             raise PlanningInputError(
-                f"{type(self).__name__} takes {self.Options.__name__}, "
-                f"got {type(options).__name__}"
+                f"{type(self).__name__} takes {self.Options.__name__}, got {type(options).__name__}"
             )
         elif overrides:
             options = options.replace(**overrides)
@@ -303,8 +300,14 @@ class Planner(ABC):
         if pre is not None:
             status, message = pre
             return PlanResult(
-                status, self.name, p_t, None, time.perf_counter() - start, 0,
-                self.scenario.checker.min_clearance(self.scenario.initial.q), message,
+                status,
+                self.name,
+                p_t,
+                None,
+                time.perf_counter() - start,
+                0,
+                self.scenario.checker.min_clearance(self.scenario.initial.q),
+                message,
             )
         result = self._plan(p_t)
         return dataclasses.replace(result, planning_time_s=time.perf_counter() - start)

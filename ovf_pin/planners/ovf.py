@@ -114,9 +114,7 @@ def gamma_set(z: int, m: int) -> tuple[int, ...]:
     """
     if not 1 <= z <= 2**m:
         raise PlanningInputError(f"γ set index z={z} not in 1..{2**m}")
-    return tuple(
-        -1 if ((z + 2 ** (i - 1) - 1) // 2 ** (i - 1)) % 2 else 1 for i in range(1, m + 1)
-    )
+    return tuple(-1 if ((z + 2 ** (i - 1) - 1) // 2 ** (i - 1)) % 2 else 1 for i in range(1, m + 1))
 
 
 def gamma_sets(m: int) -> list[tuple[int, ...]]:
@@ -160,7 +158,9 @@ def attractive_force(
     Args:
         error: P_T - P_ee (dim,) [m].
         blocked_near: Whether some obstacle is within d_a of the arm and meets P_ee -> P_T.
-        g_A1, g_A2, g_A3: The gains.
+        g_A1: Gain.
+        g_A2: Exponent rate [1/m].
+        g_A3: Offset.
 
     Returns:
         Zero if ``blocked_near``, else g_A1 (e^(-g_A2 |e|) + g_A3) e / |e|.
@@ -181,7 +181,9 @@ def repulsive_direction(
         zeta: ζ̂_i, its perpendicular for this γ_i.
         d: Distance d_i from the arm to the obstacle [m].
         blocks: Whether the obstacle meets the segment P_ee -> P_T.
-        g_h, g_w, d_v: The coefficients of eq. (30).
+        g_h: Weight of ζ̂.
+        g_w: Steepness of the arctangent switch [1/m].
+        d_v: Distance where the switch changes sign [m].
     """
     weight = -math.atan(g_w * (d - d_v)) / (0.5 * math.pi) if blocks else 1.0
     vec = weight * eta + g_h * zeta

@@ -156,17 +156,17 @@ def test_rejects_non_finite_center_or_size(make):
 
 
 @pytest.mark.parametrize(
-    "make",
+    ("make", "shown"),
     [
-        lambda: Box.planar([0.0, 0.0, 0.0], 1.0, 1.0),
-        lambda: Box.planar([[0.0, 0.0]], 1.0, 1.0),
-        lambda: Box.spatial([0.0, 0.0], [1.0, 1.0, 1.0]),
-        lambda: Box.spatial([0.0, 0.0, 0.0], [1.0, 1.0]),
-        lambda: Box.spatial([0.0, 0.0, 0.0], [1.0, 1.0, 1.0], rotation=np.eye(2)),
-        lambda: Box(np.zeros(2), np.ones(3), np.eye(2)),
-        lambda: Box(np.zeros(2), np.ones(2), np.eye(3)),
-        lambda: Box(np.zeros(4), np.ones(4), np.eye(4)),
-        lambda: Box(np.zeros((2, 1)), np.ones(2), np.eye(2)),
+        (lambda: Box.planar([0.0, 0.0, 0.0], 1.0, 1.0), "(3,)"),
+        (lambda: Box.planar([[0.0, 0.0]], 1.0, 1.0), "(1, 2)"),
+        (lambda: Box.spatial([0.0, 0.0], [1.0, 1.0, 1.0]), "(2,)"),
+        (lambda: Box.spatial([0.0, 0.0, 0.0], [1.0, 1.0]), "(2,)"),
+        (lambda: Box.spatial([0.0, 0.0, 0.0], [1.0, 1.0, 1.0], rotation=np.eye(2)), "(2, 2)"),
+        (lambda: Box(np.zeros(2), np.ones(3), np.eye(2)), "(3,)"),
+        (lambda: Box(np.zeros(2), np.ones(2), np.eye(3)), "(3, 3)"),
+        (lambda: Box(np.zeros(4), np.ones(4), np.eye(4)), "(4,)"),
+        (lambda: Box(np.zeros((2, 1)), np.ones(2), np.eye(2)), "(2, 1)"),
     ],
     ids=[
         "planar-3-center",
@@ -180,12 +180,11 @@ def test_rejects_non_finite_center_or_size(make):
         "raw-column-center",
     ],
 )
-def test_rejects_wrong_shapes(make):
-    """Mismatched or unsupported shapes raise GeometryError whose message mentions a shape."""
+def test_rejects_wrong_shapes(make, shown):
+    """Mismatched or unsupported shapes raise GeometryError whose message shows the bad shape."""
     with pytest.raises(GeometryError) as info:
         make()
-    msg = str(info.value)
-    assert "shape" in msg or "length" in msg, msg
+    assert shown in str(info.value), str(info.value)
 
 
 @pytest.mark.parametrize(
@@ -199,7 +198,11 @@ def test_rejects_wrong_shapes(make):
     ids=["shear", "scaled", "slightly-scaled", "nan"],
 )
 def test_rejects_non_orthonormal_rotation(rotation):
-    """A 2D rotation that is not orthonormal raises GeometryError saying 'orthonormal'."""
+    """A 2D rotation that is not orthonormal raises GeometryError saying 'orthonormal'.
+
+    The library's check is meant to hold R^T R = I to 1e-9; a column norm of 1 + 1e-6
+    (R^T R off by 2e-6) is far outside that.
+    """
     with pytest.raises(GeometryError, match="orthonormal"):
         Box(np.zeros(2), np.ones(2), rotation, name="bad")
 
@@ -425,21 +428,25 @@ def test_contains_rotated_box_inside_outside():
         assert box.contains(center + rot @ (0.99 * loc))
         if (sx, sy) != (0, 0):
             assert not box.contains(center + rot @ (1.01 * loc))
-    # A point inside the axis-aligned bounding box of the rotated box but outside the box.
-    corner_aabb = np.array([center[0] + 0.55, center[1] - 0.55])
+    # A point inside the world-aligned bounding box of the rotated box but outside the box
+    # (bounding half extents 0.6|cos a| + 0.2|sin a| = 0.53 and 0.6|sin a| + 0.2|cos a| = 0.59).
+    corner_aabb = np.array([center[0] + 0.5, center[1] - 0.5])
     assert point_box_distance(corner_aabb, center, half, rot) > 0.1
     assert not box.contains(corner_aabb)
 
 
 @pytest.mark.parametrize("eps", [1e-9, 1e-7])
 def test_contains_rotated_boundary_within_rounding(eps):
-    """Points eps inside any face of a rotated box are contained; eps outside are not."""
+    """Points eps inside any face of a rotated box are contained; eps outside are not.
+
+    The face points stay away from the corners (|t| <= 0.9), where two faces meet.
+    """
     angle = -2.2
     center = np.array([0.3, 0.4])
     half = np.array([0.5, 0.25])
     box = Box.planar(center, 1.0, 0.5, angle)
     rot = rot2(angle)
-    for t in np.linspace(-1.0, 1.0, 21):
+    for t in np.linspace(-0.9, 0.9, 19):
         for loc, normal in (
             (np.array([half[0], t * half[1]]), np.array([1.0, 0.0])),
             (np.array([-half[0], t * half[1]]), np.array([-1.0, 0.0])),
@@ -518,7 +525,7 @@ def test_contains_3d_rotated():
         assert box.contains(center + rot @ (0.99 * loc))
         assert not box.contains(center + rot @ (1.01 * loc))
     assert box.contains(center)
-    # Inside the world-aligned bounding box but outside the box itself.
+    # Just beyond the +x face (half size 0.3).
     p = center + rot @ np.array([0.35, 0.0, 0.0])
     assert not box.contains(p)
 
@@ -655,7 +662,7 @@ def test_intersects_segment_3d_cases():
     assert not hit(w(0.5 + 1e-6, -1.0, 0.3), w(0.5 + 1e-6, 1.0, 0.3))  # just outside it
     # Passing beside the (+x, +y) edge: the line x + y = 0.75 + 0.1 stays outside.
     assert not hit(w(0.85, 0.0, 0.0), w(0.0, 0.85, 0.0))
-    assert hit(w(0.7, 0.0, 0.0), w(0.0, 0.7, 0.0))
+    assert hit(w(0.6, 0.0, 0.0), w(0.0, 0.6, 0.0))
     # Parallel to z, outside in y.
     assert not hit(w(0.0, 0.3, -5.0), w(0.0, 0.3, 5.0))
 

@@ -19,6 +19,9 @@ from ovf_pin.errors import (
 from ovf_pin.geometry import CollisionChecker, Proximity
 from ovf_pin.model import BaseType, FreeFloatingRobot, Kinematics, LinkPoint, Momentum, State
 from ovf_pin.obstacles import Box
+from ovf_pin.planners import PlanResult, Status, available_planners, make_planner
+from ovf_pin.scenario import Scenario, TargetGrid, load_scenario
+from ovf_pin.trajectory import Trajectory
 
 __version__ = "0.1.0"
 
@@ -35,11 +38,19 @@ __all__ = [
     "ModelError",
     "Momentum",
     "OvfPinError",
+    "PlanResult",
     "PlanningInputError",
     "Proximity",
+    "Scenario",
     "ScenarioError",
     "State",
+    "Status",
+    "TargetGrid",
+    "Trajectory",
     "TrajectoryError",
     "UnknownPlannerError",
     "__version__",
+    "available_planners",
+    "load_scenario",
+    "make_planner",
 ]

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from ovf_pin.errors import PlanningInputError
+from ovf_pin.geometry import Proximity
 from ovf_pin.planners._field import (
     Field,
     FieldOptions,
@@ -42,6 +43,7 @@ from ovf_pin.planners.base import Attempt, PlanResult, Status
 __all__ = [
     "OVFOptions",
     "OVFPlanner",
+    "attraction_blocked",
     "attractive_force",
     "firas",
     "firas_gradient",
@@ -150,6 +152,19 @@ def perpendicular(eta: np.ndarray, gamma: int) -> np.ndarray:
     return np.array([eta[1], -eta[0]])
 
 
+def attraction_blocked(
+    proximities: Sequence[Proximity], blocks: Sequence[bool], d_a: float
+) -> bool:
+    """The switch of eq. (24): whether F_A is zero.
+
+    True exactly when some obstacle is both within d_a of the arm (d_i <= d_a) and meets the
+    segment P_ee -> P_T. The paper's two cases do not cover every situation; in all others F_A
+    takes the first case's value (the reading "F_A only when every obstacle is far and none
+    blocks" fails case 1 and halves the effectiveness).
+    """
+    return any(b and p.distance <= d_a for b, p in zip(blocks, proximities, strict=True))
+
+
 def attractive_force(
     error: np.ndarray, blocked_near: bool, g_A1: float, g_A2: float, g_A3: float
 ) -> np.ndarray:
@@ -228,9 +243,7 @@ class OVFPlanner(FieldPlanner):
 
         def rates(ctx: StepContext) -> np.ndarray:
             out = np.zeros(n)
-            blocked_near = any(
-                b and p.distance <= d_a for b, p in zip(ctx.blocks, ctx.proximities, strict=True)
-            )
+            blocked_near = attraction_blocked(ctx.proximities, ctx.blocks, d_a)
             f_a = attractive_force(ctx.error, blocked_near, o.g_A1, o.g_A2, o.g_A3)
             if not blocked_near:
                 out += pinv_small(ctx.kin.generalized_jacobian(None)) @ (g_v * f_a)

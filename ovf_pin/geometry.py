@@ -24,8 +24,9 @@ from ovf_pin.obstacles import Box
 
 __all__ = ["PLANAR_DEPTH", "CollisionChecker", "Proximity"]
 
-#: Extent [m] along z of the prism that stands for a planar rectangle in Coal.
-PLANAR_DEPTH = 1.0
+#: Extent [m] along z of the prism that stands for a planar rectangle in Coal. Penetration
+#: depths (negative signed distances) are exact in the plane while shallower than half of it.
+PLANAR_DEPTH = 100.0
 
 
 @dataclass(frozen=True)
@@ -218,7 +219,7 @@ class CollisionChecker:
         a = self._point(p0, "segment start")
         b = self._point(p1, "segment end")
         boxes = self.enlarged if enlarged else self.obstacles
-        return [box.intersects_segment(a, b) for box in boxes]
+        return [box._intersects_segment(a, b) for box in boxes]
 
     def obstacle_containing(self, point: np.ndarray, *, enlarged: bool = True) -> int | None:
         """Index of the first obstacle that contains a world point, or ``None``."""

@@ -29,7 +29,7 @@ def rotation_2d(angle: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Box:
     """A box obstacle in the world frame.
 
@@ -64,7 +64,9 @@ class Box:
             raise GeometryError(
                 f"box {self.name!r}: side lengths must be positive, got {size.tolist()} [m]"
             )
-        if not np.all(np.isfinite(rot)) or not np.allclose(rot.T @ rot, np.eye(dim), atol=1e-9):
+        if not np.all(np.isfinite(rot)) or not np.allclose(
+            rot.T @ rot, np.eye(dim), rtol=0.0, atol=1e-9
+        ):
             raise GeometryError(f"box {self.name!r}: rotation must be an orthonormal matrix")
         if np.linalg.det(rot) < 0.0:
             raise GeometryError(f"box {self.name!r}: rotation must be proper (det = +1)")
@@ -74,6 +76,21 @@ class Box:
         object.__setattr__(self, "size", size)
         object.__setattr__(self, "rotation", rot)
         object.__setattr__(self, "_half", 0.5 * size)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Box):
+            return NotImplemented
+        return (
+            self.name == other.name
+            and np.array_equal(self.center, other.center)
+            and np.array_equal(self.size, other.size)
+            and np.array_equal(self.rotation, other.rotation)
+        )
+
+    def __hash__(self) -> int:
+        return hash(
+            (self.name, self.center.tobytes(), self.size.tobytes(), self.rotation.tobytes())
+        )
 
     @classmethod
     def planar(
@@ -155,7 +172,16 @@ class Box:
         """Whether the closed segment p0 -> p1 (world, (dim,) each) meets the closed box.
 
         Exact slab test in the box frame (Liang-Barsky clipping).
+
+        Raises:
+            GeometryError: If an end point has the wrong shape or is not finite.
         """
+        a = as_vector(p0, self.dim, "segment start", error=GeometryError)
+        b = as_vector(p1, self.dim, "segment end", error=GeometryError)
+        return self._intersects_segment(a, b)
+
+    def _intersects_segment(self, p0: np.ndarray, p1: np.ndarray) -> bool:
+        """:meth:`intersects_segment` without input checks (finite (dim,) arrays only)."""
         a = self.rotation.T @ (p0 - self.center)
         b = self.rotation.T @ (p1 - self.center)
         d = b - a

@@ -278,8 +278,15 @@ def test_angle_round_trip(angle):
     assert Box.planar([0.0, 0.0], 1.0, 2.0, angle).angle == pytest.approx(angle, abs=1e-12)
 
 
-@pytest.mark.parametrize(("angle", "wrapped"), [(4.0, 4.0 - 2 * math.pi), (-4.0, 2 * math.pi - 4.0),
-                                                (2 * math.pi + 0.5, 0.5), (7 * math.pi / 2, -math.pi / 2)])
+@pytest.mark.parametrize(
+    ("angle", "wrapped"),
+    [
+        (4.0, 4.0 - 2 * math.pi),
+        (-4.0, 2 * math.pi - 4.0),
+        (2 * math.pi + 0.5, 0.5),
+        (7 * math.pi / 2, -math.pi / 2),
+    ],
+)
 def test_angle_is_wrapped(angle, wrapped):
     """An angle outside (-pi, pi] comes back as the same direction wrapped into that range."""
     got = Box.planar([0.0, 0.0], 1.0, 2.0, angle).angle
@@ -465,8 +472,16 @@ def test_contains_exact_boundary_is_closed():
     world x, so the box is [0, 2] x [0, 4].
     """
     box = Box(np.array([1.0, 2.0]), np.array([4.0, 2.0]), np.array([[0.0, -1.0], [1.0, 0.0]]))
-    for p in ([0.0, 0.0], [2.0, 4.0], [0.0, 4.0], [2.0, 0.0], [0.0, 2.5], [1.25, 4.0],
-              [2.0, 1.0], [0.5, 0.0]):
+    for p in (
+        [0.0, 0.0],
+        [2.0, 4.0],
+        [0.0, 4.0],
+        [2.0, 0.0],
+        [0.0, 2.5],
+        [1.25, 4.0],
+        [2.0, 1.0],
+        [0.5, 0.0],
+    ):
         assert box.contains(np.array(p)), p
     for p in ([-0.0625, 2.0], [2.0625, 1.0], [1.0, 4.0625], [1.0, -0.0625], [3.0, 1.0]):
         assert not box.contains(np.array(p)), p

@@ -10,12 +10,14 @@ from collections.abc import Mapping
 from typing import Any
 
 from ovf_pin.errors import UnknownPlannerError
+from ovf_pin.planners.apf import APFOptions, APFPlanner
 from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.planners.ovf import OVFOptions, OVFPlanner
 
 #: Planner classes by registry name.
 REGISTRY: dict[str, type[Planner]] = {
     OVFPlanner.name: OVFPlanner,
+    APFPlanner.name: APFPlanner,
 }
 
 
@@ -46,6 +48,8 @@ def validate_options(name: str, options: Mapping[str, Any]) -> None:
 
 __all__ = [
     "REGISTRY",
+    "APFOptions",
+    "APFPlanner",
     "Attempt",
     "OVFOptions",
     "OVFPlanner",

@@ -187,7 +187,7 @@ class FieldPlanner(Planner):
                 status = Status.MAX_STEPS
                 message = f"{k_step} steps without reaching the target ({dist:.4f} m away)"
                 break
-            blocks = [box.intersects_segment(ee, target) for box in boxes]
+            blocks = [box._intersects_segment(ee, target) for box in boxes]
             out = field(StepContext(j, kin, prox, blocks, ee, error, dist, v))
             if isinstance(out, tuple):
                 status, message = out[0], out[1]

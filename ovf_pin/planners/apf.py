@@ -1,0 +1,188 @@
+"""The artificial potential field (APF) baseline: Rybus (2022), Section 4.2, after ref. [25].
+
+The target's attraction is eq. (24) without the switch to zero. Each obstacle repels the arm's
+closest point P_r with a potential built on a superquadric that envelops the enlarged rectangle
+(Volpe and Khosla, refs. [42], [45]):
+
+    K(p) = ((|x| / A)^(2n) + (|y| / B)^(2n))^(1/(2n)) - 1,
+
+with (x, y) the point in the obstacle frame, A = a 2^(1/(2n)), B = b 2^(1/(2n)) and (a, b) the
+enlarged half sizes, so that the superellipse K = 0 passes through the rectangle's corners and
+contains it. K is 0 on the envelope and grows outwards; the potential is
+
+    U(K) = e^(-α K) / K - e^(-α K_0) / K_0   for 0 < K < K_0,   0 beyond,
+
+and the force on P_r is g_R U(K) n̂ (its magnitude is the potential value, as OVF's eq. (31)
+uses U). Its direction n̂ is not the local gradient but halfway between the unit vectors
+P_D -> P_G (P_G the geometric centre of that link) and P_D -> P_r, which ref. [25] shows lowers
+the risk of local minima. Joint rates follow eq. (32), torques eq. (33), as for OVF.
+
+Defaults: 2n = 8 (the envelope lies at most 9 % of a half size outside the rectangle, at the
+middle of each face), α = 1, range K_0 = 1 (one envelope size), g_R = 0.1.
+
+APF stops at local minima. A stall is declared when the end effector's distance to the target
+improved by less than ``stall_progress`` over the last ``stall_window`` steps; the result is
+``local_minimum`` and ``extras["stall_point"]`` is the end-effector position there.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ovf_pin.errors import PlanningInputError
+from ovf_pin.planners._field import (
+    Field,
+    FieldOptions,
+    FieldPlanner,
+    StepContext,
+    check_planar,
+    pinv_small,
+)
+from ovf_pin.planners.base import PlanResult, Status
+from ovf_pin.planners.ovf import attractive_force
+
+__all__ = [
+    "K_MIN",
+    "APFOptions",
+    "APFPlanner",
+    "repulsion_direction",
+    "superquadric_k",
+    "superquadric_potential",
+]
+
+
+@dataclass(frozen=True)
+class APFOptions(FieldOptions):
+    """APF parameters. Attraction and integration as OVF (Section 4.3 values).
+
+    Attributes:
+        g_A1: Attractive gain of eq. (24).
+        g_A2: Attractive exponent rate of eq. (24) [1/m].
+        g_A3: Attractive offset of eq. (24).
+        g_R: Repulsive gain.
+        sq_exponent: Superquadric exponent 2n (even; 2 is an ellipse, large is a rectangle).
+        sq_alpha: Decay rate α of the potential with K.
+        sq_range: Range K_0 of the potential (dimensionless, in envelope sizes).
+        stall_window: Steps over which progress is measured for the stall test.
+        stall_progress: Smallest decrease of |P_T - P_ee| over the window that is not a
+            stall [m].
+    """
+
+    g_A1: float = 10.0
+    g_A2: float = 70.0
+    g_A3: float = 1.0
+    g_R: float = 0.1
+    sq_exponent: float = 8.0
+    sq_alpha: float = 1.0
+    sq_range: float = 1.0
+    stall_window: int = 200
+    stall_progress: float = 1.0e-4
+
+    def validate(self) -> None:
+        """Positive gains, exponent at least 2, a window of at least one step."""
+        super().validate()
+        self._positive("sq_range", "stall_window")
+        self._nonnegative("g_R", "sq_alpha", "stall_progress")
+        if self.sq_exponent < 2.0:
+            raise PlanningInputError(
+                f"option sq_exponent must be >= 2 (2 is an ellipse), got {self.sq_exponent}"
+            )
+
+
+def superquadric_k(p_local: np.ndarray, half: np.ndarray, exponent: float) -> float:
+    """Superquadric pseudo-distance K of a point in the obstacle frame (0 on the envelope).
+
+    Args:
+        p_local: The point (2,) in the obstacle frame [m].
+        half: Half sizes (a, b) of the (enlarged) rectangle [m].
+        exponent: 2n.
+    """
+    scale = 2.0 ** (1.0 / exponent)
+    x = abs(p_local[0]) / (half[0] * scale)
+    y = abs(p_local[1]) / (half[1] * scale)
+    big = max(x, y)
+    if big == 0.0:
+        return -1.0
+    # Factor out the larger term to keep the power finite for large exponents.
+    return big * ((x / big) ** exponent + (y / big) ** exponent) ** (1.0 / exponent) - 1.0
+
+
+#: Smallest K used in the potential: inside the envelope (K <= 0, possible near the middle of
+#: a face, outside the rectangle) the potential keeps its value at this K instead of vanishing.
+K_MIN = 1.0e-3
+
+
+def superquadric_potential(k: float, alpha: float, k_0: float) -> float:
+    """U(K) = e^(-α K)/K - e^(-α K_0)/K_0 for K < K_0 (K clamped below at K_MIN), else 0."""
+    if k >= k_0:
+        return 0.0
+    k = max(k, K_MIN)
+    return math.exp(-alpha * k) / k - math.exp(-alpha * k_0) / k_0
+
+
+def repulsion_direction(p_r: np.ndarray, p_d: np.ndarray, p_g: np.ndarray) -> np.ndarray:
+    """Unit vector halfway between P_D -> P_G and P_D -> P_r (ref. [25])."""
+
+    def unit(x: np.ndarray) -> np.ndarray:
+        n = math.sqrt(float(x @ x))
+        return x / n if n > 0.0 else x
+
+    mid = unit(p_g - p_d) + unit(p_r - p_d)
+    return unit(mid)
+
+
+class APFPlanner(FieldPlanner):
+    """Artificial potential field planner with superquadric obstacle potentials (planar)."""
+
+    name = "apf"
+    Options = APFOptions
+
+    def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
+        super().__init__(scenario, options, **overrides)
+        check_planar(self, "the APF superquadric field")
+
+    def _field(self) -> Field:
+        """The APF joint-rate law with stall detection."""
+        o = self.options
+        sc = self.scenario
+        boxes = sc.checker.enlarged
+        window = int(o.stall_window)
+        history: list[float] = []
+
+        def rates(ctx: StepContext) -> np.ndarray | tuple[Status, str, dict]:
+            history.append(ctx.distance)
+            if len(history) > window and history[-1 - window] - ctx.distance < o.stall_progress:
+                return (
+                    Status.LOCAL_MINIMUM,
+                    f"stalled {ctx.distance:.4f} m from the target at step {ctx.j} "
+                    f"(progress < {o.stall_progress:g} m over {window} steps)",
+                    {"stall_point": [float(x) for x in ctx.ee]},
+                )
+            f_a = attractive_force(ctx.error, False, o.g_A1, o.g_A2, o.g_A3)
+            out = pinv_small(ctx.kin.generalized_jacobian(None)) @ (o.g_v * f_a)
+            for p in ctx.proximities:
+                box = boxes[p.obstacle]
+                k_val = superquadric_k(box.to_local(p.arm_point), box.half_size, o.sq_exponent)
+                u_val = superquadric_potential(k_val, o.sq_alpha, o.sq_range)
+                if u_val == 0.0:
+                    continue
+                link = p.where.link
+                pts = ctx.kin.points
+                p_g = 0.5 * (pts[link] + pts[link + 1])
+                f_r = (o.g_R * u_val * o.g_v) * repulsion_direction(
+                    p.arm_point, p.obstacle_point, p_g
+                )
+                k = link + 1
+                jac = ctx.kin.generalized_jacobian(p.where)[:, :k]
+                out[:k] += pinv_small(jac) @ f_r
+            return out
+
+        return rates
+
+    def _plan(self, target: np.ndarray) -> PlanResult:
+        run = self._run(target, self._field())
+        return self._result(target, run, extras={"gamma": None})

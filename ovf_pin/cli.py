@@ -98,9 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=Path,
         help="write the trajectory retimed to t_f (.csv or .npz by suffix)",
     )
-    plan.add_argument(
-        "--tf", type=float, help="time of motion t_f [s] of the written trajectory"
-    )
+    plan.add_argument("--tf", type=float, help="time of motion t_f [s] of the written trajectory")
     return parser
 
 

@@ -18,11 +18,14 @@ P_D -> P_G (P_G the geometric centre of that link) and P_D -> P_r, which ref. [2
 the risk of local minima. Joint rates follow eq. (32), torques eq. (33), as for OVF.
 
 Defaults: 2n = 8 (the envelope lies at most 9 % of a half size outside the rectangle, at the
-middle of each face), α = 1, range K_0 = 1 (one envelope size), g_R = 0.1.
+middle of each face), α = 0.5, range K_0 = 1 (one envelope size), g_R = 1.6. Weaker or
+shorter-ranged repulsion lets the arm, which tracks the commanded rates with a lag of
+I_eff / g_u ~ 10-30 ms at up to ~5 m/s, run into the safe zone of Γ1 in case 1 (g_R <= 0.4
+collides); g_R = 0.8-1.2 makes it bounce off into a joint limit.
 
-APF stops at local minima. A stall is declared when the end effector's distance to the target
-improved by less than ``stall_progress`` over the last ``stall_window`` steps; the result is
-``local_minimum`` and ``extras["stall_point"]`` is the end-effector position there.
+APF stops at local minima. A stall is declared when, over the last ``stall_window`` steps,
+the end effector moved less than ``stall_progress`` and got no closer to the target than that;
+the result is ``local_minimum`` and ``extras["stall_point"]`` is the end-effector position.
 """
 
 from __future__ import annotations
@@ -67,17 +70,17 @@ class APFOptions(FieldOptions):
         sq_exponent: Superquadric exponent 2n (even; 2 is an ellipse, large is a rectangle).
         sq_alpha: Decay rate α of the potential with K.
         sq_range: Range K_0 of the potential (dimensionless, in envelope sizes).
-        stall_window: Steps over which progress is measured for the stall test.
-        stall_progress: Smallest decrease of |P_T - P_ee| over the window that is not a
-            stall [m].
+        stall_window: Steps over which the stall test looks back.
+        stall_progress: The end effector is stalled if, over the window, it moved less than
+            this and its distance to the target fell by less than this [m].
     """
 
     g_A1: float = 10.0
     g_A2: float = 70.0
     g_A3: float = 1.0
-    g_R: float = 0.1
+    g_R: float = 1.6
     sq_exponent: float = 8.0
-    sq_alpha: float = 1.0
+    sq_alpha: float = 0.5
     sq_range: float = 1.0
     stall_window: int = 200
     stall_progress: float = 1.0e-4
@@ -151,11 +154,17 @@ class APFPlanner(FieldPlanner):
         sc = self.scenario
         boxes = sc.checker.enlarged
         window = int(o.stall_window)
-        history: list[float] = []
+        distances: list[float] = []
+        positions: list[np.ndarray] = []
 
         def rates(ctx: StepContext) -> np.ndarray | tuple[Status, str, dict]:
-            history.append(ctx.distance)
-            if len(history) > window and history[-1 - window] - ctx.distance < o.stall_progress:
+            distances.append(ctx.distance)
+            positions.append(ctx.ee.copy())
+            if (
+                len(distances) > window
+                and distances[-1 - window] - ctx.distance < o.stall_progress
+                and float(np.linalg.norm(positions[-1 - window] - ctx.ee)) < o.stall_progress
+            ):
                 return (
                     Status.LOCAL_MINIMUM,
                     f"stalled {ctx.distance:.4f} m from the target at step {ctx.j} "

@@ -126,7 +126,19 @@ def _human_summary(result: PlanResult, scenario_name: str) -> str:
     return "\n".join(lines)
 
 
+def _check_out(path: Path | None, suffixes: tuple[str, ...]) -> None:
+    """Fail before planning if the output file cannot be written."""
+    if path is None:
+        return
+    if path.suffix.lower() not in suffixes:
+        raise OvfPinError(f"--out {path}: use a file name ending in {' or '.join(suffixes)}")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise OvfPinError(f"--out {path}: directory {parent} does not exist")
+
+
 def _cmd_plan(args: argparse.Namespace) -> int:
+    _check_out(args.out, (".csv", ".npz"))
     scenario = load_scenario(args.scenario)
     overrides = dict(_parse_override(t) for t in args.overrides)
     if args.tf is not None:
@@ -160,6 +172,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "plan":
             return _cmd_plan(args)
     except OvfPinError as exc:
+        print(f"ovf-pin: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # e.g. an output file that cannot be written
         print(f"ovf-pin: error: {exc}", file=sys.stderr)
         return 2
     parser.error(f"unknown command {args.command}")  # pragma: no cover

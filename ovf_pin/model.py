@@ -127,7 +127,7 @@ class Kinematics:
     def __init__(self, robot: FreeFloatingRobot, q: np.ndarray):
         model, data = robot.model, robot._data
         self._robot = robot
-        self.q = q
+        self.q = np.array(q, dtype=float)
         pin.computeJointJacobians(model, data, q)  # also does forward kinematics
         self._jac = data.J.copy()  # (6, nv) spatial columns, world frame, at the world origin
         d = robot.dim
@@ -155,6 +155,7 @@ class Kinematics:
 
     def point(self, where: LinkPoint) -> np.ndarray:
         """World position (dim,) of a point on a link [m]."""
+        self._robot._check_link(where.link)
         k = where.link
         return self.points[k] + where.s * (self.points[k + 1] - self.points[k])
 
@@ -315,24 +316,35 @@ class FreeFloatingRobot:
         return fid
 
     def _check_planar(self) -> None:
+        """Every joint must move the arm within the XY plane (z = 0).
+
+        Checked on the world Jacobian at a few configurations: each joint's spatial column
+        [v_O; ω] must have ω along z and v_O in the plane, and every joint origin and the end
+        effector must lie at z = 0.
+        """
         rng = np.random.default_rng(0)
         data = self.model.createData()
         for _ in range(5):
             q = self.configuration(
                 rng.uniform(-1, 1, 3), rng.uniform(-1.5, 1.5, self.n_joints), check=False
             )
-            pin.forwardKinematics(self.model, data, q)
-            for jid in self._joint_ids:
-                placement = data.oMi[jid]
-                p = placement.translation
-                axis_z = placement.rotation[:, 2]
-                if abs(p[2]) > 1e-9 or abs(abs(axis_z[2]) - 1.0) > 1e-9:
+            pin.computeJointJacobians(self.model, data, q)
+            for k, jid in enumerate(self._joint_ids):
+                col = data.J[:, self.nb + k]
+                p = data.oMi[jid].translation
+                if max(abs(col[2]), abs(col[3]), abs(col[4]), abs(p[2])) > 1e-9:
                     raise ModelError(
                         f"{self.urdf_path}: joint '{self.model.names[jid]}' leaves the XY "
                         "plane; a planar base needs revolute joints about z and prismatic "
                         "joints in the plane, with joint origins at z = 0. Use "
                         "base='free_flyer' for a spatial arm."
                     )
+            ee = data.oMi[self._ee_joint].act(self._ee_local)
+            if abs(ee[2]) > 1e-9:
+                raise ModelError(
+                    f"{self.urdf_path}: end-effector frame '{self.ee_frame}' is not in the XY "
+                    "plane (z != 0); a planar base needs the whole arm at z = 0"
+                )
 
     # ------------------------------------------------------------------ states
     @property
@@ -380,6 +392,7 @@ class FreeFloatingRobot:
 
     def check_joint_limits(self, joints: np.ndarray) -> None:
         """Raise :class:`ConfigurationError` naming each joint outside its limits."""
+        joints = as_vector(joints, self.n_joints, "joint positions")
         bad = [
             f"{name}={x:.6g} not in [{lo:.6g}, {hi:.6g}]"
             for name, x, lo, hi in zip(
@@ -392,6 +405,7 @@ class FreeFloatingRobot:
 
     def within_limits(self, joints: np.ndarray) -> bool:
         """Whether every joint position is inside its limits (inclusive)."""
+        joints = as_vector(joints, self.n_joints, "joint positions")
         return bool(np.all(joints >= self.lower_limits) and np.all(joints <= self.upper_limits))
 
     def split(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -534,6 +548,76 @@ class FreeFloatingRobot:
         if where is not None:
             self._check_link(where.link)
         return self.kinematics(q).generalized_jacobian(where)
+
+    def reaction(self, joints: np.ndarray) -> np.ndarray:
+        """Zero-momentum base map G (nb, n) = -M_bb^-1 M_bm at joint positions ``joints``.
+
+        In the base-frame convention M does not depend on the base pose, so G depends on the
+        joints alone.
+        """
+        q = self._scratch_q
+        q[self.nbq :] = joints
+        M = pin.crba(self.model, self._data, q)
+        nb = self.nb
+        m_bb = np.triu(M[:nb, :nb])
+        m_bb = m_bb + np.triu(m_bb, 1).T
+        return -np.linalg.solve(m_bb, M[:nb, nb:])
+
+    @property
+    def _scratch_q(self) -> np.ndarray:
+        q = self.__dict__.get("_scratch")
+        if q is None:
+            q = pin.neutral(self.model)
+            self.__dict__["_scratch"] = q
+        return q
+
+    def _dexpinv(self, q: np.ndarray, omega: np.ndarray, vel_base: np.ndarray) -> np.ndarray:
+        """Jr(Omega)^-1 applied to a base velocity (nb,): the RKMK correction."""
+        jr = pin.dIntegrate(self.model, q, omega, _ARG1)
+        nb = self.nb
+        return np.linalg.solve(jr[:nb, :nb], vel_base)
+
+    def propagate(
+        self,
+        q: np.ndarray,
+        joints_to: np.ndarray,
+        reaction_from: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Move the joints along the straight segment to ``joints_to`` at zero momentum.
+
+        The base follows the zero-momentum relation v_b = G(θ) θ̇ (eq. 15); its pose depends on
+        the joint path, not on its timing. One RKMK4 step over the segment (parameter s in
+        [0, 1], θ̇ = Δθ): split long segments for accuracy (the error is O(|Δθ|^5)).
+
+        Args:
+            q: Start configuration (nq,).
+            joints_to: Joint positions (n,) at the end of the segment.
+            reaction_from: G at the start joints if already known (saves one CRBA).
+
+        Returns:
+            (q at the end (nq,), G at the end joints (nb, n)).
+        """
+        nb, nbq = self.nb, self.nbq
+        theta_a = q[nbq:]
+        delta = joints_to - theta_a
+        g_a = self.reaction(theta_a) if reaction_from is None else reaction_from
+        g_m = self.reaction(theta_a + 0.5 * delta)
+        g_b = self.reaction(joints_to)
+        k1 = g_a @ delta
+        xi_m = g_m @ delta
+        omega = np.zeros(self.nv)
+        omega[:nb] = 0.5 * k1
+        k2 = self._dexpinv(q, omega, xi_m)
+        omega[:nb] = 0.5 * k2
+        k3 = self._dexpinv(q, omega, xi_m)
+        omega[:nb] = k3
+        k4 = self._dexpinv(q, omega, g_b @ delta)
+        step = np.empty(self.nv)
+        step[:nb] = (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
+        step[nb:] = delta
+        q_b = pin.integrate(self.model, q, step)
+        q_b[nbq:] = joints_to  # exact joint end point, no round-off drift along a path
+        return q_b, g_b
 
     # ------------------------------------------------------------------ momentum
     def momentum(self, q: np.ndarray, v: np.ndarray) -> Momentum:

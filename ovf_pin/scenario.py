@@ -256,29 +256,32 @@ class _Reader:
     def check_keys(self, table: Mapping[str, Any], allowed: set[str], where: str) -> None:
         unknown = sorted(set(table) - allowed)
         if unknown:
-            key = f"{where}.{unknown[0]}" if where else unknown[0]
             raise self.fail(
-                key,
+                self.key(where, unknown[0]),
                 f"unknown key(s) {unknown}; allowed keys here: {sorted(allowed)}",
             )
+
+    @staticmethod
+    def key(where: str, key: str) -> str:
+        return f"{where}.{key}" if where else key
 
     def number(self, table: Mapping[str, Any], key: str, where: str) -> float:
         value = table[key]
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(f"{where}.{key}", f"must be a number, got {value!r}")
+            raise self.fail(self.key(where, key), f"must be a number, got {value!r}")
         if not np.isfinite(value):
-            raise self.fail(f"{where}.{key}", f"must be finite, got {value!r}")
+            raise self.fail(self.key(where, key), f"must be finite, got {value!r}")
         return float(value)
 
     def positive(self, table: Mapping[str, Any], key: str, where: str) -> float:
         value = self.number(table, key, where)
         if value <= 0.0:
-            raise self.fail(f"{where}.{key}", f"must be positive, got {value!r}")
+            raise self.fail(self.key(where, key), f"must be positive, got {value!r}")
         return value
 
     def vector(self, table: Mapping[str, Any], key: str, length: int, where: str) -> np.ndarray:
         value = table[key]
-        full = f"{where}.{key}" if where else key
+        full = self.key(where, key)
         if not isinstance(value, list) or not all(
             isinstance(x, (int, float)) and not isinstance(x, bool) for x in value
         ):
@@ -296,19 +299,19 @@ class _Reader:
         """A vector under ``key`` [rad] or ``key_deg`` [deg], converted to radians."""
         deg_key = f"{key}_deg"
         if key in table and deg_key in table:
-            raise self.fail(f"{where}.{key}", f"give either '{key}' or '{deg_key}', not both")
+            raise self.fail(self.key(where, key), f"give either '{key}' or '{deg_key}', not both")
         if key in table:
             return self.vector(table, key, length, where)
         if deg_key in table:
             return np.deg2rad(self.vector(table, deg_key, length, where))
         if required:
-            raise self.fail(f"{where}.{key}", f"missing '{key}' (radians) or '{deg_key}'")
+            raise self.fail(self.key(where, key), f"missing '{key}' (radians) or '{deg_key}'")
         return None
 
     def angle(self, table: Mapping[str, Any], key: str, where: str) -> float:
         deg_key = f"{key}_deg"
         if key in table and deg_key in table:
-            raise self.fail(f"{where}.{key}", f"give either '{key}' or '{deg_key}', not both")
+            raise self.fail(self.key(where, key), f"give either '{key}' or '{deg_key}', not both")
         if key in table:
             return self.number(table, key, where)
         if deg_key in table:
@@ -326,6 +329,10 @@ def _load_robot(reader: _Reader, doc: Mapping[str, Any]) -> FreeFloatingRobot:
         raise reader.fail("robot.urdf", f"URDF file not found: {urdf}")
     base = tab.get("base", "planar")
     ee_frame = tab.get("ee_frame", "end_effector")
+    if not isinstance(base, str):
+        raise reader.fail("robot.base", f"must be \"planar\" or \"free_flyer\", got {base!r}")
+    if not isinstance(ee_frame, str):
+        raise reader.fail("robot.ee_frame", f"must be a frame name (a string), got {ee_frame!r}")
     try:
         return FreeFloatingRobot(urdf, BaseType.parse(base), ee_frame=ee_frame)
     except OvfPinError as exc:

@@ -10,6 +10,7 @@ momentum the base motion depends on the joint path, not on its speed (eq. 15 is 
 from __future__ import annotations
 
 import csv
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -58,6 +59,8 @@ class Trajectory:
                 f"trajectory arrays disagree in length: t {t.shape}, q {q.shape}, "
                 f"v {v.shape}, ee {ee.shape}"
             )
+        if not np.all(np.isfinite(t)):
+            raise TrajectoryError("trajectory times must be finite")
         if n > 1 and np.any(np.diff(t) <= 0.0):
             raise TrajectoryError("trajectory times must increase strictly")
         nb_q = 4 if self.base_type == BaseType.PLANAR.value else 7
@@ -202,17 +205,18 @@ class Trajectory:
     def to_npz(self, path: str | Path) -> Path:
         """Write an NPZ file that :meth:`from_npz` reads back exactly."""
         path = Path(path)
-        np.savez(
-            path,
-            format_version=_FORMAT_VERSION,
-            t=self.t,
-            q=self.q,
-            v=self.v,
-            ee=self.ee,
-            joint_names=np.array(self.joint_names),
-            base_type=self.base_type,
-            robot_name=self.robot_name,
-        )
+        with path.open("wb") as fh:  # a file object: np.savez would append ".npz" to a name
+            np.savez(
+                fh,
+                format_version=_FORMAT_VERSION,
+                t=self.t,
+                q=self.q,
+                v=self.v,
+                ee=self.ee,
+                joint_names=np.array(self.joint_names),
+                base_type=self.base_type,
+                robot_name=self.robot_name,
+            )
         return path
 
     @classmethod
@@ -230,7 +234,7 @@ class Trajectory:
                     str(data["base_type"]),
                     str(data["robot_name"]),
                 )
-        except (OSError, KeyError, ValueError) as exc:
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
             raise TrajectoryError(f"{path}: not an ovf_pin trajectory file ({exc})") from None
 
     def write(self, path: str | Path) -> Path:

@@ -97,15 +97,16 @@ class OVFOptions(FieldOptions):
         self._positive("d_0", "g_P")
         self._nonnegative("d_a", "g_h", "g_w")
         if self.gamma is not None:
-            try:
-                gamma = tuple(int(g) for g in self.gamma)
-            except (TypeError, ValueError):
+            values = self.gamma if isinstance(self.gamma, (list, tuple)) else None
+            if values is None or any(
+                isinstance(g, bool) or not isinstance(g, (int, np.integer)) or g not in (-1, 1)
+                for g in values
+            ):
                 raise PlanningInputError(
-                    f"option gamma must be a sequence of +1/-1, got {self.gamma!r}"
-                ) from None
-            if any(g not in (-1, 1) for g in gamma):
-                raise PlanningInputError(f"option gamma must hold only +1 and -1, got {gamma}")
-            object.__setattr__(self, "gamma", gamma)
+                    f"option gamma must be a list of +1 and -1 (one per obstacle), "
+                    f"got {self.gamma!r}"
+                )
+            object.__setattr__(self, "gamma", tuple(int(g) for g in values))
 
 
 # ---------------------------------------------------------------------- the field, eqs. 24-31

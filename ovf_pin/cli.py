@@ -93,6 +93,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="target P_T [m], world frame (X Y, or X Y Z); default: the scenario's",
     )
     plan.add_argument("--json", action="store_true", help="print one JSON object")
+    plan.add_argument("--vertices", type=int, help="RRT: number of tree vertices")
+    plan.add_argument("--seed", type=int, help="RRT: seed of the joint-space sampler")
     plan.add_argument(
         "--out",
         type=Path,
@@ -143,6 +145,12 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     overrides = dict(_parse_override(t) for t in args.overrides)
     if args.tf is not None:
         overrides["t_f"] = args.tf
+    for name in ("vertices", "seed"):
+        value = getattr(args, name)
+        if value is not None:
+            if args.method != "rrt":
+                raise OvfPinError(f"--{name} is an RRT option; add --method rrt")
+            overrides[name] = value
     planner = make_planner(args.method, scenario, **overrides)
     target = None if args.target is None else np.array(args.target, dtype=float)
     result = planner.plan(target)

@@ -189,6 +189,22 @@ class CollisionChecker:
         s = 0.0 if ll < 1e-24 else float(np.clip((point - a) @ ab / ll, 0.0, 1.0))
         return LinkPoint(link, s), a + s * ab
 
+    def clearance_and_points(self, q: np.ndarray) -> tuple[float, np.ndarray]:
+        """Smallest arm-obstacle distance [m] and the link end points (n+1, dim) at ``q``.
+
+        One distance pass for motion certification (RRT): no input checks, ``q`` must be a
+        valid (nq,) array. Points are the joints P_1..P_n and the end effector, world frame.
+        """
+        self._compute(q)
+        results = self._gdata.distanceResults
+        clearance = min((r.min_distance for r in results), default=float("inf"))
+        robot, oMi, dim = self.robot, self._data.oMi, self.robot.dim
+        pts = np.empty((robot.n_joints + 1, dim))
+        for k in range(robot.n_joints):
+            pts[k] = oMi[robot._joint_ids[k]].translation[:dim]
+        pts[-1] = oMi[robot._ee_joint].act(robot._ee_local)[:dim]
+        return float(clearance), pts
+
     def in_collision(self, q: np.ndarray) -> bool:
         """Whether any link segment touches or penetrates any enlarged obstacle."""
         return bool(np.any(self.distances(q) <= 0.0))

@@ -330,7 +330,7 @@ def _load_robot(reader: _Reader, doc: Mapping[str, Any]) -> FreeFloatingRobot:
     base = tab.get("base", "planar")
     ee_frame = tab.get("ee_frame", "end_effector")
     if not isinstance(base, str):
-        raise reader.fail("robot.base", f"must be \"planar\" or \"free_flyer\", got {base!r}")
+        raise reader.fail("robot.base", f'must be "planar" or "free_flyer", got {base!r}')
     if not isinstance(ee_frame, str):
         raise reader.fail("robot.ee_frame", f"must be a frame name (a string), got {ee_frame!r}")
     try:

@@ -13,11 +13,13 @@ from ovf_pin.errors import UnknownPlannerError
 from ovf_pin.planners.apf import APFOptions, APFPlanner
 from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.planners.ovf import OVFOptions, OVFPlanner
+from ovf_pin.planners.rrt import RRTOptions, RRTPlanner, RRTTree
 
 #: Planner classes by registry name.
 REGISTRY: dict[str, type[Planner]] = {
     OVFPlanner.name: OVFPlanner,
     APFPlanner.name: APFPlanner,
+    RRTPlanner.name: RRTPlanner,
 }
 
 
@@ -56,6 +58,9 @@ __all__ = [
     "PlanResult",
     "Planner",
     "PlannerOptions",
+    "RRTOptions",
+    "RRTPlanner",
+    "RRTTree",
     "Status",
     "available_planners",
     "get_planner",

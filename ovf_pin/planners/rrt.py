@@ -1,0 +1,412 @@
+"""The rapidly exploring random tree (RRT) baseline: Rybus (2022), Section 4.2, refs. [14], [16].
+
+One tree is grown in the joint space from the initial state until it has a given number of
+vertices (100 000 in the paper). It is not aimed at a target: one tree answers every target of
+an effectiveness map. Each vertex holds the full configuration, base pose included. The base
+pose of a free-floating system depends on the joint path, so it is propagated edge by edge
+through the zero-momentum relation v_b = -M_bb^-1 M_bm θ̇ (eq. 15), by RKMK4 sub-steps along
+each straight joint-space edge (:meth:`~ovf_pin.model.FreeFloatingRobot.propagate`).
+
+Extension: sample joint positions uniformly within the limits, take the nearest vertex in the
+joint space (Euclidean), step at most ``step`` towards the sample. The edge is checked at
+sub-steps no longer than ``resolution`` (joint-space distance): each sub-step's end must be
+clear of the enlarged obstacles, and the motion in between is certified with the clearances:
+every point of a link moves at most δ (the largest displacement of the segment end points,
+times 1.05 for the curvature of a short arc); if δ >= d_a + d_b (clearances at the two ends)
+the sub-step is halved, up to ``max_bisections`` times, and the edge is rejected if it still
+cannot be certified. Sampling within the limits of a box keeps every edge within them.
+
+A query returns the vertex whose end effector is nearest the target, if it lies within
+``tolerance``, and the joint path back to the root.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import zipfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ovf_pin.errors import PlanningInputError, TrajectoryError
+from ovf_pin.planners.base import Planner, PlannerOptions, PlanResult, Status
+from ovf_pin.trajectory import Trajectory
+
+__all__ = ["RRTOptions", "RRTPlanner", "RRTTree"]
+
+#: Margin on the chord displacement for the arc travelled by a point in a short sub-step.
+_ARC_MARGIN = 1.05
+
+
+@dataclass(frozen=True)
+class RRTOptions(PlannerOptions):
+    """RRT parameters.
+
+    Attributes:
+        vertices: Number of tree vertices, the root included (the paper: 100 000).
+        step: Largest joint-space length of an edge [rad].
+        resolution: Largest joint-space length of a checked sub-step of an edge [rad].
+        max_bisections: How often a sub-step may be halved to certify it collision-free.
+        tolerance: A target is reached if some vertex's end effector is this close [m].
+            The paper does not state its value. With 100 000 vertices the tree's end-effector
+            positions lie a few millimetres apart in the open workspace: on case 1, 0.002 m
+            (OVF's ε) finds 22 % of the free grid targets, 0.005 m 56 %, 0.007 m (half the
+            grid spacing) 61 %; the default is 0.005 m.
+        seed: Seed of the ``numpy.random.Generator`` that samples the joint space.
+        max_samples: Give up growing after this many samples (0: 50 x vertices).
+        t_f: Time of motion the returned path is retimed to for output [s].
+    """
+
+    vertices: int = 100_000
+    step: float = 0.05
+    resolution: float = 0.025
+    max_bisections: int = 3
+    tolerance: float = 0.005
+    seed: int = 0
+    max_samples: int = 0
+    t_f: float = 20.0
+
+    def validate(self) -> None:
+        """At least one vertex besides the root; positive lengths; tolerance >= 0."""
+        if self.vertices < 2:
+            raise PlanningInputError(
+                f"option vertices must be at least 2 (the root and one more), got {self.vertices}"
+            )
+        self._positive("step", "resolution", "t_f")
+        self._nonnegative("tolerance", "max_bisections", "max_samples")
+
+
+@dataclass
+class RRTTree:
+    """A tree of states grown from the initial state.
+
+    Attributes:
+        joints: Joint positions (N, n) of the vertices [rad].
+        q: Full configurations (N, nq), base pose propagated along the tree path.
+        parent: Parent index (N,), -1 for the root.
+        ee: End-effector positions (N, dim) [m], world frame.
+        cost: Joint-space path length from the root (N,) [rad].
+        samples: Samples drawn to grow it.
+        rejected: Samples whose edge was rejected (collision or not certified).
+        build_time_s: Wall time of the growth [s].
+        seed: The seed it was grown with.
+    """
+
+    joints: np.ndarray
+    q: np.ndarray
+    parent: np.ndarray
+    ee: np.ndarray
+    cost: np.ndarray
+    samples: int = 0
+    rejected: int = 0
+    build_time_s: float = 0.0
+    seed: int = 0
+
+    def __len__(self) -> int:
+        return int(self.parent.shape[0])
+
+    def path(self, index: int) -> np.ndarray:
+        """Vertex indices from the root to ``index``."""
+        if not 0 <= index < len(self):
+            raise PlanningInputError(f"vertex {index} not in 0..{len(self) - 1}")
+        out = [index]
+        while self.parent[out[-1]] >= 0:
+            out.append(int(self.parent[out[-1]]))
+        return np.array(out[::-1])
+
+    def nearest_ee(self, target: np.ndarray) -> tuple[int, float]:
+        """The vertex whose end effector is nearest ``target``, and that distance [m]."""
+        diff = self.ee - target
+        d2 = np.einsum("ij,ij->i", diff, diff)
+        i = int(np.argmin(d2))
+        return i, float(math.sqrt(d2[i]))
+
+    def save(self, path: str | Path) -> Path:
+        """Write the tree to an NPZ file."""
+        path = Path(path)
+        with path.open("wb") as fh:  # a file object: np.savez would append ".npz" to a name
+            np.savez(
+                fh,
+                joints=self.joints,
+                q=self.q,
+                parent=self.parent,
+                ee=self.ee,
+                cost=self.cost,
+                stats=np.array([self.samples, self.rejected, self.seed]),
+                build_time_s=self.build_time_s,
+            )
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> RRTTree:
+        """Read a tree written by :meth:`save`."""
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                samples, rejected, seed = (int(x) for x in data["stats"])
+                return cls(
+                    data["joints"],
+                    data["q"],
+                    data["parent"],
+                    data["ee"],
+                    data["cost"],
+                    samples,
+                    rejected,
+                    float(data["build_time_s"]),
+                    seed,
+                )
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+            raise TrajectoryError(f"{path}: not an RRT tree file ({exc})") from None
+
+
+class _NearestIndex:
+    """Nearest neighbour in the joint space: a KD-tree rebuilt now and then plus a buffer."""
+
+    def __init__(self, points: np.ndarray, rebuild_every: int = 1000):
+        self._points = points  # (capacity, n), rows [0, count) valid
+        self._count = 0
+        self._indexed = 0
+        self._kd: cKDTree | None = None
+        self._rebuild_every = rebuild_every
+
+    def add(self, count: int) -> None:
+        self._count = count
+        if count - self._indexed >= self._rebuild_every:
+            self._kd = cKDTree(self._points[:count])
+            self._indexed = count
+
+    def nearest(self, x: np.ndarray) -> int:
+        best_i, best_d = -1, math.inf
+        if self._kd is not None:
+            d, i = self._kd.query(x)
+            best_i, best_d = int(i), float(d) ** 2
+        lo, hi = self._indexed, self._count
+        if hi > lo:
+            diff = self._points[lo:hi] - x
+            d2 = np.einsum("ij,ij->i", diff, diff)
+            j = int(np.argmin(d2))
+            if d2[j] < best_d:
+                best_i = lo + j
+        return best_i
+
+
+class RRTPlanner(Planner):
+    """One-directional RRT over the joint space with the free-floating base propagated.
+
+    The tree is grown on the first :meth:`plan` (or :meth:`build`) and reused for every later
+    target: ``planning_time_s`` of that first call includes the growth, later calls only the
+    query. ``extras`` carries the vertex, the tree size and its build time.
+    """
+
+    name = "rrt"
+    Options = RRTOptions
+
+    def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
+        super().__init__(scenario, options, **overrides)
+        robot = self.scenario.robot
+        limits = np.concatenate([robot.lower_limits, robot.upper_limits])
+        if not np.all(np.isfinite(limits)):
+            raise PlanningInputError(
+                "RRT samples the joint space within the joint limits; every joint of "
+                f"{robot.urdf_path.name} needs finite limits"
+            )
+        self._tree: RRTTree | None = None
+
+    @property
+    def tree(self) -> RRTTree | None:
+        """The grown tree, or ``None`` before the first plan."""
+        return self._tree
+
+    def use_tree(self, tree: RRTTree) -> None:
+        """Answer queries with a tree grown earlier (e.g. loaded with :meth:`RRTTree.load`)."""
+        robot = self.scenario.robot
+        if tree.q.shape[1] != robot.nq or not np.allclose(tree.q[0], self.scenario.initial.q):
+            raise PlanningInputError("the tree was grown for another robot or initial state")
+        self._tree = tree
+
+    # ------------------------------------------------------------------ growth
+    def build(self, progress: Callable[[int], None] | None = None) -> RRTTree:
+        """Grow the tree (once); ``progress(n_vertices)`` is called every 1000 vertices."""
+        if self._tree is not None:
+            return self._tree
+        start = time.perf_counter()
+        o = self.options
+        sc = self.scenario
+        robot, checker = sc.robot, sc.checker
+        rng = np.random.default_rng(o.seed)
+        cap = int(o.vertices)
+        n, nq, dim = robot.n_joints, robot.nq, robot.dim
+        joints = np.empty((cap, n))
+        qs = np.empty((cap, nq))
+        parent = np.empty(cap, dtype=np.int64)
+        ees = np.empty((cap, dim))
+        cost = np.empty(cap)
+        reactions = np.empty((cap, robot.nb, n))
+        q0 = np.array(sc.initial.q, dtype=float)
+        joints[0], qs[0], parent[0], cost[0] = robot.joints_of(q0), q0, -1, 0.0
+        ees[0] = robot.ee_position(q0)
+        reactions[0] = robot.reaction(joints[0])
+        index = _NearestIndex(joints)
+        count = 1
+        index.add(count)
+        lo, hi = robot.lower_limits, robot.upper_limits
+        max_samples = int(o.max_samples) or 50 * cap
+        samples = rejected = 0
+        if checker.clearance_and_points(q0)[0] <= 0.0:
+            raise PlanningInputError("the initial state touches an enlarged obstacle")
+        while count < cap and samples < max_samples:
+            samples += 1
+            x = rng.uniform(lo, hi)
+            i = index.nearest(x)
+            delta = x - joints[i]
+            length = float(math.sqrt(delta @ delta))
+            if length < 1e-12:
+                rejected += 1
+                continue
+            if length > o.step:
+                delta *= o.step / length
+                length = o.step
+            edge = self._extend(qs[i], reactions[i], joints[i] + delta, length)
+            if edge is None:
+                rejected += 1
+                continue
+            q_new, g_new, ee_new = edge
+            joints[count] = q_new[robot.nbq :]
+            qs[count] = q_new
+            parent[count] = i
+            ees[count] = ee_new
+            cost[count] = cost[i] + length
+            reactions[count] = g_new
+            count += 1
+            index.add(count)
+            if progress is not None and count % 1000 == 0:
+                progress(count)
+        tree = RRTTree(
+            joints[:count].copy(),
+            qs[:count].copy(),
+            parent[:count].copy(),
+            ees[:count].copy(),
+            cost[:count].copy(),
+            samples,
+            rejected,
+            time.perf_counter() - start,
+            int(o.seed),
+        )
+        self._tree = tree
+        return tree
+
+    def _extend(
+        self, q_from: np.ndarray, g_from: np.ndarray, joints_to: np.ndarray, length: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """Propagate and certify the edge q_from -> joints_to; None if it is rejected."""
+        robot, checker = self.scenario.robot, self.scenario.checker
+        o = self.options
+        nbq = robot.nbq
+        n_sub = max(1, math.ceil(length / o.resolution))
+        theta_a = q_from[nbq:]
+        q, g = q_from, g_from
+        clear_a, pts_a = checker.clearance_and_points(q)
+        for k in range(1, n_sub + 1):
+            target = theta_a + (joints_to - theta_a) * (k / n_sub)
+            out = self._certified_substep(q, g, clear_a, pts_a, target, o.max_bisections)
+            if out is None:
+                return None
+            q, g, clear_a, pts_a = out
+        return q, g, pts_a[-1].copy()
+
+    def _certified_substep(
+        self,
+        q: np.ndarray,
+        g: np.ndarray,
+        clear_a: float,
+        pts_a: np.ndarray,
+        joints_to: np.ndarray,
+        depth: int,
+    ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
+        robot, checker = self.scenario.robot, self.scenario.checker
+        q_b, g_b = robot.propagate(q, joints_to, g)
+        clear_b, pts_b = checker.clearance_and_points(q_b)
+        if clear_b <= 0.0:
+            return None
+        disp = pts_b - pts_a
+        moved = _ARC_MARGIN * float(math.sqrt(np.max(np.einsum("ij,ij->i", disp, disp))))
+        if moved < clear_a + clear_b:
+            return q_b, g_b, clear_b, pts_b
+        if depth <= 0:
+            return None
+        mid = 0.5 * (q[robot.nbq :] + joints_to)
+        first = self._certified_substep(q, g, clear_a, pts_a, mid, depth - 1)
+        if first is None:
+            return None
+        return self._certified_substep(*first, joints_to, depth - 1)
+
+    # ------------------------------------------------------------------ queries
+    def _plan(self, target: np.ndarray) -> PlanResult:
+        tree = self.build()
+        i, err = tree.nearest_ee(target)
+        extras: dict[str, Any] = {
+            "gamma": None,
+            "vertex": i,
+            "vertex_error_m": err,
+            "tree_vertices": len(tree),
+            "tree_build_time_s": tree.build_time_s,
+            "tree_samples": tree.samples,
+            "tree_rejected": tree.rejected,
+            "tolerance_m": self.options.tolerance,
+        }
+        traj = self.path_trajectory(i)
+        clearance = min(self.scenario.checker.min_clearance(q) for q in traj.q)
+        if err > self.options.tolerance:
+            return PlanResult(
+                Status.NO_VERTEX,
+                self.name,
+                target,
+                traj,
+                0.0,
+                len(traj) - 1,
+                clearance,
+                f"no vertex within {self.options.tolerance:g} m of the target; nearest is "
+                f"{err:.4f} m away (vertex {i} of {len(tree)})",
+                extras,
+            )
+        return PlanResult(
+            Status.SUCCESS,
+            self.name,
+            target,
+            traj,
+            0.0,
+            len(traj) - 1,
+            clearance,
+            f"vertex {i} is {err:.2e} m from the target, {len(traj) - 1} edges from the root",
+            extras,
+        )
+
+    def path_trajectory(self, index: int) -> Trajectory:
+        """The tree path root -> ``index`` as a trajectory at 1 rad/s along the joint path.
+
+        Times are the joint-space arc length [rad] / (1 rad/s); joint rates are constant on
+        each edge (those of the outgoing edge at each vertex, zero at the end) and the base
+        velocity is the zero-momentum one. Retime it with :meth:`Trajectory.retimed`.
+        """
+        tree = self._tree if self._tree is not None else self.build()
+        robot = self.scenario.robot
+        idx = tree.path(index)
+        qs = tree.q[idx]
+        th = tree.joints[idx]
+        t = tree.cost[idx] - tree.cost[idx[0]]
+        rates = np.zeros_like(th)
+        if len(idx) > 1:
+            seg = np.diff(th, axis=0)
+            dt = np.diff(t)
+            rates[:-1] = seg / dt[:, None]
+        vs = np.zeros((len(idx), robot.nv))
+        for k in range(len(idx)):
+            vs[k, robot.nb :] = rates[k]
+            vs[k, : robot.nb] = robot.reaction(th[k]) @ rates[k]
+        if len(idx) == 1:
+            t = np.array([0.0])
+        return Trajectory.from_states(robot, t, qs, vs, tree.ee[idx])

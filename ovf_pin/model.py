@@ -27,6 +27,7 @@ from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dgesv as _dgesv
 
 from ovf_pin._validation import as_vector
 from ovf_pin.errors import ConfigurationError, ModelError
@@ -41,6 +42,18 @@ __all__ = [
 ]
 
 _ARG1 = pin.ArgumentPosition.ARG1
+
+
+def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve a x = b for a small dense matrix (LAPACK dgesv: a fraction of numpy's overhead).
+
+    Raises:
+        ConfigurationError: If ``a`` is singular.
+    """
+    _, _, x, info = _dgesv(a, b)
+    if info != 0:
+        raise ConfigurationError(f"singular matrix in a small solve (LAPACK info {info})")
+    return x
 
 
 class BaseType(str, Enum):
@@ -136,13 +149,7 @@ class Kinematics:
             pts[k] = data.oMi[jid].translation[:d]
         pts[-1] = data.oMi[robot._ee_joint].act(robot._ee_local)[:d]
         self.points = pts
-        M = pin.crba(model, data, q)
-        nb = robot.nb
-        # CRBA fills the upper triangle reliably; symmetrize the base block, the base-joint
-        # block lies in the upper triangle already.
-        m_bb = np.triu(M[:nb, :nb])
-        m_bb = m_bb + np.triu(m_bb, 1).T
-        self.reaction = -np.linalg.solve(m_bb, M[:nb, nb:])
+        self.reaction = robot._reaction_from_crba(q)
 
     @property
     def ee(self) -> np.ndarray:
@@ -557,11 +564,13 @@ class FreeFloatingRobot:
         """
         q = self._scratch_q
         q[self.nbq :] = joints
+        return self._reaction_from_crba(q)
+
+    def _reaction_from_crba(self, q: np.ndarray) -> np.ndarray:
+        """G = -M_bb^-1 M_bm at q. Pinocchio's Python crba returns the full symmetric M."""
         M = pin.crba(self.model, self._data, q)
         nb = self.nb
-        m_bb = np.triu(M[:nb, :nb])
-        m_bb = m_bb + np.triu(m_bb, 1).T
-        return -np.linalg.solve(m_bb, M[:nb, nb:])
+        return -_solve(M[:nb, :nb], M[:nb, nb:])
 
     @property
     def _scratch_q(self) -> np.ndarray:
@@ -573,9 +582,8 @@ class FreeFloatingRobot:
 
     def _dexpinv(self, q: np.ndarray, omega: np.ndarray, vel_base: np.ndarray) -> np.ndarray:
         """Jr(Omega)^-1 applied to a base velocity (nb,): the RKMK correction."""
-        jr = pin.dIntegrate(self.model, q, omega, _ARG1)
         nb = self.nb
-        return np.linalg.solve(jr[:nb, :nb], vel_base)
+        return _solve(pin.dIntegrate(self.model, q, omega, _ARG1)[:nb, :nb], vel_base)
 
     def propagate(
         self,
@@ -703,31 +711,31 @@ class FreeFloatingRobot:
         nb = self.nb
         tau = np.zeros(self.nv)
         tau[nb:] = u
-        integ = pin.integrate
-        aba = pin.aba
+        integ, aba, dint = pin.integrate, pin.aba, pin.dIntegrate
 
         def dexpinv(omega: np.ndarray, vel: np.ndarray) -> np.ndarray:
-            jr = pin.dIntegrate(model, q, omega, _ARG1)
+            # Jr(Omega)^-1 vel on the base block (Jr is the identity on the joints). The
+            # derivative of pin.difference would avoid the solve but loses ~1e-11 near
+            # Omega = 0 through log6; dIntegrate stays exact there.
             out = vel.copy()
-            out[:nb] = np.linalg.solve(jr[:nb, :nb], vel[:nb])
+            out[:nb] = _solve(dint(model, q, omega, _ARG1)[:nb, :nb], vel[:nb])
             return out
 
         h = dt
         a1 = aba(model, data, q, v, tau).copy()
-        k1 = v
-        o2 = 0.5 * h * k1
-        v2 = v + 0.5 * h * a1
+        o2 = (0.5 * h) * v
+        v2 = v + (0.5 * h) * a1
         a2 = aba(model, data, integ(model, q, o2), v2, tau).copy()
         k2 = dexpinv(o2, v2)
-        o3 = 0.5 * h * k2
-        v3 = v + 0.5 * h * a2
+        o3 = (0.5 * h) * k2
+        v3 = v + (0.5 * h) * a2
         a3 = aba(model, data, integ(model, q, o3), v3, tau).copy()
         k3 = dexpinv(o3, v3)
         o4 = h * k3
         v4 = v + h * a3
         a4 = aba(model, data, integ(model, q, o4), v4, tau).copy()
         k4 = dexpinv(o4, v4)
-        q_next = integ(model, q, (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
+        q_next = integ(model, q, (h / 6.0) * (v + 2.0 * k2 + 2.0 * k3 + k4))
         v_next = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         return q_next, v_next
 

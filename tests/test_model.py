@@ -959,3 +959,22 @@ def test_limit_checks_reject_wrong_length():
         robot.within_limits(np.array([0.0]))
     with pytest.raises(ConfigurationError):
         robot.check_joint_limits(np.array([0.0]))
+
+
+def test_crba_mass_matrix_is_symmetric():
+    """The library reads M_bb and M_bm straight from pin.crba: its M must be full and symmetric.
+
+    Pinocchio's C++ CRBA fills only the upper triangle; the Python binding symmetrizes. If a
+    release stopped doing so, the zero-momentum map G = -M_bb^-1 M_bm would silently be wrong.
+    """
+    for robot in (planar_robot(), spatial_robot()):
+        rng = np.random.default_rng(3)
+        for _ in range(5):
+            pose = (
+                rng.uniform(-1, 1, 3)
+                if robot.dim == 2
+                else np.concatenate([rng.uniform(-1, 1, 3), rng.normal(size=4)])
+            )
+            q = robot.configuration(pose, rng.uniform(-1.0, 1.0, robot.n_joints))
+            M = pin.crba(robot.model, robot.model.createData(), q)
+            np.testing.assert_array_equal(M, M.T)

@@ -22,7 +22,7 @@ from ovf_pin.errors import GeometryError
 from ovf_pin.model import FreeFloatingRobot, LinkPoint
 from ovf_pin.obstacles import Box
 
-__all__ = ["PLANAR_DEPTH", "CollisionChecker", "Proximity"]
+__all__ = ["PLANAR_DEPTH", "CollisionChecker", "Proximity", "project_to_segment"]
 
 #: Extent [m] along z of the prism that stands for a planar rectangle in Coal. Penetration
 #: depths (negative signed distances) are exact in the plane while shallower than half of it.
@@ -46,6 +46,32 @@ class Proximity:
     arm_point: np.ndarray
     obstacle_point: np.ndarray
     where: LinkPoint
+
+
+def project_to_segment(
+    a: Sequence[float], b: Sequence[float], p: Sequence[float]
+) -> tuple[float, tuple[float, ...]]:
+    """Closest point to p on the segment a -> b, in plain floats (any dimension).
+
+    Returns:
+        (s in [0, 1], the point a + s (b - a)); s = 0 for a degenerate segment.
+    """
+    if len(a) == 2:  # the planners' inner loop: plain arithmetic is several times faster
+        ax, ay = a
+        dx, dy = b[0] - ax, b[1] - ay
+        ll = dx * dx + dy * dy
+        s = 0.0
+        if ll > 1e-24:
+            s = ((p[0] - ax) * dx + (p[1] - ay) * dy) / ll
+            s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+        return s, (ax + s * dx, ay + s * dy)
+    ab = [bk - ak for ak, bk in zip(a, b, strict=True)]
+    ll = sum(x * x for x in ab)
+    s = 0.0
+    if ll > 1e-24:
+        s = sum((pk - ak) * dk for pk, ak, dk in zip(p, a, ab, strict=True)) / ll
+        s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+    return s, tuple(ak + s * dk for ak, dk in zip(a, ab, strict=True))
 
 
 def _capsule_placement(end_local: np.ndarray) -> pin.SE3:
@@ -181,13 +207,11 @@ class CollisionChecker:
     def _locate(self, link: int, point: np.ndarray) -> tuple[LinkPoint, np.ndarray]:
         """Project a world point onto link ``link``'s segment: (LinkPoint, point on segment)."""
         oMi = self._data.oMi[self.robot.joint_id(link)]
-        end_local = self.robot._segment_end_local[link]
-        a = oMi.translation[: self.robot.dim]
-        b = oMi.act(end_local)[: self.robot.dim]
-        ab = b - a
-        ll = float(ab @ ab)
-        s = 0.0 if ll < 1e-24 else float(np.clip((point - a) @ ab / ll, 0.0, 1.0))
-        return LinkPoint(link, s), a + s * ab
+        dim = self.robot.dim
+        a = oMi.translation[:dim].tolist()
+        b = oMi.act(self.robot._segment_end_local[link])[:dim].tolist()
+        s, p_seg = project_to_segment(a, b, point.tolist())
+        return LinkPoint(link, s), np.array(p_seg)
 
     def clearance_and_points(self, q: np.ndarray) -> tuple[float, np.ndarray]:
         """Smallest arm-obstacle distance [m] and the link end points (n+1, dim) at ``q``.

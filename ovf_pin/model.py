@@ -257,6 +257,7 @@ class FreeFloatingRobot:
         self._data = model.createData()
         self.dim = 2 if self.base_type is BaseType.PLANAR else 3
         self.nb = model.joints[1].nv  # base velocity dimension: 3 or 6
+        self._zero_base = np.zeros(self.nb)
         self.nbq = model.joints[1].nq  # base configuration dimension: 4 or 7
         self._check_joints()
         self.n_joints = model.njoints - 2
@@ -709,34 +710,34 @@ class FreeFloatingRobot:
         """
         model, data = self.model, self._data
         nb = self.nb
-        tau = np.zeros(self.nv)
-        tau[nb:] = u
+        tau = np.concatenate((self._zero_base, u))
         integ, aba, dint = pin.integrate, pin.aba, pin.dIntegrate
 
         def dexpinv(omega: np.ndarray, vel: np.ndarray) -> np.ndarray:
             # Jr(Omega)^-1 vel on the base block (Jr is the identity on the joints). The
             # derivative of pin.difference would avoid the solve but loses ~1e-11 near
             # Omega = 0 through log6; dIntegrate stays exact there.
-            out = vel.copy()
-            out[:nb] = _solve(dint(model, q, omega, _ARG1)[:nb, :nb], vel[:nb])
-            return out
+            base = _solve(dint(model, q, omega, _ARG1)[:nb, :nb], vel[:nb])
+            return np.concatenate((base, vel[nb:]))
 
+        # pin.aba returns a new array (not a view of data.ddq), so no copies are needed.
         h = dt
-        a1 = aba(model, data, q, v, tau).copy()
-        o2 = (0.5 * h) * v
-        v2 = v + (0.5 * h) * a1
-        a2 = aba(model, data, integ(model, q, o2), v2, tau).copy()
+        hh = 0.5 * h
+        a1 = aba(model, data, q, v, tau)
+        o2 = hh * v
+        v2 = v + hh * a1
+        a2 = aba(model, data, integ(model, q, o2), v2, tau)
         k2 = dexpinv(o2, v2)
-        o3 = (0.5 * h) * k2
-        v3 = v + (0.5 * h) * a2
-        a3 = aba(model, data, integ(model, q, o3), v3, tau).copy()
+        o3 = hh * k2
+        v3 = v + hh * a2
+        a3 = aba(model, data, integ(model, q, o3), v3, tau)
         k3 = dexpinv(o3, v3)
         o4 = h * k3
         v4 = v + h * a3
-        a4 = aba(model, data, integ(model, q, o4), v4, tau).copy()
+        a4 = aba(model, data, integ(model, q, o4), v4, tau)
         k4 = dexpinv(o4, v4)
-        q_next = integ(model, q, (h / 6.0) * (v + 2.0 * k2 + 2.0 * k3 + k4))
-        v_next = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        q_next = integ(model, q, (h / 6.0) * (v + 2.0 * (k2 + k3) + k4))
+        v_next = v + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
         return q_next, v_next
 
     def __repr__(self) -> str:

@@ -13,6 +13,7 @@ collide.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,13 +21,40 @@ import numpy as np
 from ovf_pin._validation import as_nonnegative, as_vector
 from ovf_pin.errors import GeometryError
 
-__all__ = ["Box", "rotation_2d"]
+__all__ = ["Box", "rotation_2d", "segment_meets_box"]
 
 
 def rotation_2d(angle: float) -> np.ndarray:
     """Rotation matrix (2, 2) of ``angle`` [rad] about z: T_γ of eq. (28)."""
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c, -s], [s, c]])
+
+
+def segment_meets_box(
+    a: tuple[float, ...] | list[float], b: tuple[float, ...] | list[float], half: Sequence[float]
+) -> bool:
+    """Whether the closed segment a -> b meets the closed box |x_k| <= half_k (box frame).
+
+    Exact slab test (Liang-Barsky clipping) on plain floats, any dimension.
+    """
+    t0, t1 = 0.0, 1.0
+    for ak, bk, h in zip(a, b, half, strict=True):
+        dk = bk - ak
+        if abs(dk) < 1e-15:
+            if abs(ak) > h:
+                return False
+            continue
+        ta = (-h - ak) / dk
+        tb = (h - ak) / dk
+        if ta > tb:
+            ta, tb = tb, ta
+        if ta > t0:
+            t0 = ta
+        if tb < t1:
+            t1 = tb
+        if t0 > t1:
+            return False
+    return True
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,6 +75,7 @@ class Box:
     rotation: np.ndarray
     name: str = ""
     _half: np.ndarray = field(init=False, repr=False, compare=False)
+    _half_list: list[float] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         center = np.array(self.center, dtype=float)
@@ -76,6 +105,7 @@ class Box:
         object.__setattr__(self, "size", size)
         object.__setattr__(self, "rotation", rot)
         object.__setattr__(self, "_half", 0.5 * size)
+        object.__setattr__(self, "_half_list", (0.5 * size).tolist())
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Box):
@@ -184,26 +214,7 @@ class Box:
         """:meth:`intersects_segment` without input checks (finite (dim,) arrays only)."""
         a = self.rotation.T @ (p0 - self.center)
         b = self.rotation.T @ (p1 - self.center)
-        d = b - a
-        t0, t1 = 0.0, 1.0
-        for k in range(self.dim):
-            h = self._half[k]
-            ak, dk = a[k], d[k]
-            if abs(dk) < 1e-15:
-                if abs(ak) > h:
-                    return False
-                continue
-            ta = (-h - ak) / dk
-            tb = (h - ak) / dk
-            if ta > tb:
-                ta, tb = tb, ta
-            if ta > t0:
-                t0 = ta
-            if tb < t1:
-                t1 = tb
-            if t0 > t1:
-                return False
-        return True
+        return segment_meets_box(a.tolist(), b.tolist(), self._half_list)
 
     def corners(self) -> np.ndarray:
         """World corners: (4, 2) counter-clockwise for a rectangle, (8, 3) for a box [m]."""

@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ovf_pin import Box, FreeFloatingRobot, LinkPoint, Proximity, Scenario
+from ovf_pin import Box, FreeFloatingRobot, Scenario
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners import Status, make_planner
 from ovf_pin.planners.ovf import (
@@ -65,20 +65,16 @@ def test_gamma_first_and_seventh_sets():
 
 
 # ---------------------------------------------------------------------- eq. (24)
-def _prox(d: float) -> Proximity:
-    return Proximity(0, d, np.zeros(2), np.array([d, 0.0]), LinkPoint(1, 1.0))
-
-
 def test_attraction_switch_eq24():
     """F_A is zero exactly when an obstacle is within d_a of the arm and blocks P_ee -> P_T."""
     d_a = 0.1
-    assert attraction_blocked([_prox(0.05)], [True], d_a)
-    assert attraction_blocked([_prox(0.1)], [True], d_a)  # d_i <= d_a
-    assert not attraction_blocked([_prox(0.05)], [False], d_a)  # near but not blocking
-    assert not attraction_blocked([_prox(0.2)], [True], d_a)  # blocking but far
+    assert attraction_blocked([0.05], [True], d_a)
+    assert attraction_blocked([0.1], [True], d_a)  # d_i <= d_a
+    assert not attraction_blocked([0.05], [False], d_a)  # near but not blocking
+    assert not attraction_blocked([0.2], [True], d_a)  # blocking but far
     # One near blocker among others is enough; near and blocking must be the same obstacle.
-    assert attraction_blocked([_prox(0.5), _prox(0.05)], [False, True], d_a)
-    assert not attraction_blocked([_prox(0.05), _prox(0.5)], [False, True], d_a)
+    assert attraction_blocked([0.5, 0.05], [False, True], d_a)
+    assert not attraction_blocked([0.05, 0.5], [False, True], d_a)
 
 
 def test_attractive_force_value():
@@ -88,7 +84,7 @@ def test_attractive_force_value():
     expected_mag = 10.0 * (math.exp(-70.0 * 0.05) + 1.0)
     assert np.linalg.norm(f) == pytest.approx(expected_mag, rel=1e-12)
     assert np.allclose(f / np.linalg.norm(f), e / 0.05)
-    assert np.all(attractive_force(e, True, 10.0, 70.0, 1.0) == 0.0)
+    assert np.all(np.array(attractive_force(e, True, 10.0, 70.0, 1.0)) == 0.0)
 
 
 # ---------------------------------------------------------------------- eqs. (25)-(26)
@@ -149,7 +145,7 @@ def test_zeta_is_eta_turned_by_gamma_quarter_turn(angle):
 def test_repulsive_direction_both_branches_eq30():
     """v̂ = unit(η + g_h ζ) when not blocking; the arctan weight flips sign at d = d_v."""
     eta = np.array([0.0, 1.0])
-    zeta = perpendicular(eta, 1)
+    zeta = np.array(perpendicular(eta, 1))
     g_h, g_w, d_v = 2.0, 1.0e4, 0.02
     v = repulsive_direction(eta, zeta, 0.05, False, g_h, g_w, d_v)
     expected = (eta + g_h * zeta) / np.linalg.norm(eta + g_h * zeta)
@@ -161,10 +157,10 @@ def test_repulsive_direction_both_branches_eq30():
     w = -math.atan(g_w * (0.5 - d_v)) / (0.5 * math.pi)
     assert w < -0.99
     assert np.allclose(far, (w * eta + g_h * zeta) / np.linalg.norm(w * eta + g_h * zeta))
-    assert far @ eta < 0.0
+    assert np.dot(far, eta) < 0.0
     # Blocking, inside d_v: weight -> +1, pushed away.
     near = repulsive_direction(eta, zeta, 0.0, True, g_h, g_w, d_v)
-    assert near @ eta > 0.0
+    assert np.dot(near, eta) > 0.0
 
 
 # ---------------------------------------------------------------------- case 1

@@ -10,19 +10,18 @@ reported by the field, or after k_step steps.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ovf_pin.errors import PlanningInputError
-from ovf_pin.geometry import Proximity
-from ovf_pin.model import Kinematics
+from ovf_pin.planners._planar import PlanarFrame, PlanarKernel
 from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.trajectory import Trajectory
 
-__all__ = ["FieldOptions", "FieldPlanner", "StepContext", "pinv_small"]
+__all__ = ["FieldOptions", "FieldPlanner", "StepContext"]
 
 
 @dataclass(frozen=True)
@@ -36,8 +35,8 @@ class FieldOptions(PlannerOptions):
         k_step: Maximal number of RK4 steps per attempt.
         epsilon: Allowed final end-effector error ε [m].
         t_f: Time of motion the planned path is retimed to for output [s].
-        max_rate: A velocity component above this ends the attempt as ``diverged``
-            [rad/s or m/s].
+        max_rate: A velocity norm |v| above this ends the attempt as ``diverged``
+            [rad/s, m/s].
     """
 
     g_v: float = 1.0
@@ -54,57 +53,31 @@ class FieldOptions(PlannerOptions):
         self._nonnegative("g_v")
 
 
-def pinv_small(jac: np.ndarray) -> np.ndarray:
-    """Moore-Penrose pseudo-inverse of a small (r, c) matrix, r <= 3.
-
-    Closed forms through the Gram matrix when it is well conditioned (NumPy's SVD costs more
-    in call overhead than the algebra); ``numpy.linalg.pinv`` otherwise, which matches
-    Matlab's ``pinv`` tolerance max(r, c) eps |J|.
-    """
-    r, c = jac.shape
-    small = jac.T @ jac if c <= r else jac @ jac.T  # Gram matrix (min(r, c), min(r, c))
-    k = small.shape[0]
-    if k == 1:
-        g = small[0, 0]
-        if g > 1e-20:
-            return jac.T / g
-    elif k == 2:
-        a, b, cc, d = small[0, 0], small[0, 1], small[1, 0], small[1, 1]
-        det = a * d - b * cc
-        scale = (a + d) * (a + d)
-        if scale > 0.0 and abs(det) > 1e-10 * scale:
-            inv = np.array([[d, -b], [-cc, a]]) / det
-            return inv @ jac.T if c <= r else jac.T @ inv
-    return np.linalg.pinv(jac)
-
-
 @dataclass
 class StepContext:
-    """What a field sees at one step (read-only by convention).
+    """What a field sees at one step (read-only by convention), in floats (planar).
 
     Attributes:
         j: Step index (0 = initial state).
-        kin: Kinematics of the current configuration.
-        proximities: One per obstacle, against the enlarged obstacles.
+        frame: Points, J_D and the closest approach to each enlarged obstacle.
         blocks: Per obstacle, whether the segment P_ee -> P_T meets the enlarged obstacle.
-        ee: P_ee (dim,) [m].
-        error: P_T - P_ee (dim,) [m].
+        ee: P_ee (x, y) [m].
+        error: P_T - P_ee (x, y) [m].
         distance: |P_T - P_ee| [m].
         v: Current velocity (nv,).
     """
 
     j: int
-    kin: Kinematics
-    proximities: Sequence[Proximity]
-    blocks: Sequence[bool]
-    ee: np.ndarray
-    error: np.ndarray
+    frame: PlanarFrame
+    blocks: list[bool]
+    ee: tuple[float, float]
+    error: tuple[float, float]
     distance: float
     v: np.ndarray
 
 
-#: A field: desired joint rates (n,) [rad/s] for a step, or a (Status, message) to stop with.
-Field = Callable[[StepContext], "np.ndarray | tuple[Status, str]"]
+#: A field: desired joint rates (n,) [rad/s] for a step, or (Status, message[, extras]) to stop.
+Field = Callable[[StepContext], "list[float] | tuple"]
 
 
 @dataclass
@@ -128,57 +101,55 @@ class FieldPlanner(Planner):
 
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
         super().__init__(scenario, options, **overrides)
-        self.scenario.robot.check_q(self.scenario.initial.q)
+        check_planar(self, f"the {self.name.upper()} virtual-force field")
+        self._kernel = PlanarKernel(self.scenario)
 
     def _run(self, target: np.ndarray, field: Field) -> _Run:
         """Integrate from the initial state under ``field`` until a stopping rule fires."""
         sc = self.scenario
-        robot, checker = sc.robot, sc.checker
+        robot = sc.robot
+        kernel = self._kernel
         opts = self.options
-        nq, nv, nb, dim = robot.nq, robot.nv, robot.nb, robot.dim
+        nq, nv, nb, n = robot.nq, robot.nv, robot.nb, robot.n_joints
         k_step = int(opts.k_step)
         ts = np.empty(k_step + 1)
         qs = np.empty((k_step + 1, nq))
         vs = np.empty((k_step + 1, nv))
-        ees = np.empty((k_step + 1, dim))
-        boxes = checker.enlarged
-        lower, upper = robot.lower_limits, robot.upper_limits
+        ees = np.empty((k_step + 1, 2))
+        lower, upper = robot.lower_limits.tolist(), robot.upper_limits.tolist()
+        nbq = robot.nbq
         eps, g_u, dt, max_rate = opts.epsilon, opts.g_u, opts.t_RK, opts.max_rate
+        max_rate2 = max_rate * max_rate
+        tx, ty = float(target[0]), float(target[1])
         q = np.array(sc.initial.q, dtype=float)
         v = np.array(sc.initial.v, dtype=float)
         min_clear = math.inf
         status, message, extras = Status.MAX_STEPS, "", {}
         j = 0
-        n_rec = 0
         while True:
-            kin = robot.kinematics(q)
-            ee = kin.points[-1]
-            ts[j], qs[j], vs[j], ees[j] = j * dt, q, v, ee
-            n_rec = j + 1
-            prox = checker._proximities(q)
-            for p in prox:
-                if p.distance < min_clear:
-                    min_clear = p.distance
-            if min_clear <= 0.0:
-                hit = min(prox, key=lambda p: p.distance)
+            frame = kernel.evaluate(q)
+            ex, ey = frame.points[-1]
+            ts[j], qs[j], vs[j] = j * dt, q, v
+            ees[j, 0], ees[j, 1] = ex, ey
+            step_min = min((a[0] for a in frame.approaches), default=math.inf)
+            if step_min < min_clear:
+                min_clear = step_min
+            if step_min <= 0.0:
+                hit = min(range(len(frame.approaches)), key=lambda i: frame.approaches[i][0])
                 status = Status.COLLISION
                 message = (
-                    f"link {hit.where.link} touched enlarged obstacle "
-                    f"{sc.obstacles[hit.obstacle].name or hit.obstacle} at step {j}"
+                    f"link {frame.approaches[hit][5]} touched enlarged obstacle "
+                    f"{sc.obstacles[hit].name or hit} at step {j}"
                 )
                 break
-            theta = q[robot.nbq :]
-            if np.any(theta <= lower) or np.any(theta >= upper):
-                bad = [
-                    robot.joint_names[i]
-                    for i in range(robot.n_joints)
-                    if not lower[i] < theta[i] < upper[i]
-                ]
+            theta = q[nbq:].tolist()
+            bad = [robot.joint_names[i] for i in range(n) if not lower[i] < theta[i] < upper[i]]
+            if bad:
                 status = Status.JOINT_LIMIT
                 message = f"joint(s) {bad} left their range at step {j}"
                 break
-            error = target - ee
-            dist = float(math.sqrt(error @ error))
+            err_x, err_y = tx - ex, ty - ey
+            dist = math.sqrt(err_x * err_x + err_y * err_y)
             if dist < eps:
                 status = Status.SUCCESS
                 message = f"reached the target within {dist:.2e} m in {j} steps"
@@ -187,25 +158,27 @@ class FieldPlanner(Planner):
                 status = Status.MAX_STEPS
                 message = f"{k_step} steps without reaching the target ({dist:.4f} m away)"
                 break
-            blocks = [box._intersects_segment(ee, target) for box in boxes]
-            out = field(StepContext(j, kin, prox, blocks, ee, error, dist, v))
+            blocks = kernel.blocks(ex, ey, tx, ty)
+            out = field(StepContext(j, frame, blocks, (ex, ey), (err_x, err_y), dist, v))
             if isinstance(out, tuple):
                 status, message = out[0], out[1]
                 if len(out) > 2:
                     extras.update(out[2])
                 break
-            u = g_u * (out - v[nb:])
+            u = g_u * (np.array(out) - v[nb:])
             q_next, v_next = robot.rk4_step(q, v, u, dt)
-            if (
-                not np.all(np.isfinite(q_next))
-                or not np.all(np.isfinite(v_next))
-                or np.max(np.abs(v_next)) > max_rate
-            ):
+            # NaN fails both comparisons; a finite v keeps q finite.
+            if not (float(v_next @ v_next) <= max_rate2 and math.isfinite(float(q_next.sum()))):
                 status = Status.DIVERGED
-                message = f"integration blew up at step {j + 1} (|v| > {max_rate:g} or not finite)"
+                message = (
+                    f"integration blew up at step {j + 1} (|v| > {max_rate:g} or not finite); "
+                    "if this happens at once, g_u is too stiff for t_RK on this arm: lower "
+                    "g_u or t_RK"
+                )
                 break
             q, v = q_next, v_next
             j += 1
+        n_rec = j + 1
         final = float(np.linalg.norm(ees[n_rec - 1] - target))
         return _Run(
             status,

@@ -31,20 +31,14 @@ the result is ``local_minimum`` and ``extras["stall_point"]`` is the end-effecto
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from ovf_pin.errors import PlanningInputError
-from ovf_pin.planners._field import (
-    Field,
-    FieldOptions,
-    FieldPlanner,
-    StepContext,
-    check_planar,
-    pinv_small,
-)
+from ovf_pin.planners._field import Field, FieldOptions, FieldPlanner, StepContext
+from ovf_pin.planners._planar import pinv_apply
 from ovf_pin.planners.base import PlanResult, Status
 from ovf_pin.planners.ovf import attractive_force
 
@@ -96,7 +90,7 @@ class APFOptions(FieldOptions):
             )
 
 
-def superquadric_k(p_local: np.ndarray, half: np.ndarray, exponent: float) -> float:
+def superquadric_k(p_local: Sequence[float], half: Sequence[float], exponent: float) -> float:
     """Superquadric pseudo-distance K of a point in the obstacle frame (0 on the envelope).
 
     Args:
@@ -127,15 +121,18 @@ def superquadric_potential(k: float, alpha: float, k_0: float) -> float:
     return math.exp(-alpha * k) / k - math.exp(-alpha * k_0) / k_0
 
 
-def repulsion_direction(p_r: np.ndarray, p_d: np.ndarray, p_g: np.ndarray) -> np.ndarray:
-    """Unit vector halfway between P_D -> P_G and P_D -> P_r (ref. [25])."""
+def _unit(x: float, y: float) -> tuple[float, float]:
+    n = math.sqrt(x * x + y * y)
+    return (x / n, y / n) if n > 0.0 else (x, y)
 
-    def unit(x: np.ndarray) -> np.ndarray:
-        n = math.sqrt(float(x @ x))
-        return x / n if n > 0.0 else x
 
-    mid = unit(p_g - p_d) + unit(p_r - p_d)
-    return unit(mid)
+def repulsion_direction(
+    p_r: Sequence[float], p_d: Sequence[float], p_g: Sequence[float]
+) -> tuple[float, float]:
+    """Unit vector halfway between P_D -> P_G and P_D -> P_r (ref. [25]), planar (x, y)."""
+    gx, gy = _unit(p_g[0] - p_d[0], p_g[1] - p_d[1])
+    rx, ry = _unit(p_r[0] - p_d[0], p_r[1] - p_d[1])
+    return _unit(gx + rx, gy + ry)
 
 
 class APFPlanner(FieldPlanner):
@@ -144,50 +141,51 @@ class APFPlanner(FieldPlanner):
     name = "apf"
     Options = APFOptions
 
-    def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
-        super().__init__(scenario, options, **overrides)
-        check_planar(self, "the APF superquadric field")
-
     def _field(self) -> Field:
         """The APF joint-rate law with stall detection."""
         o = self.options
-        sc = self.scenario
-        boxes = sc.checker.enlarged
+        n = self.scenario.robot.n_joints
+        kernel = self._kernel
         window = int(o.stall_window)
         distances: list[float] = []
-        positions: list[np.ndarray] = []
+        positions: list[tuple[float, float]] = []
 
-        def rates(ctx: StepContext) -> np.ndarray | tuple[Status, str, dict]:
+        def rates(ctx: StepContext) -> list[float] | tuple[Status, str, dict]:
             distances.append(ctx.distance)
-            positions.append(ctx.ee.copy())
-            if (
-                len(distances) > window
-                and distances[-1 - window] - ctx.distance < o.stall_progress
-                and float(np.linalg.norm(positions[-1 - window] - ctx.ee)) < o.stall_progress
-            ):
-                return (
-                    Status.LOCAL_MINIMUM,
-                    f"stalled {ctx.distance:.4f} m from the target at step {ctx.j} "
-                    f"(progress < {o.stall_progress:g} m over {window} steps)",
-                    {"stall_point": [float(x) for x in ctx.ee]},
+            positions.append(ctx.ee)
+            if len(distances) > window:
+                old_x, old_y = positions[-1 - window]
+                moved = math.hypot(ctx.ee[0] - old_x, ctx.ee[1] - old_y)
+                if (
+                    distances[-1 - window] - ctx.distance < o.stall_progress
+                    and moved < o.stall_progress
+                ):
+                    return (
+                        Status.LOCAL_MINIMUM,
+                        f"stalled {ctx.distance:.4f} m from the target at step {ctx.j} "
+                        f"(progress < {o.stall_progress:g} m over {window} steps)",
+                        {"stall_point": list(ctx.ee)},
+                    )
+            frame = ctx.frame
+            out = [0.0] * n
+            fx, fy = attractive_force(ctx.error, False, o.g_A1, o.g_A2, o.g_A3)
+            jx, jy = frame.jd(n - 1, *ctx.ee)
+            for i, r in enumerate(pinv_apply(jx, jy, n, o.g_v * fx, o.g_v * fy)):
+                out[i] += r
+            for i_obs, a in enumerate(frame.approaches):
+                _, rx, ry, dx, dy, link, _ = a
+                k_val = superquadric_k(
+                    kernel.to_local(i_obs, rx, ry), kernel.half_size(i_obs), o.sq_exponent
                 )
-            f_a = attractive_force(ctx.error, False, o.g_A1, o.g_A2, o.g_A3)
-            out = pinv_small(ctx.kin.generalized_jacobian(None)) @ (o.g_v * f_a)
-            for p in ctx.proximities:
-                box = boxes[p.obstacle]
-                k_val = superquadric_k(box.to_local(p.arm_point), box.half_size, o.sq_exponent)
                 u_val = superquadric_potential(k_val, o.sq_alpha, o.sq_range)
                 if u_val == 0.0:
                     continue
-                link = p.where.link
-                pts = ctx.kin.points
-                p_g = 0.5 * (pts[link] + pts[link + 1])
-                f_r = (o.g_R * u_val * o.g_v) * repulsion_direction(
-                    p.arm_point, p.obstacle_point, p_g
-                )
-                k = link + 1
-                jac = ctx.kin.generalized_jacobian(p.where)[:, :k]
-                out[:k] += pinv_small(jac) @ f_r
+                (ax, ay), (bx, by) = frame.points[link], frame.points[link + 1]
+                nx, ny = repulsion_direction((rx, ry), (dx, dy), (0.5 * (ax + bx), 0.5 * (ay + by)))
+                f = o.g_R * u_val * o.g_v
+                jx, jy = frame.jd(link, rx, ry)
+                for i, r in enumerate(pinv_apply(jx, jy, link + 1, f * nx, f * ny)):
+                    out[i] += r
             return out
 
         return rates

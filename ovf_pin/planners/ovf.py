@@ -29,15 +29,8 @@ from typing import Any
 import numpy as np
 
 from ovf_pin.errors import PlanningInputError
-from ovf_pin.geometry import Proximity
-from ovf_pin.planners._field import (
-    Field,
-    FieldOptions,
-    FieldPlanner,
-    StepContext,
-    check_planar,
-    pinv_small,
-)
+from ovf_pin.planners._field import Field, FieldOptions, FieldPlanner, StepContext
+from ovf_pin.planners._planar import Approach, pinv_apply
 from ovf_pin.planners.base import Attempt, PlanResult, Status
 
 __all__ = [
@@ -45,6 +38,7 @@ __all__ = [
     "OVFPlanner",
     "attraction_blocked",
     "attractive_force",
+    "away_from_obstacle",
     "firas",
     "firas_gradient",
     "gamma_set",
@@ -146,33 +140,38 @@ def firas_gradient(p: np.ndarray, p_d: np.ndarray, g_P: float, d_0: float) -> np
     return -g_P * (1.0 / d - 1.0 / d_0) / (d * d) * diff / d
 
 
-def perpendicular(eta: np.ndarray, gamma: int) -> np.ndarray:
+Vec2 = tuple[float, float]
+
+
+def perpendicular(eta: Sequence[float], gamma: int) -> Vec2:
     """ζ = T_γ(γ π/2) η, eqs. (27)-(28): η turned by +90° (γ = 1) or -90° (γ = -1)."""
-    if gamma == 1:
-        return np.array([-eta[1], eta[0]])
-    return np.array([eta[1], -eta[0]])
+    x, y = eta
+    return (-y, x) if gamma == 1 else (y, -x)
 
 
-def attraction_blocked(
-    proximities: Sequence[Proximity], blocks: Sequence[bool], d_a: float
-) -> bool:
+def attraction_blocked(distances: Sequence[float], blocks: Sequence[bool], d_a: float) -> bool:
     """The switch of eq. (24): whether F_A is zero.
 
     True exactly when some obstacle is both within d_a of the arm (d_i <= d_a) and meets the
     segment P_ee -> P_T. The paper's two cases do not cover every situation; in all others F_A
     takes the first case's value (the reading "F_A only when every obstacle is far and none
     blocks" fails case 1 and halves the effectiveness).
+
+    Args:
+        distances: d_i from the arm to each obstacle [m].
+        blocks: Whether each obstacle meets the segment P_ee -> P_T.
+        d_a: The switching distance [m].
     """
-    return any(b and p.distance <= d_a for b, p in zip(blocks, proximities, strict=True))
+    return any(b and d <= d_a for b, d in zip(blocks, distances, strict=True))
 
 
 def attractive_force(
-    error: np.ndarray, blocked_near: bool, g_A1: float, g_A2: float, g_A3: float
-) -> np.ndarray:
+    error: Sequence[float], blocked_near: bool, g_A1: float, g_A2: float, g_A3: float
+) -> Vec2:
     """F_A of eq. (24).
 
     Args:
-        error: P_T - P_ee (dim,) [m].
+        error: P_T - P_ee (x, y) [m].
         blocked_near: Whether some obstacle is within d_a of the arm and meets P_ee -> P_T.
         g_A1: Gain.
         g_A2: Exponent rate [1/m].
@@ -181,15 +180,23 @@ def attractive_force(
     Returns:
         Zero if ``blocked_near``, else g_A1 (e^(-g_A2 |e|) + g_A3) e / |e|.
     """
-    dist = math.sqrt(float(error @ error))
+    ex, ey = error
+    dist = math.sqrt(ex * ex + ey * ey)
     if blocked_near or dist == 0.0:
-        return np.zeros_like(error)
-    return g_A1 * (math.exp(-g_A2 * dist) + g_A3) * error / dist
+        return (0.0, 0.0)
+    mag = g_A1 * (math.exp(-g_A2 * dist) + g_A3) / dist
+    return (mag * ex, mag * ey)
 
 
 def repulsive_direction(
-    eta: np.ndarray, zeta: np.ndarray, d: float, blocks: bool, g_h: float, g_w: float, d_v: float
-) -> np.ndarray:
+    eta: Sequence[float],
+    zeta: Sequence[float],
+    d: float,
+    blocks: bool,
+    g_h: float,
+    g_w: float,
+    d_v: float,
+) -> Vec2:
     """v̂_i, the unit direction of the repulsive force, eq. (30).
 
     Args:
@@ -202,9 +209,18 @@ def repulsive_direction(
         d_v: Distance where the switch changes sign [m].
     """
     weight = -math.atan(g_w * (d - d_v)) / (0.5 * math.pi) if blocks else 1.0
-    vec = weight * eta + g_h * zeta
-    norm = math.sqrt(float(vec @ vec))
-    return vec / norm if norm > 0.0 else vec
+    vx = weight * eta[0] + g_h * zeta[0]
+    vy = weight * eta[1] + g_h * zeta[1]
+    norm = math.sqrt(vx * vx + vy * vy)
+    return (vx / norm, vy / norm) if norm > 0.0 else (vx, vy)
+
+
+def away_from_obstacle(approach: Approach) -> Vec2:
+    """η̂_i: the unit vector from the obstacle's closest point P_D to the arm's P_r."""
+    _, rx, ry, dx, dy, _, _ = approach
+    ux, uy = rx - dx, ry - dy
+    norm = math.sqrt(ux * ux + uy * uy)
+    return (ux / norm, uy / norm)
 
 
 # ---------------------------------------------------------------------- the planner
@@ -222,7 +238,6 @@ class OVFPlanner(FieldPlanner):
 
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
         super().__init__(scenario, options, **overrides)
-        check_planar(self, "the OVF vector field (eqs. 27-30)")
         m = len(self.scenario.obstacles)
         if self.options.gamma is not None and len(self.options.gamma) != m:
             raise PlanningInputError(
@@ -242,25 +257,30 @@ class OVFPlanner(FieldPlanner):
         n = self.scenario.robot.n_joints
         d_a, g_P, d_0 = o.d_a, o.g_P, o.d_0
 
-        def rates(ctx: StepContext) -> np.ndarray:
-            out = np.zeros(n)
-            blocked_near = attraction_blocked(ctx.proximities, ctx.blocks, d_a)
-            f_a = attractive_force(ctx.error, blocked_near, o.g_A1, o.g_A2, o.g_A3)
-            if not blocked_near:
-                out += pinv_small(ctx.kin.generalized_jacobian(None)) @ (g_v * f_a)
+        def rates(ctx: StepContext) -> list[float]:
+            out = [0.0] * n
+            frame = ctx.frame
+            approaches = frame.approaches
+            blocked = attraction_blocked([a[0] for a in approaches], ctx.blocks, d_a)
+            if not blocked:
+                fx, fy = attractive_force(ctx.error, False, o.g_A1, o.g_A2, o.g_A3)
+                jx, jy = frame.jd(n - 1, *ctx.ee)
+                for i, r in enumerate(pinv_apply(jx, jy, n, g_v * fx, g_v * fy)):
+                    out[i] += r
             scale = o.g_R1 * (-math.exp(-o.g_R2 * ctx.distance) + o.g_R3)  # eq. (31)
-            for p, b, gamma in zip(ctx.proximities, ctx.blocks, gammas, strict=True):
-                u_i = firas(p.distance, g_P, d_0)
+            for a, b, gamma in zip(approaches, ctx.blocks, gammas, strict=True):
+                u_i = firas(a[0], g_P, d_0)
                 if u_i == 0.0:
                     continue
-                diff = p.arm_point - p.obstacle_point
-                eta = diff / math.sqrt(diff @ diff)  # away from the obstacle
-                vec = repulsive_direction(
-                    eta, perpendicular(eta, gamma), p.distance, b, o.g_h, o.g_w, o.d_v
+                eta = away_from_obstacle(a)
+                vx, vy = repulsive_direction(
+                    eta, perpendicular(eta, gamma), a[0], b, o.g_h, o.g_w, o.d_v
                 )
-                k = p.where.link + 1
-                jac = ctx.kin.generalized_jacobian(p.where)[:, :k]  # j-DoF J_Di, eq. (32)
-                out[:k] += pinv_small(jac) @ ((scale * u_i * g_v) * vec)
+                f = scale * u_i * g_v
+                link = a[5]
+                jx, jy = frame.jd(link, a[1], a[2])  # J_Di of a (link+1)-DoF arm, eq. (32)
+                for i, r in enumerate(pinv_apply(jx, jy, link + 1, f * vx, f * vy)):
+                    out[i] += r
             return out
 
         return rates

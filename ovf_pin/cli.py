@@ -101,6 +101,30 @@ def build_parser() -> argparse.ArgumentParser:
         help="write the trajectory retimed to t_f (.csv or .npz by suffix)",
     )
     plan.add_argument("--tf", type=float, help="time of motion t_f [s] of the written trajectory")
+    mp = sub.add_parser(
+        "map",
+        help="effectiveness map over a grid of targets (eq. 34)",
+        description=(
+            "Plan to every target of the scenario's grid; write results as they arrive, a "
+            "summary JSON with the effectiveness δ and a map PNG. --resume finishes a killed "
+            "run without recomputing finished targets."
+        ),
+    )
+    _add_planner_args(mp)
+    mp.add_argument("--grid", type=int, metavar="N", help="N x N targets over the grid's area")
+    mp.add_argument("--jobs", type=int, help="worker processes / Ray actors (default: all CPUs)")
+    mp.add_argument("--backend", choices=["local", "ray"], default="local")
+    mp.add_argument(
+        "--address", help="Ray cluster address ('auto' or HOST:PORT); default: start a local one"
+    )
+    mp.add_argument(
+        "--out", type=Path, help="study directory (default: maps/<scenario>_<method>_<N>)"
+    )
+    mp.add_argument("--resume", action="store_true", help="finish the study in --out")
+    mp.add_argument("--vertices", type=int, help="RRT: number of tree vertices")
+    mp.add_argument("--seed", type=int, help="RRT: seed of the joint-space sampler")
+    mp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    mp.add_argument("--no-plot", action="store_true", help="do not write map.png")
     return parser
 
 
@@ -139,11 +163,10 @@ def _check_out(path: Path | None, suffixes: tuple[str, ...]) -> None:
         raise OvfPinError(f"--out {path}: directory {parent} does not exist")
 
 
-def _cmd_plan(args: argparse.Namespace) -> int:
-    _check_out(args.out, (".csv", ".npz"))
-    scenario = load_scenario(args.scenario)
+def _overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """Planner option overrides from --set and the dedicated flags."""
     overrides = dict(_parse_override(t) for t in args.overrides)
-    if args.tf is not None:
+    if getattr(args, "tf", None) is not None:
         overrides["t_f"] = args.tf
     for name in ("vertices", "seed"):
         value = getattr(args, name)
@@ -151,6 +174,56 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             if args.method != "rrt":
                 raise OvfPinError(f"--{name} is an RRT option; add --method rrt")
             overrides[name] = value
+    return overrides
+
+
+def _cmd_map(args: argparse.Namespace) -> int:
+    from ovf_pin.backends import make_backend
+    from ovf_pin.study import run_map
+
+    scenario = load_scenario(args.scenario)
+    overrides = _overrides(args)
+    grid = scenario.grid
+    if args.grid is not None:
+        if args.grid < 1:
+            raise OvfPinError(f"--grid must be at least 1, got {args.grid}")
+        if grid is None:
+            raise OvfPinError(f"scenario {scenario.name!r} has no [grid] area to sample")
+        grid = grid.with_shape(args.grid)
+    if grid is None:
+        raise OvfPinError(f"scenario {scenario.name!r} has no [grid]; add one to the file")
+    out = args.out or Path("maps") / f"{scenario.name}_{args.method}_{grid.shape[0]}"
+    backend = make_backend(args.backend, args.jobs, args.address)
+    summary = run_map(
+        scenario,
+        args.method,
+        out,
+        grid=grid,
+        backend=backend,
+        resume=args.resume,
+        overrides=overrides,
+        progress=not args.no_progress,
+        plot=not args.no_plot,
+    )
+    counts = ", ".join(f"{k} {v}" for k, v in summary["status_counts"].items())
+    mean = summary["mean_planning_time_success_s"]
+    print(
+        f"{summary['method'].upper()} on {summary['scenario']}, {summary['targets']} targets: "
+        f"δ = {summary['delta']:.4f} (Π_Γ: targets in enlarged obstacles; "
+        f"{summary['delta_real']:.4f} with the real ones)\n"
+        f"  {counts}\n"
+        f"  mean planning time of solved targets "
+        f"{'-' if mean is None else f'{mean:.3f} s'}; wall time {summary['wall_time_s']:.1f} s "
+        f"({summary['computed_this_run']} computed, {summary['resumed_with']} resumed)\n"
+        f"  results in {out}"
+    )
+    return 0
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    _check_out(args.out, (".csv", ".npz"))
+    scenario = load_scenario(args.scenario)
+    overrides = _overrides(args)
     planner = make_planner(args.method, scenario, **overrides)
     target = None if args.target is None else np.array(args.target, dtype=float)
     result = planner.plan(target)
@@ -179,6 +252,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "plan":
             return _cmd_plan(args)
+        if args.command == "map":
+            return _cmd_map(args)
     except OvfPinError as exc:
         print(f"ovf-pin: error: {exc}", file=sys.stderr)
         return 2

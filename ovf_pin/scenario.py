@@ -68,6 +68,8 @@ __all__ = [
     "bundled_scenario_path",
     "load_scenario",
     "resolve_scenario_path",
+    "scenario_bundle",
+    "scenario_from_bundle",
 ]
 
 #: Names of the scenario files shipped with ovf_pin.
@@ -319,12 +321,14 @@ class _Reader:
         return 0.0
 
 
-def _load_robot(reader: _Reader, doc: Mapping[str, Any]) -> FreeFloatingRobot:
+def _load_robot(
+    reader: _Reader, doc: Mapping[str, Any], urdf_override: Path | None = None
+) -> FreeFloatingRobot:
     tab = reader.table(doc, "robot")
     reader.check_keys(tab, {"urdf", "base", "ee_frame"}, "robot")
     if "urdf" not in tab or not isinstance(tab["urdf"], str):
         raise reader.fail("robot.urdf", "missing: the path of the URDF, relative to this file")
-    urdf = (reader.path.parent / tab["urdf"]).resolve()
+    urdf = urdf_override or (reader.path.parent / tab["urdf"]).resolve()
     if not urdf.is_file():
         raise reader.fail("robot.urdf", f"URDF file not found: {urdf}")
     base = tab.get("base", "planar")
@@ -481,13 +485,18 @@ def load_scenario(path: str | Path) -> Scenario:
         text = file.read_text(encoding="utf-8")
     except OSError as exc:
         raise ScenarioError(f"cannot read: {exc}", path=file) from None
+    return _scenario_from_text(text, file)
+
+
+def _scenario_from_text(text: str, file: Path, urdf_override: Path | None = None) -> Scenario:
+    """Parse and validate scenario TOML ``text``; ``file`` names it in messages."""
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"not valid TOML: {exc}", path=file) from None
     reader = _Reader(file)
     reader.check_keys(doc, _TOP_KEYS, "")
-    robot = _load_robot(reader, doc)
+    robot = _load_robot(reader, doc, urdf_override)
     initial = _load_initial(reader, doc, robot)
     obstacles = _load_obstacles(reader, doc, robot)
     safe_zone = 0.0
@@ -519,6 +528,34 @@ def load_scenario(path: str | Path) -> Scenario:
         planner_options=options,
         path=file,
     )
+
+
+def scenario_bundle(scenario: Scenario) -> dict[str, str]:
+    """The scenario file and its URDF as text, to rebuild the scenario on another machine.
+
+    Raises:
+        ScenarioError: If the scenario was not loaded from a file.
+    """
+    if scenario.path is None:
+        raise ScenarioError(
+            "only scenarios loaded from a file can be shipped to workers; save it as TOML"
+        )
+    return {
+        "name": scenario.path.name,
+        "scenario_text": scenario.path.read_text(encoding="utf-8"),
+        "urdf_name": scenario.robot.urdf_path.name,
+        "urdf_text": scenario.robot.urdf_path.read_text(encoding="utf-8"),
+    }
+
+
+def scenario_from_bundle(bundle: Mapping[str, str], workdir: str | Path) -> Scenario:
+    """Rebuild a scenario from :func:`scenario_bundle` output; the URDF goes to ``workdir``.
+
+    URDFs with mesh files are not supported (only their text travels).
+    """
+    urdf = Path(workdir) / bundle["urdf_name"]
+    urdf.write_text(bundle["urdf_text"], encoding="utf-8")
+    return _scenario_from_text(bundle["scenario_text"], Path(bundle["name"]), urdf)
 
 
 def bundled_scenario_path(name: str) -> Path:

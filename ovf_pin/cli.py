@@ -125,6 +125,34 @@ def build_parser() -> argparse.ArgumentParser:
     mp.add_argument("--seed", type=int, help="RRT: seed of the joint-space sampler")
     mp.add_argument("--no-progress", action="store_true", help="no progress bar")
     mp.add_argument("--no-plot", action="store_true", help="do not write map.png")
+
+    sh = sub.add_parser(
+        "show",
+        help="view a scenario and a trajectory in the browser (meshcat)",
+        description=(
+            "Open a meshcat scene of the scenario, animated along a planned trajectory "
+            "(--method) or one read from a file (--traj); --html writes one self-contained "
+            "HTML file instead, which plays offline."
+        ),
+    )
+    sh.add_argument("scenario", nargs="?", default="case1", help="scenario file or bundled name")
+    sh.add_argument("--method", choices=available_planners(), help="plan with this method")
+    sh.add_argument("--target", nargs="+", type=float, metavar="X", help="target P_T [m]")
+    sh.add_argument("--traj", type=Path, help="trajectory file (.npz or .csv) to animate")
+    sh.add_argument("--html", type=Path, help="write a self-contained HTML file")
+    sh.add_argument("--tf", type=float, help="animation length t_f [s] (default: 10)")
+    sh.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+
+    fg = sub.add_parser(
+        "figures",
+        help="the paper's figures (Figs. 4-11) for a scenario",
+        description="Write Figs. 4-11 of Rybus (2022) for a planar scenario.",
+    )
+    fg.add_argument("scenario", nargs="?", default="case1", help="scenario file or bundled name")
+    fg.add_argument("--out", type=Path, default=Path("figures"), help="output directory")
+    fg.add_argument("--target", nargs="+", type=float, metavar="X", help="target P_T [m]")
+    fg.add_argument("--format", choices=["png", "svg", "pdf"], default="png")
+    fg.add_argument("--vertices", type=int, help="RRT tree size (default 100000)")
     return parser
 
 
@@ -220,13 +248,65 @@ def _cmd_map(args: argparse.Namespace) -> int:
     return 0
 
 
+def _target(args: argparse.Namespace) -> np.ndarray | None:
+    return None if args.target is None else np.array(args.target, dtype=float)
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    from ovf_pin.trajectory import Trajectory
+    from ovf_pin.viz.meshcat_view import export_html, show
+
+    if args.traj is not None and args.method is not None:
+        raise OvfPinError("give either --traj FILE or --method, not both")
+    scenario = load_scenario(args.scenario)
+    t_f = 10.0 if args.tf is None else args.tf
+    target = _target(args)
+    trajectory = None
+    if args.traj is not None:
+        trajectory = Trajectory.read(args.traj)
+        trajectory.check_robot(scenario.robot)
+        if args.tf is not None:
+            trajectory = trajectory.retimed(t_f)
+    elif args.method is not None or target is not None:
+        overrides = dict(_parse_override(t) for t in args.overrides)
+        result = make_planner(args.method or "ovf", scenario, **overrides).plan(target)
+        print(f"{result.method.upper()}: {result.status.value} ({result.message})")
+        target = result.target
+        if result.trajectory is not None:
+            trajectory = result.trajectory.retimed(t_f)
+    if target is None:
+        target = scenario.default_target
+    if args.html is not None:
+        path = export_html(scenario, args.html, trajectory, target)
+        print(f"wrote {path} (self-contained; open it in any browser)")
+        return 0
+    _, url = show(scenario, trajectory, target)
+    print(f"meshcat: {url}  (Ctrl-C to quit)")
+    try:
+        import time
+
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        return 0
+
+
+def _cmd_figures(args: argparse.Namespace) -> int:
+    from ovf_pin.viz.figures import make_figures
+
+    scenario = load_scenario(args.scenario)
+    files = make_figures(scenario, args.out, _target(args), args.format, args.vertices)
+    for f in files:
+        print(f)
+    return 0
+
+
 def _cmd_plan(args: argparse.Namespace) -> int:
     _check_out(args.out, (".csv", ".npz"))
     scenario = load_scenario(args.scenario)
     overrides = _overrides(args)
     planner = make_planner(args.method, scenario, **overrides)
-    target = None if args.target is None else np.array(args.target, dtype=float)
-    result = planner.plan(target)
+    result = planner.plan(_target(args))
     written = None
     if args.out is not None and result.trajectory is not None:
         t_f = float(planner.options.to_dict().get("t_f", result.trajectory.duration or 1.0))
@@ -254,6 +334,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_plan(args)
         if args.command == "map":
             return _cmd_map(args)
+        if args.command == "show":
+            return _cmd_show(args)
+        if args.command == "figures":
+            return _cmd_figures(args)
     except OvfPinError as exc:
         print(f"ovf-pin: error: {exc}", file=sys.stderr)
         return 2

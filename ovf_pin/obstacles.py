@@ -198,6 +198,17 @@ class Box:
             raise GeometryError(f"point must have shape ({self.dim},), got {p.shape}")
         return bool(np.all(np.abs(self.to_local(p)) <= self._half))
 
+    def distance_to(self, point: np.ndarray) -> tuple[float, np.ndarray]:
+        """Distance [m] from a world point to the closed box (0 inside), and the closest point.
+
+        Returns:
+            (d, P_D): P_D (dim,) is the point of the box nearest to ``point``, world frame.
+        """
+        p = as_vector(point, self.dim, "point", error=GeometryError)
+        local = self.rotation.T @ (p - self.center)
+        closest = np.clip(local, -self._half, self._half)
+        return float(np.linalg.norm(local - closest)), self.rotation @ closest + self.center
+
     def intersects_segment(self, p0: np.ndarray, p1: np.ndarray) -> bool:
         """Whether the closed segment p0 -> p1 (world, (dim,) each) meets the closed box.
 

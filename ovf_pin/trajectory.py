@@ -237,6 +237,63 @@ class Trajectory:
         except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
             raise TrajectoryError(f"{path}: not an ovf_pin trajectory file ({exc})") from None
 
+    @classmethod
+    def from_csv(cls, path: str | Path) -> Trajectory:
+        """Read a trajectory written by :meth:`to_csv` (robot name taken from the file name)."""
+        path = Path(path)
+        try:
+            with path.open(newline="", encoding="utf-8") as fh:
+                rows = list(csv.reader(fh))
+            header, body = rows[0], np.array(rows[1:], dtype=float)
+        except (OSError, IndexError, ValueError) as exc:
+            raise TrajectoryError(f"{path}: not an ovf_pin trajectory CSV ({exc})") from None
+        if body.ndim != 2 or body.shape[0] < 1 or header[0] != "t":
+            raise TrajectoryError(f"{path}: not an ovf_pin trajectory CSV (no rows or no t)")
+        planar = "base_yaw" in header
+        n_base = 3 if planar else 7
+        rate_cols = [c for c in header if c.endswith("_rate")]
+        names = tuple(c[: -len("_rate")] for c in rate_cols)
+        col = {c: i for i, c in enumerate(header)}
+        try:
+            base = body[:, 1 : 1 + n_base]
+            joints = body[:, [col[n] for n in names]]
+            ee = body[:, [col[c] for c in header if c.startswith("ee_")]]
+            rates = body[:, [col[c] for c in rate_cols]]
+            vel_base = body[
+                :,
+                [col[c] for c in header if c.startswith("base_") and c.endswith(("_local", "_wz"))],
+            ]
+        except KeyError as exc:
+            raise TrajectoryError(f"{path}: missing column {exc}") from None
+        if planar:
+            q_base = np.column_stack(
+                [base[:, 0], base[:, 1], np.cos(base[:, 2]), np.sin(base[:, 2])]
+            )
+        else:
+            q_base = base
+        base_type = BaseType.PLANAR.value if planar else BaseType.FREE_FLYER.value
+        return cls(
+            body[:, 0],
+            np.column_stack([q_base, joints]),
+            np.column_stack([vel_base, rates]),
+            ee,
+            names,
+            base_type,
+            path.stem,
+        )
+
+    @classmethod
+    def read(cls, path: str | Path) -> Trajectory:
+        """Read a ``.npz`` or ``.csv`` trajectory file."""
+        path = Path(path)
+        if not path.is_file():
+            raise TrajectoryError(f"trajectory file not found: {path}")
+        if path.suffix.lower() == ".npz":
+            return cls.from_npz(path)
+        if path.suffix.lower() == ".csv":
+            return cls.from_csv(path)
+        raise TrajectoryError(f"{path}: unknown trajectory format; use .csv or .npz")
+
     def write(self, path: str | Path) -> Path:
         """Write CSV or NPZ according to the file suffix."""
         path = Path(path)

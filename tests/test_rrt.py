@@ -668,3 +668,21 @@ def test_path_trajectory(case1, small):
     assert len(root) == 1
     assert np.array_equal(root.q[0], case1.initial.q)
     assert np.all(root.v == 0.0)
+
+
+def test_use_tree_rejects_tree_of_other_obstacles(tmp_path):
+    """A saved tree carries a fingerprint: another obstacle set or seed is refused on load."""
+    import dataclasses
+
+    sc = load_scenario("case1")
+    planner = make_planner("rrt", sc, vertices=200)
+    tree = planner.build()
+    path = tree.save(tmp_path / "tree.npz")
+    loaded = RRTTree.load(path)
+    assert loaded.fingerprint == tree.fingerprint != ""
+    make_planner("rrt", sc, vertices=200).use_tree(loaded)  # same problem: accepted
+    moved = dataclasses.replace(sc, obstacles=sc.obstacles[:2])
+    with pytest.raises(PlanningInputError, match="other obstacles"):
+        make_planner("rrt", moved, vertices=200).use_tree(loaded)
+    with pytest.raises(PlanningInputError, match="other obstacles"):
+        make_planner("rrt", sc, vertices=200, seed=1).use_tree(loaded)

@@ -22,6 +22,7 @@ A query returns the vertex whose end effector is nearest the target, if it lies 
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
 import zipfile
@@ -95,6 +96,8 @@ class RRTTree:
         rejected: Samples whose edge was rejected (collision or not certified).
         build_time_s: Wall time of the growth [s].
         seed: The seed it was grown with.
+        fingerprint: Hash of the robot, initial state, enlarged obstacles and growth options
+            it was grown for; :meth:`RRTPlanner.use_tree` refuses a tree of another problem.
     """
 
     joints: np.ndarray
@@ -106,6 +109,7 @@ class RRTTree:
     rejected: int = 0
     build_time_s: float = 0.0
     seed: int = 0
+    fingerprint: str = ""
 
     def __len__(self) -> int:
         return int(self.parent.shape[0])
@@ -139,6 +143,7 @@ class RRTTree:
                 cost=self.cost,
                 stats=np.array([self.samples, self.rejected, self.seed]),
                 build_time_s=self.build_time_s,
+                fingerprint=self.fingerprint,
             )
         return path
 
@@ -158,6 +163,7 @@ class RRTTree:
                     rejected,
                     float(data["build_time_s"]),
                     seed,
+                    str(data["fingerprint"]) if "fingerprint" in data else "",
                 )
         except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
             raise TrajectoryError(f"{path}: not an RRT tree file ({exc})") from None
@@ -222,11 +228,38 @@ class RRTPlanner(Planner):
         return self._tree
 
     def use_tree(self, tree: RRTTree) -> None:
-        """Answer queries with a tree grown earlier (e.g. loaded with :meth:`RRTTree.load`)."""
+        """Answer queries with a tree grown earlier (e.g. loaded with :meth:`RRTTree.load`).
+
+        Raises:
+            PlanningInputError: If the tree was grown for another robot, initial state,
+                obstacle set, safe zone or growth options.
+        """
         robot = self.scenario.robot
         if tree.q.shape[1] != robot.nq or not np.allclose(tree.q[0], self.scenario.initial.q):
             raise PlanningInputError("the tree was grown for another robot or initial state")
+        if tree.fingerprint and tree.fingerprint != self.fingerprint():
+            raise PlanningInputError(
+                "the tree was grown for other obstacles, safe zone or growth options "
+                "(vertices, step, resolution, seed); grow a new one"
+            )
         self._tree = tree
+
+    def fingerprint(self) -> str:
+        """Hash of what the tree depends on: robot, initial state, obstacles, growth options."""
+        sc, o = self.scenario, self.options
+        parts = [
+            sc.robot.urdf_path.read_text(encoding="utf-8"),
+            sc.robot.base_type.value,
+            repr(np.asarray(sc.initial.q).tolist()),
+            repr(
+                [
+                    (b.center.tolist(), b.size.tolist(), b.rotation.tolist())
+                    for b in sc.enlarged_obstacles
+                ]
+            ),
+            repr([o.vertices, o.step, o.resolution, o.max_bisections, o.seed, o.max_samples]),
+        ]
+        return hashlib.sha256("\n".join(parts).encode("utf-8")).hexdigest()
 
     # ------------------------------------------------------------------ growth
     def build(self, progress: Callable[[int], None] | None = None) -> RRTTree:
@@ -295,6 +328,7 @@ class RRTPlanner(Planner):
             rejected,
             time.perf_counter() - start,
             int(o.seed),
+            self.fingerprint(),
         )
         self._tree = tree
         return tree

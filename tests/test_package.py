@@ -1,0 +1,58 @@
+"""Package hygiene: public names resolve, core modules never import the visualizers."""
+
+from __future__ import annotations
+
+import importlib
+import subprocess
+import sys
+
+import pytest
+
+PACKAGES = [
+    "ovf_pin",
+    "ovf_pin.planners",
+    "ovf_pin.model",
+    "ovf_pin.geometry",
+    "ovf_pin.obstacles",
+    "ovf_pin.scenario",
+    "ovf_pin.trajectory",
+    "ovf_pin.study",
+    "ovf_pin.backends",
+    "ovf_pin.planners.ovf",
+    "ovf_pin.planners.apf",
+    "ovf_pin.planners.rrt",
+]
+
+
+@pytest.mark.parametrize("name", PACKAGES)
+def test_all_names_resolve(name):
+    """Every name a module lists in __all__ exists."""
+    module = importlib.import_module(name)
+    missing = [n for n in getattr(module, "__all__", []) if not hasattr(module, n)]
+    assert not missing
+
+
+def test_core_does_not_import_viewers():
+    """Importing the library, planning and running the CLI parser loads neither meshcat nor
+    matplotlib (they belong to the viz leaf modules)."""
+    code = (
+        "import sys, ovf_pin, ovf_pin.study, ovf_pin.backends, ovf_pin.cli\n"
+        "from ovf_pin import load_scenario, make_planner\n"
+        "make_planner('ovf', load_scenario('case1'), k_step=5).plan()\n"
+        "ovf_pin.cli.build_parser()\n"
+        "bad = [m for m in ('meshcat', 'matplotlib') if m in sys.modules]\n"
+        "print(','.join(bad))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""
+
+
+def test_version_and_console_script():
+    """The console script reports the package version."""
+    import ovf_pin
+
+    out = subprocess.run(
+        [sys.executable, "-m", "ovf_pin.cli", "--version"], capture_output=True, text=True
+    )
+    assert out.returncode == 0
+    assert ovf_pin.__version__ in out.stdout

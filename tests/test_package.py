@@ -33,8 +33,7 @@ def test_all_names_resolve(name):
 
 
 def test_core_does_not_import_viewers():
-    """Importing the library, planning and running the CLI parser loads neither meshcat nor
-    matplotlib (they belong to the viz leaf modules)."""
+    """Library, planning and CLI parser load neither meshcat nor matplotlib (viz leaves)."""
     code = (
         "import sys, ovf_pin, ovf_pin.study, ovf_pin.backends, ovf_pin.cli\n"
         "from ovf_pin import load_scenario, make_planner\n"

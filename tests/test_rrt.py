@@ -671,7 +671,7 @@ def test_path_trajectory(case1, small):
 
 
 def test_use_tree_rejects_tree_of_other_obstacles(tmp_path):
-    """A saved tree carries a fingerprint: another obstacle set or seed is refused on load."""
+    """A saved tree carries a fingerprint: a tree of another obstacle set is refused."""
     import dataclasses
 
     sc = load_scenario("case1")
@@ -682,7 +682,6 @@ def test_use_tree_rejects_tree_of_other_obstacles(tmp_path):
     assert loaded.fingerprint == tree.fingerprint != ""
     make_planner("rrt", sc, vertices=200).use_tree(loaded)  # same problem: accepted
     moved = dataclasses.replace(sc, obstacles=sc.obstacles[:2])
-    with pytest.raises(PlanningInputError, match="other obstacles"):
+    with pytest.raises(PlanningInputError, match="obstacle set"):
         make_planner("rrt", moved, vertices=200).use_tree(loaded)
-    with pytest.raises(PlanningInputError, match="other obstacles"):
-        make_planner("rrt", sc, vertices=200, seed=1).use_tree(loaded)
+    make_planner("rrt", sc, seed=1).use_tree(loaded)  # growth options do not matter

@@ -96,8 +96,8 @@ class RRTTree:
         rejected: Samples whose edge was rejected (collision or not certified).
         build_time_s: Wall time of the growth [s].
         seed: The seed it was grown with.
-        fingerprint: Hash of the robot, initial state, enlarged obstacles and growth options
-            it was grown for; :meth:`RRTPlanner.use_tree` refuses a tree of another problem.
+        fingerprint: Hash of the robot, initial state and enlarged obstacles it was grown
+            for; :meth:`RRTPlanner.use_tree` refuses a tree of another problem.
     """
 
     joints: np.ndarray
@@ -239,14 +239,17 @@ class RRTPlanner(Planner):
             raise PlanningInputError("the tree was grown for another robot or initial state")
         if tree.fingerprint and tree.fingerprint != self.fingerprint():
             raise PlanningInputError(
-                "the tree was grown for other obstacles, safe zone or growth options "
-                "(vertices, step, resolution, seed); grow a new one"
+                "the tree was grown for another robot, obstacle set or safe zone; grow a new one"
             )
         self._tree = tree
 
     def fingerprint(self) -> str:
-        """Hash of what the tree depends on: robot, initial state, obstacles, growth options."""
-        sc, o = self.scenario, self.options
+        """Hash of the problem a tree is valid for: robot, initial state, enlarged obstacles.
+
+        Growth options (size, step, seed) change which tree grows, not whether it is a valid
+        collision-free tree of this problem, so they are not part of it.
+        """
+        sc = self.scenario
         parts = [
             sc.robot.urdf_path.read_text(encoding="utf-8"),
             sc.robot.base_type.value,
@@ -257,7 +260,6 @@ class RRTPlanner(Planner):
                     for b in sc.enlarged_obstacles
                 ]
             ),
-            repr([o.vertices, o.step, o.resolution, o.max_bisections, o.seed, o.max_samples]),
         ]
         return hashlib.sha256("\n".join(parts).encode("utf-8")).hexdigest()
 

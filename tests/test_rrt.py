@@ -369,24 +369,30 @@ def test_tree_save_load_round_trip(small, tmp_path):
 
 # ---------------------------------------------------------------------- case 1
 def test_case1_success(case1, case1_plan):
-    """Case 1, P_T = [1, -0.25]: success with 15 000 vertices (seed 0, tolerance 0.005 m).
+    """Case 1, P_T = [1, -0.25]: success with 15 000 vertices (seed 0), final error < ε.
 
-    Measured: vertex 14288, 0.00248 m from the target, 32 edges, joint path 1.529 rad; final
-    θ = (0.125, -1.840) rad, ψ = 0.272 rad (the paper's RRT: 0.114, -1.84, 0.281).
+    The nearest vertex (14288, 2.48 mm away) lies within the 7 mm connect radius but not within
+    the 2 mm tolerance: resolved-rate steps join it to the target. Measured: final θ ≈ (0.125,
+    -1.840) rad, ψ ≈ 0.272 rad (the paper's RRT: 0.114, -1.84, 0.281).
     """
     p, r = case1_plan
     tree = p.tree
     assert r.status is Status.SUCCESS
     assert len(tree) == CASE1_VERTICES
     err = np.linalg.norm(tree.ee - TARGET, axis=1)
-    i = int(np.argmin(err))
-    assert r.extras["vertex"] == i
-    assert err[i] < p.options.tolerance
+    i = r.extras["vertex"]
+    assert err[i] <= p.options.connect_radius
+    assert err[i] < np.sort(err)[8] + 1e-15  # one of the 8 nearest candidates
     assert np.linalg.norm(r.final_ee - TARGET) < p.options.tolerance
-    assert np.allclose(r.final_ee, tree.ee[i])
     path = tree.path(i)
-    assert np.array_equal(r.trajectory.q, tree.q[path])
-    assert r.steps == len(path) - 1
+    traj = r.trajectory
+    assert np.array_equal(traj.q[: len(path)], tree.q[path])
+    assert len(traj) == len(path) + r.extras["connect_steps"]
+    assert r.extras["connected"] == (r.extras["connect_steps"] > 0)
+    assert r.steps == len(traj) - 1
+    # The recorded end effector is the forward kinematics of each state.
+    for q, ee in zip(traj.q, traj.ee, strict=True):
+        np.testing.assert_allclose(case1.robot.ee_position(q), ee, atol=1e-12)
     # Near the paper's RRT end state (a different random tree: loose bounds).
     theta1, theta2 = r.final_joints
     assert abs(theta1 - 0.114) < 0.05
@@ -394,29 +400,42 @@ def test_case1_success(case1, case1_plan):
     assert abs(r.final_base[2] - 0.281) < 0.05
 
 
+def test_pure_lookup_with_zero_connect_radius(case1, case1_plan):
+    """connect_radius = 0 is the paper's lookup: only a vertex within tolerance succeeds."""
+    p, _ = case1_plan
+    pure = make_planner("rrt", case1, vertices=CASE1_VERTICES, connect_radius=0.0)
+    pure.use_tree(p.tree)
+    err = float(np.min(np.linalg.norm(p.tree.ee - TARGET, axis=1)))
+    assert err > pure.options.tolerance  # this tree has no vertex within 2 mm
+    assert pure.plan(TARGET).status is Status.NO_VERTEX
+    loose = make_planner("rrt", case1, connect_radius=0.0, tolerance=0.003)
+    loose.use_tree(p.tree)
+    r = loose.plan(TARGET)
+    assert r.status is Status.SUCCESS
+    assert np.allclose(r.final_ee, p.tree.ee[r.extras["vertex"]])
+
+
 def test_case1_path_collision_free_fine(case1, case1_plan):
     """The returned path, re-propagated with 64 RK4 points per edge, is clear and in limits.
 
-    Also its base poses match the tree's within 1e-8 (measured ~1e-11).
+    The path is the tree edges and the final connection; its base poses match within 1e-8
+    (measured ~1e-11).
     """
-    p, r = case1_plan
-    tree = p.tree
+    _, r = case1_plan
     robot = case1.robot
-    path = tree.path(r.extras["vertex"])
+    traj = r.trajectory
     audit = SegmentAudit(case1)
-    pose = poses_of(robot, tree.q[:1])
-    stored = poses_of(robot, tree.q[path])
-    for k in range(len(path) - 1):
-        pose = integrate_edges(
-            pose, tree.joints[path[k : k + 1]], tree.joints[path[k + 1 : k + 2]], 64, audit
-        )
+    pose = poses_of(robot, traj.q[:1])
+    stored = poses_of(robot, traj.q)
+    for k in range(len(traj) - 1):
+        pose = integrate_edges(pose, traj.joints[k : k + 1], traj.joints[k + 1 : k + 2], 64, audit)
         err = pose[0] - stored[k + 1]
         err[2] = wrap(err[2])
         assert np.max(np.abs(err)) < 1e-8
     assert audit.hits == 0
     assert audit.limit_violations == 0
     assert audit.slab_tests > 0
-    for q in r.trajectory.q:
+    for q in traj.q:
         assert robot.within_limits(robot.joints_of(q))
 
 
@@ -481,21 +500,19 @@ def test_case1_path_replayed_through_the_dynamics(case1, case1_plan):
     2e-5 m/rad and 1e-5 m. A base pose off by the error of a single coarse RKMK step over a
     whole 0.05 rad edge would already be ~1e-5 off per edge.
     """
-    p, r = case1_plan
-    tree = p.tree
+    _, r = case1_plan
     robot = case1.robot
-    path = tree.path(r.extras["vertex"])
-    at_wp, q_end, v_end = replay(robot, tree.q[0], tree.joints[path], 0.2, 0.002, 400.0, 40.0)
+    traj = r.trajectory
+    at_wp, q_end, v_end = replay(robot, traj.q[0], traj.joints, 0.2, 0.002, 400.0, 40.0)
     got = poses_of(robot, at_wp)
-    want = poses_of(robot, tree.q[path])
+    want = poses_of(robot, traj.q)
     err = got - want
     err[:, 2] = wrap(err[:, 2])
     assert np.max(np.abs(err)) < 2e-5
-    assert np.max(np.abs(at_wp[:, robot.nbq :] - tree.joints[path])) < 2e-5
-    i = path[-1]
-    assert np.linalg.norm(robot.ee_position(q_end) - tree.ee[i]) < 1e-5
+    assert np.max(np.abs(at_wp[:, robot.nbq :] - traj.joints)) < 2e-5
+    assert np.linalg.norm(robot.ee_position(q_end) - r.final_ee) < 1e-5
     pose_end, joints_end = robot.split(q_end)
-    pose_tree, joints_tree = robot.split(tree.q[i])
+    pose_tree, joints_tree = robot.split(traj.q[-1])
     assert np.max(np.abs(wrap(pose_end - pose_tree))) < 2e-5
     assert np.max(np.abs(joints_end - joints_tree)) < 2e-5
     # Near rest at the end and the satellite has turned (the base did move).

@@ -16,8 +16,11 @@ times 1.05 for the curvature of a short arc); if δ >= d_a + d_b (clearances at 
 the sub-step is halved, up to ``max_bisections`` times, and the edge is rejected if it still
 cannot be certified. Sampling within the limits of a box keeps every edge within them.
 
-A query returns the vertex whose end effector is nearest the target, if it lies within
-``tolerance``, and the joint path back to the root.
+A query looks for a vertex whose end effector lies within ``tolerance`` of the target (the
+paper's lookup). Beyond the paper, vertices within ``connect_radius`` are then joined to the
+target by a few resolved-rate steps θ += J_D^# (P_T - P_ee), each propagated and certified like
+a tree edge, so that a successful RRT plan ends within ε of the target like OVF's. The answer
+is the joint path from the root, with that final connection.
 """
 
 from __future__ import annotations
@@ -53,11 +56,14 @@ class RRTOptions(PlannerOptions):
         step: Largest joint-space length of an edge [rad].
         resolution: Largest joint-space length of a checked sub-step of an edge [rad].
         max_bisections: How often a sub-step may be halved to certify it collision-free.
-        tolerance: A target is reached if some vertex's end effector is this close [m].
-            The paper does not state its value. With 100 000 vertices the tree's end-effector
-            positions lie a few millimetres apart in the open workspace: on case 1, 0.002 m
-            (OVF's ε) finds 22 % of the free grid targets, 0.005 m 56 %, 0.007 m (half the
-            grid spacing) 61 %; the default is 0.005 m.
+        tolerance: Final end-effector error accepted [m] (OVF's ε, 0.002 m, by default).
+        connect_radius: Vertices whose end effector lies this close to the target [m] are
+            joined to it by certified resolved-rate steps (up to 8 candidates, nearest
+            first). 0 gives the paper's pure lookup: success only if a vertex lies within
+            ``tolerance``. The paper does not state its tolerance; with 100 000 vertices the
+            tree's end-effector positions lie a few millimetres apart, and a pure lookup finds
+            22 % (2 mm), 56 % (5 mm) or 61 % (7 mm) of the free case-1 grid targets. The
+            default 7 mm is half the spacing of the paper's 64 x 64 grid.
         seed: Seed of the ``numpy.random.Generator`` that samples the joint space.
         max_samples: Give up growing after this many samples (0: 50 x vertices).
         t_f: Time of motion the returned path is retimed to for output [s].
@@ -67,7 +73,8 @@ class RRTOptions(PlannerOptions):
     step: float = 0.05
     resolution: float = 0.025
     max_bisections: int = 3
-    tolerance: float = 0.005
+    tolerance: float = 0.002
+    connect_radius: float = 0.007
     seed: int = 0
     max_samples: int = 0
     t_f: float = 20.0
@@ -79,7 +86,7 @@ class RRTOptions(PlannerOptions):
                 f"option vertices must be at least 2 (the root and one more), got {self.vertices}"
             )
         self._positive("step", "resolution", "t_f")
-        self._nonnegative("tolerance", "max_bisections", "max_samples")
+        self._nonnegative("tolerance", "connect_radius", "max_bisections", "max_samples")
 
 
 @dataclass
@@ -221,6 +228,7 @@ class RRTPlanner(Planner):
                 f"{robot.urdf_path.name} needs finite limits"
             )
         self._tree: RRTTree | None = None
+        self._ee_index: tuple[RRTTree, cKDTree] | None = None
 
     @property
     def tree(self) -> RRTTree | None:
@@ -383,20 +391,31 @@ class RRTPlanner(Planner):
     # ------------------------------------------------------------------ queries
     def _plan(self, target: np.ndarray) -> PlanResult:
         tree = self.build()
-        i, err = tree.nearest_ee(target)
+        o = self.options
+        nearest, err = tree.nearest_ee(target)
         extras: dict[str, Any] = {
             "gamma": None,
-            "vertex": i,
+            "vertex": nearest,
             "vertex_error_m": err,
+            "connected": False,
             "tree_vertices": len(tree),
             "tree_build_time_s": tree.build_time_s,
             "tree_samples": tree.samples,
             "tree_rejected": tree.rejected,
-            "tolerance_m": self.options.tolerance,
+            "tolerance_m": o.tolerance,
+            "connect_radius_m": o.connect_radius,
         }
-        traj = self.path_trajectory(i)
-        clearance = min(self.scenario.checker.min_clearance(q) for q in traj.q)
-        if err > self.options.tolerance:
+        found: tuple[int, list[np.ndarray]] | None = None
+        if err <= o.tolerance:
+            found = (nearest, [])
+        elif o.connect_radius > 0.0:
+            for i in self._candidates(target):
+                extension = self._connect(i, target)
+                if extension is not None:
+                    found = (i, extension)
+                    break
+        if found is None:
+            traj = self.path_trajectory(nearest)
             return PlanResult(
                 Status.NO_VERTEX,
                 self.name,
@@ -404,11 +423,22 @@ class RRTPlanner(Planner):
                 traj,
                 0.0,
                 len(traj) - 1,
-                clearance,
-                f"no vertex within {self.options.tolerance:g} m of the target; nearest is "
-                f"{err:.4f} m away (vertex {i} of {len(tree)})",
+                self._clearance(traj),
+                f"no vertex within {o.tolerance:g} m of the target, none connected within "
+                f"{o.connect_radius:g} m; nearest is {err:.4f} m away "
+                f"(vertex {nearest} of {len(tree)})",
                 extras,
             )
+        i, extension = found
+        traj = self.path_trajectory(i, extension)
+        final = float(np.linalg.norm(traj.ee[-1] - target))
+        extras.update(
+            vertex=i,
+            vertex_error_m=float(np.linalg.norm(tree.ee[i] - target)),
+            connected=bool(extension),
+            connect_steps=len(extension),
+        )
+        how = f", connected in {len(extension)} steps" if extension else ""
         return PlanResult(
             Status.SUCCESS,
             self.name,
@@ -416,33 +446,80 @@ class RRTPlanner(Planner):
             traj,
             0.0,
             len(traj) - 1,
-            clearance,
-            f"vertex {i} is {err:.2e} m from the target, {len(traj) - 1} edges from the root",
+            self._clearance(traj),
+            f"vertex {i}{how}: {final:.2e} m from the target, {len(traj) - 1} edges from the root",
             extras,
         )
 
-    def path_trajectory(self, index: int) -> Trajectory:
-        """The tree path root -> ``index`` as a trajectory at 1 rad/s along the joint path.
+    def _clearance(self, traj: Trajectory) -> float:
+        return min(self.scenario.checker.clearance_and_points(q)[0] for q in traj.q)
+
+    def _candidates(self, target: np.ndarray, limit: int = 8) -> list[int]:
+        """Vertices whose end effector lies within the connect radius, nearest first."""
+        tree = self._tree
+        if self._ee_index is None or self._ee_index[0] is not tree:
+            self._ee_index = (tree, cKDTree(tree.ee))
+        kd = self._ee_index[1]
+        d, i = kd.query(
+            target, k=min(limit, len(tree)), distance_upper_bound=self.options.connect_radius
+        )
+        d, i = np.atleast_1d(d), np.atleast_1d(i)
+        return [int(j) for dj, j in zip(d, i, strict=True) if np.isfinite(dj)]
+
+    def _connect(self, index: int, target: np.ndarray, iterations: int = 8) -> list | None:
+        """Join vertex ``index`` to the target: resolved-rate steps θ += J_D^# (P_T - P_ee).
+
+        Each step is propagated at zero momentum and certified collision-free like a tree
+        edge; joints must stay within limits. Returns the configurations added, or ``None``.
+        """
+        tree = self._tree
+        robot = self.scenario.robot
+        o = self.options
+        q = tree.q[index]
+        g = robot.reaction(tree.joints[index])
+        states: list[np.ndarray] = []
+        for _ in range(iterations):
+            kin = robot.kinematics(q)
+            error = target - kin.points[-1]
+            if float(np.linalg.norm(error)) < o.tolerance:
+                return states
+            step = np.linalg.pinv(kin.generalized_jacobian(None)) @ error
+            length = float(np.linalg.norm(step))
+            if length > o.step:
+                step *= o.step / length
+                length = o.step
+            joints_to = q[robot.nbq :] + step
+            if not robot.within_limits(joints_to) or length < 1e-12:
+                return None
+            edge = self._extend(q, g, joints_to, length)
+            if edge is None:
+                return None
+            q, g, _ = edge
+            states.append(q)
+        error = target - robot.ee_position(q)
+        return states if float(np.linalg.norm(error)) < o.tolerance else None
+
+    def path_trajectory(self, index: int, extension: list | tuple = ()) -> Trajectory:
+        """The tree path root -> ``index`` (then ``extension``) at 1 rad/s along the joint path.
 
         Times are the joint-space arc length [rad] / (1 rad/s); joint rates are constant on
-        each edge (those of the outgoing edge at each vertex, zero at the end) and the base
+        each edge (those of the outgoing edge at each state, zero at the end) and the base
         velocity is the zero-momentum one. Retime it with :meth:`Trajectory.retimed`.
         """
         tree = self._tree if self._tree is not None else self.build()
         robot = self.scenario.robot
         idx = tree.path(index)
-        qs = tree.q[idx]
-        th = tree.joints[idx]
-        t = tree.cost[idx] - tree.cost[idx[0]]
+        qs = np.concatenate([tree.q[idx], np.reshape(extension, (-1, robot.nq))])
+        th = qs[:, robot.nbq :]
+        t = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(th, axis=0), axis=1))])
         rates = np.zeros_like(th)
-        if len(idx) > 1:
-            seg = np.diff(th, axis=0)
-            dt = np.diff(t)
-            rates[:-1] = seg / dt[:, None]
-        vs = np.zeros((len(idx), robot.nv))
-        for k in range(len(idx)):
+        if len(qs) > 1:
+            rates[:-1] = np.diff(th, axis=0) / np.diff(t)[:, None]
+        vs = np.zeros((len(qs), robot.nv))
+        ees = np.empty((len(qs), robot.dim))
+        for k, q in enumerate(qs):
+            kin = robot.kinematics(q)
             vs[k, robot.nb :] = rates[k]
-            vs[k, : robot.nb] = robot.reaction(th[k]) @ rates[k]
-        if len(idx) == 1:
-            t = np.array([0.0])
-        return Trajectory.from_states(robot, t, qs, vs, tree.ee[idx])
+            vs[k, : robot.nb] = kin.reaction @ rates[k]
+            ees[k] = kin.points[-1]
+        return Trajectory.from_states(robot, t, qs, vs, ees)

@@ -40,12 +40,18 @@ def main() -> None:
     total_steps = full.extras["total_steps"]
     med = statistics.median(times)
     print(f"machine: {platform.processor() or platform.machine()}, {platform.python_version()}")
-    print(f"case 1, P_T = [1, -0.25] m: status {result.status.value}, gamma {result.extras['gamma']}")
+    print(
+        f"case 1, P_T = [1, -0.25] m: status {result.status.value}, gamma {result.extras['gamma']}"
+    )
     print(f"  planning time (median of {args.repeats}): {med * 1e3:.1f} ms for {steps} steps")
     print(f"  time per planning step: {med / max(steps, 1) * 1e6:.1f} us")
-    print(f"  all 8 gamma sets: {t_all:.3f} s for {total_steps} steps "
-          f"({t_all / total_steps * 1e6:.1f} us/step)")
-    print(f"  paper (Matlab): {PAPER_OVF_TIME_S} s per target -> ratio {PAPER_OVF_TIME_S / med:.0f}x")
+    print(
+        f"  all 8 gamma sets: {t_all:.3f} s for {total_steps} steps "
+        f"({t_all / total_steps * 1e6:.1f} us/step)"
+    )
+    print(
+        f"  paper (Matlab): {PAPER_OVF_TIME_S} s per target -> ratio {PAPER_OVF_TIME_S / med:.0f}x"
+    )
 
 
 if __name__ == "__main__":

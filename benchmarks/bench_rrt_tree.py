@@ -28,9 +28,11 @@ def main() -> None:
     tree = planner.build()
     elapsed = time.perf_counter() - start
     print(f"machine: {platform.processor() or platform.machine()}, {platform.python_version()}")
-    print(f"{args.scenario}: {len(tree)} vertices in {elapsed:.1f} s "
-          f"({len(tree) / elapsed:.0f} vertices/s), {tree.samples} samples, "
-          f"{tree.rejected} rejected edges")
+    print(
+        f"{args.scenario}: {len(tree)} vertices in {elapsed:.1f} s "
+        f"({len(tree) / elapsed:.0f} vertices/s), {tree.samples} samples, "
+        f"{tree.rejected} rejected edges"
+    )
     paper = PAPER_RRT_TIME_S.get(args.scenario)
     if paper is not None and args.vertices == 100_000:
         print(f"paper (Matlab): ~{paper:.0f} s per tree -> ratio {paper / elapsed:.0f}x")

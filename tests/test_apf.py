@@ -15,8 +15,8 @@ import math
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 import pytest
+from oracles import links_clear, momentum_independent
 
 from ovf_pin import Box, FreeFloatingRobot, Scenario
 from ovf_pin.errors import PlanningInputError
@@ -54,32 +54,6 @@ def point_box_distance(p: np.ndarray, box: Box) -> float:
 def chebyshev_ratio(p: np.ndarray, half: np.ndarray) -> float:
     """max(|x|/a, |y|/b): 1 on the rectangle's boundary."""
     return float(max(abs(p[0]) / half[0], abs(p[1]) / half[1]))
-
-
-def links_clear(scenario: Scenario, boxes: list[Box], q: np.ndarray) -> bool:
-    """No link segment meets any enlarged rectangle (exact slab test, no Coal)."""
-    segs = scenario.robot.link_segments(q)
-    return not any(box.intersects_segment(a, b) for box in boxes for a, b in segs)
-
-
-def momentum_independent(robot: FreeFloatingRobot, q: np.ndarray, v: np.ndarray):
-    """Total momentum from each body's world velocity: Σ m v_c and Σ (I ω + c × m v_c)."""
-    model = robot.model
-    data = model.createData()
-    pin.forwardKinematics(model, data, q, v)
-    lin = np.zeros(3)
-    ang = np.zeros(3)
-    for j in range(1, model.njoints):
-        inertia = model.inertias[j]
-        omi = data.oMi[j]
-        c = omi.act(inertia.lever)
-        vel = data.v[j]
-        v_c = omi.rotation @ (vel.linear + np.cross(vel.angular, inertia.lever))
-        w = omi.rotation @ vel.angular
-        i_world = omi.rotation @ inertia.inertia @ omi.rotation.T
-        lin += inertia.mass * v_c
-        ang += i_world @ w + np.cross(c, inertia.mass * v_c)
-    return lin, ang
 
 
 # ---------------------------------------------------------------------- fixtures
@@ -298,7 +272,7 @@ def test_case1_apf_trajectory_is_safe_and_within_limits(case1, apf_case1):
     traj = apf_case1.trajectory
     assert len(traj) > 100
     for q in traj.q:
-        assert links_clear(case1, boxes, q)
+        assert links_clear(case1.robot, boxes, q)
         assert robot.within_limits(robot.joints_of(q))
     assert apf_case1.min_clearance_m > 0.0
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pinocchio as pin
 import pytest
+from oracles import links_clear, momentum_independent
 
 from ovf_pin import Box, FreeFloatingRobot, Scenario
 from ovf_pin.errors import PlanningInputError
@@ -103,9 +103,7 @@ def test_firas_value():
     assert firas(-0.01, 0.005, 10.0) == 0.0
 
 
-@pytest.mark.parametrize(
-    "p", [[0.2, 0.05], [-0.13, 0.3], [0.25, -0.2], [0.0, -0.16], [0.4, 0.4]]
-)
+@pytest.mark.parametrize("p", [[0.2, 0.05], [-0.13, 0.3], [0.25, -0.2], [0.0, -0.16], [0.4, 0.4]])
 def test_firas_gradient_matches_finite_differences(p):
     """∇U from firas_gradient equals central differences of U(d(p)) around a box."""
     half = np.array([0.05, 0.12])
@@ -135,8 +133,10 @@ def test_zeta_is_eta_turned_by_gamma_quarter_turn(angle):
     for gamma in (1, -1):
         zeta = perpendicular(eta, gamma)
         rot = np.array(
-            [[math.cos(gamma * math.pi / 2), -math.sin(gamma * math.pi / 2)],
-             [math.sin(gamma * math.pi / 2), math.cos(gamma * math.pi / 2)]]
+            [
+                [math.cos(gamma * math.pi / 2), -math.sin(gamma * math.pi / 2)],
+                [math.sin(gamma * math.pi / 2), math.cos(gamma * math.pi / 2)],
+            ]
         )
         assert np.allclose(zeta, rot @ eta, atol=1e-15)
         assert eta[0] * zeta[1] - eta[1] * zeta[0] == pytest.approx(gamma)
@@ -164,32 +164,6 @@ def test_repulsive_direction_both_branches_eq30():
 
 
 # ---------------------------------------------------------------------- case 1
-def _link_segments_clear(scenario: Scenario, q: np.ndarray) -> bool:
-    """Independent of Coal: no link segment meets any enlarged rectangle (exact slab test)."""
-    segs = scenario.robot.link_segments(q)
-    return not any(
-        box.intersects_segment(a, b) for box in scenario.enlarged_obstacles for a, b in segs
-    )
-
-
-def _momentum_independent(robot: FreeFloatingRobot, q: np.ndarray, v: np.ndarray):
-    """Total momentum from each body's world velocity: Σ m v_c and Σ (I ω + c × m v_c)."""
-    model = robot.model
-    data = model.createData()
-    pin.forwardKinematics(model, data, q, v)
-    lin = np.zeros(3)
-    ang = np.zeros(3)
-    for j in range(1, model.njoints):
-        inertia = model.inertias[j]
-        omi = data.oMi[j]
-        c = omi.act(inertia.lever)
-        vel_local = data.v[j]
-        v_c = omi.rotation @ (vel_local.linear + np.cross(vel_local.angular, inertia.lever))
-        w = omi.rotation @ vel_local.angular
-        i_world = omi.rotation @ inertia.inertia @ omi.rotation.T
-        lin += inertia.mass * v_c
-        ang += i_world @ w + np.cross(c, inertia.mass * v_c)
-    return lin, ang
 
 
 def test_case1_reproduces_paper(case1_result):
@@ -230,7 +204,7 @@ def test_case1_trajectory_is_safe_and_within_limits(case1, case1_result):
     traj = case1_result.trajectory
     robot = case1.robot
     for q in traj.q:
-        assert _link_segments_clear(case1, q)
+        assert links_clear(robot, case1.enlarged_obstacles, q)
         assert robot.within_limits(robot.joints_of(q))
     assert case1_result.min_clearance_m > 0.0
     assert case1_result.min_clearance_m == pytest.approx(
@@ -252,7 +226,7 @@ def test_case1_momentum_stays_zero_up_to_rk4_truncation(case1, case1_result):
     drift = 0.0
     scale = 0.0
     for q, v in zip(traj.q, traj.v, strict=True):
-        lin, ang = _momentum_independent(robot, q, v)
+        lin, ang = momentum_independent(robot, q, v)
         drift = max(drift, float(np.max(np.abs(lin))), float(np.max(np.abs(ang))))
         scale = max(scale, robot.link_momentum_scale(q, v))
     assert np.max(np.abs(traj.joint_rates)) > 10.0  # a real, fast motion
@@ -267,7 +241,7 @@ def test_momentum_drift_falls_with_step(case1, case1_result):
 
     def drift(result):
         return max(
-            float(np.max(np.abs(np.concatenate(_momentum_independent(robot, q, v)))))
+            float(np.max(np.abs(np.concatenate(momentum_independent(robot, q, v)))))
             for q, v in zip(result.trajectory.q, result.trajectory.v, strict=True)
         )
 

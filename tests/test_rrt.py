@@ -22,6 +22,7 @@ import pinocchio as pin
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from oracles import momentum_independent
 
 from ovf_pin import Box, FreeFloatingRobot, Scenario
 from ovf_pin.errors import PlanningInputError, TrajectoryError
@@ -183,26 +184,6 @@ class SegmentAudit:
                     self.slab_tests += 1
                     if box.intersects_segment(a[e], b[e]):
                         self.hits += 1
-
-
-def momentum_independent(robot: FreeFloatingRobot, q: np.ndarray, v: np.ndarray):
-    """Total momentum from each body's world velocity: Σ m v_c and Σ (I ω + c × m v_c)."""
-    model = robot.model
-    data = model.createData()
-    pin.forwardKinematics(model, data, q, v)
-    lin = np.zeros(3)
-    ang = np.zeros(3)
-    for j in range(1, model.njoints):
-        inertia = model.inertias[j]
-        omi = data.oMi[j]
-        c = omi.act(inertia.lever)
-        vel = data.v[j]
-        v_c = omi.rotation @ (vel.linear + np.cross(vel.angular, inertia.lever))
-        w = omi.rotation @ vel.angular
-        i_world = omi.rotation @ inertia.inertia @ omi.rotation.T
-        lin += inertia.mass * v_c
-        ang += i_world @ w + np.cross(c, inertia.mass * v_c)
-    return lin, ang
 
 
 # ---------------------------------------------------------------------- fixtures

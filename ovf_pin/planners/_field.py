@@ -26,9 +26,12 @@ __all__ = ["FieldOptions", "FieldPlanner", "StepContext"]
 
 @dataclass(frozen=True)
 class FieldOptions(PlannerOptions):
-    """Options of the joint-rate law, torque law and integration (Section 4.3 defaults).
+    """Options of the attraction, joint-rate law, torque law, integration (Section 4.3).
 
     Attributes:
+        g_A1: Attractive gain of eq. (24).
+        g_A2: Attractive exponent rate of eq. (24) [1/m].
+        g_A3: Attractive offset of eq. (24).
         g_v: Gain from virtual force to end-point velocity in eq. (32) [m/s per unit force].
         g_u: Torque gain of eq. (33) [N m s/rad].
         t_RK: RK4 step; the torque is held constant over it [s].
@@ -39,6 +42,9 @@ class FieldOptions(PlannerOptions):
             [rad/s, m/s].
     """
 
+    g_A1: float = 10.0
+    g_A2: float = 70.0
+    g_A3: float = 1.0
     g_v: float = 1.0
     g_u: float = 50.0
     t_RK: float = 0.001

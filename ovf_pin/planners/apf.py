@@ -57,9 +57,6 @@ class APFOptions(FieldOptions):
     """APF parameters. Attraction and integration as OVF (Section 4.3 values).
 
     Attributes:
-        g_A1: Attractive gain of eq. (24).
-        g_A2: Attractive exponent rate of eq. (24) [1/m].
-        g_A3: Attractive offset of eq. (24).
         g_R: Repulsive gain.
         sq_exponent: Superquadric exponent 2n (even; 2 is an ellipse, large is a rectangle).
         sq_alpha: Decay rate α of the potential with K.
@@ -69,9 +66,6 @@ class APFOptions(FieldOptions):
             this and its distance to the target fell by less than this [m].
     """
 
-    g_A1: float = 10.0
-    g_A2: float = 70.0
-    g_A3: float = 1.0
     g_R: float = 1.6
     sq_exponent: float = 8.0
     sq_alpha: float = 0.5

@@ -53,9 +53,6 @@ class OVFOptions(FieldOptions):
     """OVF parameters; defaults are those of Section 4.3 ("selected by trial and error").
 
     Attributes:
-        g_A1: Attractive gain of eq. (24).
-        g_A2: Attractive exponent rate of eq. (24) [1/m].
-        g_A3: Attractive offset of eq. (24).
         d_a: Distance below which a blocking obstacle switches F_A off, eq. (24) [m].
         g_P: FIRAS gain of eq. (25) [m^2].
         d_0: FIRAS range of eq. (25) [m].
@@ -70,9 +67,6 @@ class OVFOptions(FieldOptions):
             the first success is returned).
     """
 
-    g_A1: float = 10.0
-    g_A2: float = 70.0
-    g_A3: float = 1.0
     d_a: float = 0.1
     g_P: float = 0.005
     d_0: float = 10.0

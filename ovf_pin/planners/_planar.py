@@ -127,6 +127,10 @@ class PlanarKernel:
         self._cdata = robot.model.createData()
         self._pairs = checker._pairs
         self._m = checker.n_obstacles
+        # Wrappers of the Coal results are live references: fetch them once, per obstacle
+        # then per link (indexing the result vector creates a new wrapper on every access).
+        results = list(self._gdata.distanceResults)
+        self._by_obstacle = [[results[row[i]] for row in self._pairs] for i in range(self._m)]
         self._ids = list(robot._joint_ids)
         self._ee_joint = robot._ee_joint
         self._ee_local = robot._ee_local.copy()
@@ -163,13 +167,10 @@ class PlanarKernel:
 
     def _approaches(self, q: np.ndarray, points: list[tuple[float, float]]) -> list[Approach]:
         pin.computeDistances(self._model, self._cdata, self._gmodel, self._gdata, q)
-        results = self._gdata.distanceResults
-        pairs = self._pairs
         out: list[Approach] = []
-        for i in range(self._m):
+        for per_link in self._by_obstacle:
             best_k, best_d, best_r = 0, math.inf, None
-            for k, row in enumerate(pairs):
-                r = results[row[i]]
+            for k, r in enumerate(per_link):
                 d = r.min_distance
                 if d < best_d:
                     best_k, best_d, best_r = k, d, r

@@ -38,3 +38,18 @@ def links_clear(robot: FreeFloatingRobot, boxes: Iterable[Box], q: np.ndarray) -
     """No link segment meets any of the boxes (exact slab test, independent of Coal)."""
     segs = robot.link_segments(q)
     return not any(box.intersects_segment(a, b) for box in boxes for a, b in segs)
+
+
+def momentum_drift(robot: FreeFloatingRobot, traj) -> tuple[float, float]:
+    """Largest |momentum component| along a trajectory and the largest link momentum.
+
+    Returns:
+        (drift [kg m/s or kg m^2/s] by :func:`momentum_independent`, scale [kg m/s] from
+        ``robot.link_momentum_scale``).
+    """
+    drift = scale = 0.0
+    for q, v in zip(traj.q, traj.v, strict=True):
+        lin, ang = momentum_independent(robot, q, v)
+        drift = max(drift, float(np.max(np.abs(lin))), float(np.max(np.abs(ang))))
+        scale = max(scale, robot.link_momentum_scale(q, v))
+    return drift, scale

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from oracles import links_clear, momentum_independent
+from oracles import links_clear, momentum_drift
 
 from ovf_pin import Box, FreeFloatingRobot, Scenario
 from ovf_pin.errors import PlanningInputError
@@ -331,11 +331,7 @@ def test_case1_momentum_stays_zero(case1, apf_case1):
     """
     robot = case1.robot
     traj = apf_case1.trajectory
-    drift = scale = 0.0
-    for q, v in zip(traj.q, traj.v, strict=True):
-        lin, ang = momentum_independent(robot, q, v)
-        drift = max(drift, float(np.max(np.abs(lin))), float(np.max(np.abs(ang))))
-        scale = max(scale, robot.link_momentum_scale(q, v))
+    drift, scale = momentum_drift(robot, traj)
     assert np.max(np.abs(traj.joint_rates)) > 10.0  # a real, fast motion
     assert drift < 1e-4 * scale
     com = np.array([robot.center_of_mass(q) for q in traj.q])

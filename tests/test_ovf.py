@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from oracles import links_clear, momentum_independent
+from oracles import links_clear, momentum_drift, momentum_independent
 
 from ovf_pin import Box, FreeFloatingRobot, Scenario
 from ovf_pin.errors import PlanningInputError
@@ -223,12 +223,7 @@ def test_case1_momentum_stays_zero_up_to_rk4_truncation(case1, case1_result):
     """
     robot = case1.robot
     traj = case1_result.trajectory
-    drift = 0.0
-    scale = 0.0
-    for q, v in zip(traj.q, traj.v, strict=True):
-        lin, ang = momentum_independent(robot, q, v)
-        drift = max(drift, float(np.max(np.abs(lin))), float(np.max(np.abs(ang))))
-        scale = max(scale, robot.link_momentum_scale(q, v))
+    drift, scale = momentum_drift(robot, traj)
     assert np.max(np.abs(traj.joint_rates)) > 10.0  # a real, fast motion
     assert drift < 1e-4 * scale
     com = np.array([robot.center_of_mass(q) for q in traj.q])

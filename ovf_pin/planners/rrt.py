@@ -416,38 +416,36 @@ class RRTPlanner(Planner):
                     break
         if found is None:
             traj = self.path_trajectory(nearest)
-            return PlanResult(
-                Status.NO_VERTEX,
-                self.name,
-                target,
-                traj,
-                0.0,
-                len(traj) - 1,
-                self._clearance(traj),
+            status = Status.NO_VERTEX
+            message = (
                 f"no vertex within {o.tolerance:g} m of the target, none connected within "
                 f"{o.connect_radius:g} m; nearest is {err:.4f} m away "
-                f"(vertex {nearest} of {len(tree)})",
-                extras,
+                f"(vertex {nearest} of {len(tree)})"
             )
-        i, extension = found
-        traj = self.path_trajectory(i, extension)
-        final = float(np.linalg.norm(traj.ee[-1] - target))
-        extras.update(
-            vertex=i,
-            vertex_error_m=float(np.linalg.norm(tree.ee[i] - target)),
-            connected=bool(extension),
-            connect_steps=len(extension),
-        )
-        how = f", connected in {len(extension)} steps" if extension else ""
+        else:
+            i, extension = found
+            traj = self.path_trajectory(i, extension)
+            extras.update(
+                vertex=i,
+                vertex_error_m=float(np.linalg.norm(tree.ee[i] - target)),
+                connected=bool(extension),
+                connect_steps=len(extension),
+            )
+            status = Status.SUCCESS
+            how = f", connected in {len(extension)} steps" if extension else ""
+            message = (
+                f"vertex {i}{how}: {np.linalg.norm(traj.ee[-1] - target):.2e} m from the "
+                f"target, {len(traj) - 1} edges from the root"
+            )
         return PlanResult(
-            Status.SUCCESS,
+            status,
             self.name,
             target,
             traj,
             0.0,
             len(traj) - 1,
             self._clearance(traj),
-            f"vertex {i}{how}: {final:.2e} m from the target, {len(traj) - 1} edges from the root",
+            message,
             extras,
         )
 

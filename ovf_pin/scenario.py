@@ -73,7 +73,7 @@ __all__ = [
 ]
 
 #: Names of the scenario files shipped with ovf_pin.
-BUNDLED_SCENARIOS = ("case1", "case2", "case3")
+BUNDLED_SCENARIOS = ("case1", "case2", "case3", "spatial_demo")
 
 
 @dataclass(frozen=True)
@@ -559,7 +559,7 @@ def scenario_from_bundle(bundle: Mapping[str, str], workdir: str | Path) -> Scen
 
 
 def bundled_scenario_path(name: str) -> Path:
-    """Path of a bundled scenario file ("case1", "case2" or "case3")."""
+    """Path of a bundled scenario file (one of :data:`BUNDLED_SCENARIOS`)."""
     if name not in BUNDLED_SCENARIOS:
         raise ScenarioError(
             f"no bundled scenario named {name!r}; bundled: {', '.join(BUNDLED_SCENARIOS)}"

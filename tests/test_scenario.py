@@ -20,6 +20,9 @@ from ovf_pin.errors import OvfPinError, ScenarioError
 from ovf_pin.planners import make_planner
 from ovf_pin.scenario import BUNDLED_SCENARIOS, Scenario, TargetGrid, load_scenario
 
+#: The paper's scenarios among the bundled ones.
+PAPER_CASES = ("case1", "case2", "case3")
+
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = REPO / "scenarios"
 URDF = REPO / "urdf" / "planar_2dof.urdf"
@@ -98,7 +101,7 @@ def assert_scenario_error(path: Path, key: str | None) -> ScenarioError:
 # ---------------------------------------------------------------------------- bundled files
 @pytest.fixture(scope="module")
 def bundled() -> dict[str, Scenario]:
-    return {name: load_scenario(SCENARIOS / f"{name}.toml") for name in BUNDLED_SCENARIOS}
+    return {name: load_scenario(SCENARIOS / f"{name}.toml") for name in PAPER_CASES}
 
 
 @pytest.mark.parametrize("case", sorted(PAPER_OBSTACLES))
@@ -185,7 +188,7 @@ def test_initial_state_pairing(bundled, case, theta, ee0):
     assert np.linalg.norm(planar_fk(joints, base) - ee0) < 2e-3
 
 
-@pytest.mark.parametrize("case", BUNDLED_SCENARIOS)
+@pytest.mark.parametrize("case", PAPER_CASES)
 def test_scenario_files_document_the_pairing(case):
     """Each scenario file's comments explain that the paper pairs the initial states wrongly."""
     text = (SCENARIOS / f"{case}.toml").read_text(encoding="utf-8")

@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from ovf_pin.model import FreeFloatingRobot
 from ovf_pin.scenario import Scenario
 
 #: Colours used across the figures.
@@ -17,8 +18,28 @@ COLORS = {
     "target": "#d62728",
 }
 
-#: Side of the square drawn for the satellite [m] (the uniform plate with the paper's m, Izz).
+#: Side of the square drawn for a satellite whose URDF has no visual box [m] (the uniform plate
+#: with the paper's m and Izz).
 SATELLITE_SIDE = 0.433
+
+
+def satellite_size(robot: FreeFloatingRobot) -> np.ndarray:
+    """Full side lengths (3,) [m] of the satellite's visual box in its URDF, if it has one.
+
+    Falls back to a SATELLITE_SIDE square plate 0.1 m thick (e.g. for mesh visuals).
+    """
+    try:
+        import pinocchio as pin
+
+        visual = pin.buildGeomFromUrdf(robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL)
+    except Exception:  # meshes that cannot be resolved: use the default shape
+        visual = None
+    if visual is not None:
+        for obj in visual.geometryObjects:
+            half = getattr(obj.geometry, "halfSide", None)
+            if obj.parentJoint == 1 and half is not None:
+                return 2.0 * np.asarray(half, dtype=float)
+    return np.array([SATELLITE_SIDE, SATELLITE_SIDE, 0.1])
 
 
 def draw_obstacles(ax: Any, scenario: Scenario, *, labels: bool = True) -> None:
@@ -62,8 +83,8 @@ def draw_system(
     robot = scenario.robot
     pose, _ = robot.split(q)
     rot = robot.base_rotation(q)[:2, :2]
-    h = 0.5 * SATELLITE_SIDE
-    corners = np.array([[-h, -h], [h, -h], [h, h], [-h, h]]) @ rot.T + pose[:2]
+    hx, hy = 0.5 * satellite_size(robot)[:2]
+    corners = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]]) @ rot.T + pose[:2]
     ax.add_patch(
         Polygon(
             corners,

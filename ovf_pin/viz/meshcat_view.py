@@ -24,12 +24,12 @@ import numpy as np
 from ovf_pin.errors import MissingDependencyError
 from ovf_pin.scenario import Scenario
 from ovf_pin.trajectory import Trajectory
+from ovf_pin.viz.drawing import satellite_size
 
 __all__ = ["SceneCommands", "build_scene", "export_html", "show"]
 
 ROOT = "ovf_pin"
 #: Visual sizes [m].
-SATELLITE_SIDE = 0.433
 PLANAR_THICKNESS = 0.05
 LINK_RADIUS = 0.012
 
@@ -207,7 +207,7 @@ def build_scene(
         g, t = _box_geometry(geom, big, 0.6 * PLANAR_THICKNESS)  # thinner: no z-fighting
         sc.set_object(f"/{ROOT}/safe_zones/{i}", g, zone)
         sc.set_transform(f"/{ROOT}/safe_zones/{i}", t)
-    sc.set_object(f"/{ROOT}/satellite", geom.Box([SATELLITE_SIDE, SATELLITE_SIDE, 0.1]), grey)
+    sc.set_object(f"/{ROOT}/satellite", geom.Box(satellite_size(robot).tolist()), grey)
     for k, length in enumerate(robot.link_lengths):
         sc.set_object(
             f"/{ROOT}/links/{k}", geom.Cylinder(max(float(length), 1e-3), LINK_RADIUS), arm

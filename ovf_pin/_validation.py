@@ -43,17 +43,6 @@ def as_vector(
     return arr
 
 
-def as_positive(value: Any, name: str, *, error: type[OvfPinError] = ConfigurationError) -> float:
-    """Return ``value`` as a finite float > 0, or raise ``error`` saying so."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise error(f"{name} must be a positive number, got {value!r}") from exc
-    if not np.isfinite(x) or x <= 0.0:
-        raise error(f"{name} must be a positive number, got {value!r}")
-    return x
-
-
 def as_nonnegative(
     value: Any, name: str, *, error: type[OvfPinError] = ConfigurationError
 ) -> float:

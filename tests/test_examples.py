@@ -1,0 +1,53 @@
+"""The examples run headless with small sizes and do what they say."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _run(name: str, *args: str, cwd: Path) -> str:
+    out = subprocess.run(
+        [sys.executable, str(EXAMPLES / name), *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=300,
+    )
+    assert out.returncode == 0, out.stderr
+    return out.stdout
+
+
+def test_plan_case1(tmp_path):
+    """OVF succeeds, APF stalls, RRT answers; the OVF trajectory file is written."""
+    out = _run("plan_case1.py", "--vertices", "3000", "--out", "t.csv", cwd=tmp_path)
+    assert "ovf: success" in out
+    assert "apf: local_minimum" in out
+    assert "rrt:" in out
+    assert (tmp_path / "t.csv").read_text().startswith("t,base_x,base_y,base_yaw,joint1")
+
+
+def test_custom_arm(tmp_path):
+    """A 3-DoF planar arm built in code plans with OVF."""
+    out = _run("custom_arm.py", "--vertices", "2000", cwd=tmp_path)
+    assert "ovf: success" in out
+
+
+def test_small_map(tmp_path):
+    """A 3 x 3 map writes its summary and map."""
+    pytest.importorskip("matplotlib")
+    out = _run("small_map.py", "--grid", "3", "--out", "m", "--jobs", "1", cwd=tmp_path)
+    assert "δ =" in out
+    assert (tmp_path / "m" / "summary.json").exists()
+
+
+def test_export_view(tmp_path):
+    """The animated case-1 scene is written as HTML."""
+    out = _run("export_view.py", "--out", "v.html", cwd=tmp_path)
+    assert "success" in out
+    assert (tmp_path / "v.html").stat().st_size > 500_000

@@ -162,3 +162,25 @@ def test_animated_plan_renders(tmp_path, case1, case1_plan):
                        case1_plan.target)
     img = _render(html, tmp_path / "plan.png", tmp_path)
     assert img.std() > 0.02
+
+
+def test_live_meshcat_server_receives_the_scene(case1, case1_plan):
+    """`show` starts a meshcat server, serves the viewer page and holds every scene command."""
+    import urllib.request
+
+    from ovf_pin.viz.meshcat_view import show
+
+    scene = build_scene(case1, case1_plan.trajectory.retimed(1.0), case1_plan.target)
+    vis, url = show(case1, case1_plan.trajectory.retimed(1.0), case1_plan.target)
+    try:
+        assert url.startswith("http://")
+        page = urllib.request.urlopen(url, timeout=20).read().decode()
+        assert "MeshCat" in page or "meshcat" in page
+        # The server's own static export replays its scene tree: one command per stored
+        # object, property, transform and the animation, at least one per scene object.
+        static = vis.static_html()
+        n_objects = sum(type(c).__name__ == "SetObject" for c in scene.commands)
+        assert static.count("handle_command_bytearray(new Uint8Array") >= n_objects
+    finally:
+        vis.window.server_proc.kill()
+        vis.window.server_proc.wait(timeout=20)

@@ -113,11 +113,13 @@ def _table4(summaries: dict) -> str:
 
 
 def _figure(summaries: dict, root: Path, grid: int) -> Path:
+    from matplotlib.patches import Patch
+
     from ovf_pin.viz._mpl import pyplot
-    from ovf_pin.viz.maps import draw_map
+    from ovf_pin.viz.maps import STATUS_STYLE, draw_map
 
     plt = pyplot()
-    fig, axes = plt.subplots(3, 3, figsize=(13.0, 11.0), dpi=130)
+    fig, axes = plt.subplots(3, 3, figsize=(12.0, 10.0), dpi=130)
     for r, case in enumerate(CASES):
         scenario = load_scenario(case)
         points = scenario.grid.with_shape(grid).points()
@@ -131,10 +133,18 @@ def _figure(summaries: dict, root: Path, grid: int) -> Path:
                 scenario,
                 points,
                 statuses,
-                legend=(c == 2),
+                legend=False,
+                show_satellite=False,
                 title=f"{case}, {method.upper()}: δ = {delta:.4f} (paper {paper:.4f})",
             )
-    fig.tight_layout()
+    fig.legend(
+        handles=[Patch(color=color, label=label) for color, label in STATUS_STYLE.values()],
+        loc="lower center",
+        ncol=len(STATUS_STYLE),
+        fontsize=8,
+        frameon=False,
+    )
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
     path = root / "fig12.png"
     fig.savefig(path)
     plt.close(fig)

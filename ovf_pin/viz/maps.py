@@ -28,6 +28,22 @@ STATUS_STYLE = {
 }
 
 
+def _grid_shape(points: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The x and y axes if ``points`` is a full grid with x varying fastest, else None."""
+    xs, ys = np.unique(points[:, 0]), np.unique(points[:, 1])
+    if len(xs) * len(ys) != len(points):
+        return None
+    grid = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+    return (xs, ys) if np.allclose(grid, points) else None
+
+
+def _edges(axis: np.ndarray) -> np.ndarray:
+    if len(axis) == 1:
+        return np.array([axis[0] - 0.025, axis[0] + 0.025])
+    mid = 0.5 * (axis[1:] + axis[:-1])
+    return np.concatenate([[2 * axis[0] - mid[0]], mid, [2 * axis[-1] - mid[-1]]])
+
+
 def draw_map(
     ax: Any,
     scenario: Scenario,
@@ -36,51 +52,60 @@ def draw_map(
     *,
     legend: bool = True,
     title: str | None = None,
-) -> None:
-    """Draw one map into ``ax``."""
+    show_satellite: bool = True,
+) -> list[Any]:
+    """Draw one map into ``ax``; return legend handles (one per status present)."""
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
     statuses = np.asarray(statuses)
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    ax.set_aspect("equal")
-    ax.set_xlim(min(lo[0], -0.3) - 0.05, hi[0] + 0.05)
-    ax.set_ylim(min(lo[1], -0.3) - 0.05, max(hi[1], 0.3) + 0.05)
-    # One square marker per grid cell: its side in points from the data-to-display transform.
-    n_x = max(len(np.unique(points[:, 0])), 1)
-    spacing = (hi[0] - lo[0]) / max(n_x - 1, 1) if n_x > 1 else 0.05
-    fig = ax.figure
-    fig.canvas.draw()
-    px_per_m = abs(ax.transData.transform((1.0, 0.0))[0] - ax.transData.transform((0.0, 0.0))[0])
-    side_pt = 0.92 * spacing * px_per_m * 72.0 / fig.dpi
-    for status, (color, label) in STATUS_STYLE.items():
-        mask = statuses == status
-        if np.any(mask):
-            ax.scatter(
-                points[mask, 0],
-                points[mask, 1],
-                s=side_pt**2,
-                c=color,
-                marker="s",
-                linewidths=0,
-                label=f"{label} ({int(mask.sum())})",
-                zorder=2,
-            )
+    names = list(STATUS_STYLE)
+    codes = np.array([names.index(st) if st in STATUS_STYLE else -1 for st in statuses])
+    cmap = ListedColormap([c for c, _ in STATUS_STYLE.values()])
+    axes = _grid_shape(points)
+    if axes is not None:
+        xs, ys = axes
+        values = np.ma.masked_less(codes.reshape(len(ys), len(xs)).astype(float), 0)
+        ax.pcolormesh(
+            _edges(xs), _edges(ys), values, cmap=cmap, vmin=-0.5, vmax=len(names) - 0.5, zorder=1
+        )
+    else:  # scattered targets
+        ax.scatter(
+            points[:, 0],
+            points[:, 1],
+            c=codes,
+            cmap=cmap,
+            vmin=-0.5,
+            vmax=len(names) - 0.5,
+            s=12,
+            marker="s",
+            zorder=2,
+        )
     draw_obstacles(ax, scenario, labels=False)
     draw_system(ax, scenario, scenario.initial.q, alpha=0.6)
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    ax.set_aspect("equal")
+    x0 = min(lo[0], -0.3) if show_satellite else lo[0] - 0.35
+    ax.set_xlim(x0 - 0.05, hi[0] + 0.05)
+    ax.set_ylim(lo[1] - 0.05, hi[1] + 0.05)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     if title:
         ax.set_title(title, fontsize=9)
+    handles = [
+        Patch(color=color, label=f"{label} ({int((statuses == st).sum())})")
+        for st, (color, label) in STATUS_STYLE.items()
+        if np.any(statuses == st)
+    ]
     if legend:
-        handles, labels = ax.get_legend_handles_labels()
-        leg = ax.legend(
-            handles,
-            labels,
+        ax.legend(
+            handles=handles,
             fontsize=6,
             loc="center left",
             bbox_to_anchor=(1.01, 0.5),
             framealpha=0.85,
         )
-        for handle in leg.legend_handles:
-            handle.set_sizes([25.0])
+    return handles
 
 
 def plot_map(

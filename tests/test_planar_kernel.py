@@ -13,37 +13,15 @@ from ovf_pin.planners import make_planner
 from ovf_pin.planners._field import StepContext
 from ovf_pin.planners._planar import PlanarKernel, pinv_apply
 
-URDF = Path(__file__).resolve().parents[1] / "urdf" / "planar_2dof.urdf"
-
-
-def _three_link_urdf(tmp_path: Path) -> Path:
-    """The paper's arm with a third 0.3 m link (a generic n = 3 planar arm)."""
-    text = URDF.read_text()
-    extra = """
-  <joint name="joint3" type="revolute">
-    <parent link="link2"/><child link="link3"/>
-    <origin xyz="0.6 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
-    <limit lower="-2.5" upper="2.5" effort="100" velocity="100"/>
-  </joint>
-  <link name="link3">
-    <inertial><origin xyz="0.15 0 0"/><mass value="1.5"/>
-      <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.0113" iyz="0" izz="0.0113"/></inertial>
-  </link>
-  <joint name="end_effector_joint" type="fixed">
-    <parent link="link3"/><child link="end_effector"/><origin xyz="0.3 0 0"/>
-  </joint>"""
-    start = text.index('  <joint name="end_effector_joint"')
-    end = text.index("</joint>", start) + len("</joint>")
-    path = tmp_path / "planar_3dof.urdf"
-    path.write_text(text[:start] + extra.strip("\n") + text[end:])
-    return path
+#: The bundled generic arm: the paper's arm with a third 0.3 m link (n = 3).
+THREE_LINK = Path(__file__).resolve().parents[1] / "urdf" / "planar_3dof.urdf"
 
 
 @pytest.fixture(params=["2dof", "3dof"])
-def scenario(request, tmp_path) -> Scenario:
+def scenario(request) -> Scenario:
     if request.param == "2dof":
         return load_scenario("case1")
-    robot = FreeFloatingRobot(_three_link_urdf(tmp_path))
+    robot = FreeFloatingRobot(THREE_LINK)
     obstacles = [
         Box.planar([1.35, -0.2], 0.06, 0.21, 0.0, "A"),
         Box.planar([1.1, 0.35], 0.13, 0.1, 0.4, "B"),
@@ -157,21 +135,26 @@ def test_ovf_field_matches_numpy_reference(scenario):
         ex, ey = frame.ee
         err = (target[0] - ex, target[1] - ey)
         ctx = StepContext(
-            0, frame, planner._kernel.blocks(ex, ey, *target), (ex, ey), err,
-            math.hypot(*err), np.zeros(scenario.robot.nv),
+            0,
+            frame,
+            planner._kernel.blocks(ex, ey, *target),
+            (ex, ey),
+            err,
+            math.hypot(*err),
+            np.zeros(scenario.robot.nv),
         )
         got = field(ctx)
         ref = _ovf_rates_reference(scenario, q, target, gammas, o)
         np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-9)
 
 
-def test_three_link_arm_plans(tmp_path):
+def test_three_link_arm_plans():
     """OVF plans for a 3-DoF planar arm; the paper's g_u = 50 is too stiff for its light link.
 
     With g_u = 50 at t_RK = 1 ms RK4 blows up within a few steps (a named ``diverged`` status
     whose message says to lower g_u or t_RK); g_u = 20 plans to the target.
     """
-    robot = FreeFloatingRobot(_three_link_urdf(tmp_path))
+    robot = FreeFloatingRobot(THREE_LINK)
     sc = Scenario(robot, robot.state([0, 0, 0], [0.9, -2.3, 0.6]), [], 0.0)
     stiff = make_planner("ovf", sc).plan([1.2, 0.3])
     assert stiff.status.value == "diverged"

@@ -222,12 +222,7 @@ class CollisionChecker:
         self._compute(q)
         results = self._gdata.distanceResults
         clearance = min((r.min_distance for r in results), default=float("inf"))
-        robot, oMi, dim = self.robot, self._data.oMi, self.robot.dim
-        pts = np.empty((robot.n_joints + 1, dim))
-        for k in range(robot.n_joints):
-            pts[k] = oMi[robot._joint_ids[k]].translation[:dim]
-        pts[-1] = oMi[robot._ee_joint].act(robot._ee_local)[:dim]
-        return float(clearance), pts
+        return float(clearance), self.robot._points_from(self._data)
 
     def in_collision(self, q: np.ndarray) -> bool:
         """Whether any link segment touches or penetrates any enlarged obstacle."""

@@ -143,12 +143,7 @@ class Kinematics:
         self.q = np.array(q, dtype=float)
         pin.computeJointJacobians(model, data, q)  # also does forward kinematics
         self._jac = data.J.copy()  # (6, nv) spatial columns, world frame, at the world origin
-        d = robot.dim
-        pts = np.empty((robot.n_joints + 1, d))
-        for k, jid in enumerate(robot._joint_ids):
-            pts[k] = data.oMi[jid].translation[:d]
-        pts[-1] = data.oMi[robot._ee_joint].act(robot._ee_local)[:d]
-        self.points = pts
+        self.points = robot._points_from(data)
         self.reaction = robot._reaction_from_crba(q)
 
     @property
@@ -258,6 +253,7 @@ class FreeFloatingRobot:
         self.dim = 2 if self.base_type is BaseType.PLANAR else 3
         self.nb = model.joints[1].nv  # base velocity dimension: 3 or 6
         self._zero_base = np.zeros(self.nb)
+        self._scratch_q = pin.neutral(model)
         self.nbq = model.joints[1].nq  # base configuration dimension: 4 or 7
         self._check_joints()
         self.n_joints = model.njoints - 2
@@ -557,13 +553,22 @@ class FreeFloatingRobot:
             self._check_link(where.link)
         return self.kinematics(q).generalized_jacobian(where)
 
+    def _points_from(self, data: pin.Data) -> np.ndarray:
+        """P_1..P_n and P_ee (n+1, dim) [m] from ``data`` after forward kinematics."""
+        d = self.dim
+        pts = np.empty((self.n_joints + 1, d))
+        for k, jid in enumerate(self._joint_ids):
+            pts[k] = data.oMi[jid].translation[:d]
+        pts[-1] = data.oMi[self._ee_joint].act(self._ee_local)[:d]
+        return pts
+
     def reaction(self, joints: np.ndarray) -> np.ndarray:
         """Zero-momentum base map G (nb, n) = -M_bb^-1 M_bm at joint positions ``joints``.
 
         In the base-frame convention M does not depend on the base pose, so G depends on the
         joints alone.
         """
-        q = self._scratch_q
+        q = self._scratch_q  # any base pose will do
         q[self.nbq :] = joints
         return self._reaction_from_crba(q)
 
@@ -573,16 +578,12 @@ class FreeFloatingRobot:
         nb = self.nb
         return -_solve(M[:nb, :nb], M[:nb, nb:])
 
-    @property
-    def _scratch_q(self) -> np.ndarray:
-        q = self.__dict__.get("_scratch")
-        if q is None:
-            q = pin.neutral(self.model)
-            self.__dict__["_scratch"] = q
-        return q
-
     def _dexpinv(self, q: np.ndarray, omega: np.ndarray, vel_base: np.ndarray) -> np.ndarray:
-        """Jr(Omega)^-1 applied to a base velocity (nb,): the RKMK correction."""
+        """Jr(Omega)^-1 applied to a base velocity (nb,): the RKMK correction.
+
+        The derivative of ``pin.difference`` would avoid the solve but loses ~1e-11 near
+        Omega = 0 through log6; ``pin.dIntegrate`` stays exact there.
+        """
         nb = self.nb
         return _solve(pin.dIntegrate(self.model, q, omega, _ARG1)[:nb, :nb], vel_base)
 
@@ -711,14 +712,11 @@ class FreeFloatingRobot:
         model, data = self.model, self._data
         nb = self.nb
         tau = np.concatenate((self._zero_base, u))
-        integ, aba, dint = pin.integrate, pin.aba, pin.dIntegrate
+        integ, aba = pin.integrate, pin.aba
 
         def dexpinv(omega: np.ndarray, vel: np.ndarray) -> np.ndarray:
-            # Jr(Omega)^-1 vel on the base block (Jr is the identity on the joints). The
-            # derivative of pin.difference would avoid the solve but loses ~1e-11 near
-            # Omega = 0 through log6; dIntegrate stays exact there.
-            base = _solve(dint(model, q, omega, _ARG1)[:nb, :nb], vel[:nb])
-            return np.concatenate((base, vel[nb:]))
+            # Jr is the identity on the joints: only the base block is corrected.
+            return np.concatenate((self._dexpinv(q, omega, vel[:nb]), vel[nb:]))
 
         # pin.aba returns a new array (not a view of data.ddq), so no copies are needed.
         h = dt

@@ -131,9 +131,6 @@ class PlanarKernel:
         # then per link (indexing the result vector creates a new wrapper on every access).
         results = list(self._gdata.distanceResults)
         self._by_obstacle = [[results[row[i]] for row in self._pairs] for i in range(self._m)]
-        self._ids = list(robot._joint_ids)
-        self._ee_joint = robot._ee_joint
-        self._ee_local = robot._ee_local.copy()
         self._nb = robot.nb
         self._boxes = [
             (
@@ -152,13 +149,7 @@ class PlanarKernel:
         model, data, nb = self._model, self._data, self._nb
         pin.computeJointJacobians(model, data, q)
         rows = data.J[(0, 1, 5), :]  # linear x, y and angular z rows (3, nv), world frame
-        oMi = data.oMi
-        points = []
-        for jid in self._ids:
-            t = oMi[jid].translation
-            points.append((float(t[0]), float(t[1])))
-        e = oMi[self._ee_joint].act(self._ee_local)
-        points.append((float(e[0]), float(e[1])))
+        points = [tuple(p) for p in self._robot._points_from(data).tolist()]
         M = pin.crba(model, data, q)
         g = -_solve(M[:nb, :nb], M[:nb, nb:])  # zero-momentum base map (nb, n), eq. (15)
         jx, jy, wz = rows[:, nb:].tolist()

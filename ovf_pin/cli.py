@@ -212,14 +212,12 @@ def _cmd_map(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     overrides = _overrides(args)
     grid = scenario.grid
+    if grid is None:
+        raise OvfPinError(f"scenario {scenario.name!r} has no [grid]; add one to the file")
     if args.grid is not None:
         if args.grid < 1:
             raise OvfPinError(f"--grid must be at least 1, got {args.grid}")
-        if grid is None:
-            raise OvfPinError(f"scenario {scenario.name!r} has no [grid] area to sample")
         grid = grid.with_shape(args.grid)
-    if grid is None:
-        raise OvfPinError(f"scenario {scenario.name!r} has no [grid]; add one to the file")
     out = args.out or Path("maps") / f"{scenario.name}_{args.method}_{grid.shape[0]}"
     backend = make_backend(args.backend, args.jobs, args.address)
     summary = run_map(

@@ -289,6 +289,9 @@ class RRTPlanner(Planner):
         ees = np.empty((cap, dim))
         cost = np.empty(cap)
         reactions = np.empty((cap, robot.nb, n))
+        # Clearance and link end points of each vertex: where its edges start.
+        clears = np.empty(cap)
+        points = np.empty((cap, n + 1, dim))
         q0 = np.array(sc.initial.q, dtype=float)
         joints[0], qs[0], parent[0], cost[0] = robot.joints_of(q0), q0, -1, 0.0
         ees[0] = robot.ee_position(q0)
@@ -299,7 +302,8 @@ class RRTPlanner(Planner):
         lo, hi = robot.lower_limits, robot.upper_limits
         max_samples = int(o.max_samples) or 50 * cap
         samples = rejected = 0
-        if checker.clearance_and_points(q0)[0] <= 0.0:
+        clears[0], points[0] = checker.clearance_and_points(q0)
+        if clears[0] <= 0.0:
             raise PlanningInputError("the initial state touches an enlarged obstacle")
         while count < cap and samples < max_samples:
             samples += 1
@@ -313,17 +317,20 @@ class RRTPlanner(Planner):
             if length > o.step:
                 delta *= o.step / length
                 length = o.step
-            edge = self._extend(qs[i], reactions[i], joints[i] + delta, length)
+            edge = self._extend(
+                qs[i], reactions[i], joints[i] + delta, length, (clears[i], points[i])
+            )
             if edge is None:
                 rejected += 1
                 continue
-            q_new, g_new, ee_new = edge
+            q_new, g_new, clear_new, pts_new = edge
             joints[count] = q_new[robot.nbq :]
             qs[count] = q_new
             parent[count] = i
-            ees[count] = ee_new
+            ees[count] = pts_new[-1]
             cost[count] = cost[i] + length
             reactions[count] = g_new
+            clears[count], points[count] = clear_new, pts_new
             count += 1
             index.add(count)
             if progress is not None and count % 1000 == 0:
@@ -344,23 +351,38 @@ class RRTPlanner(Planner):
         return tree
 
     def _extend(
-        self, q_from: np.ndarray, g_from: np.ndarray, joints_to: np.ndarray, length: float
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """Propagate and certify the edge q_from -> joints_to; None if it is rejected."""
-        robot, checker = self.scenario.robot, self.scenario.checker
+        self,
+        q_from: np.ndarray,
+        g_from: np.ndarray,
+        joints_to: np.ndarray,
+        length: float,
+        start: tuple[float, np.ndarray],
+    ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
+        """Propagate and certify the edge q_from -> joints_to; None if it is rejected.
+
+        Args:
+            q_from: Start configuration (nq,).
+            g_from: Zero-momentum map G at the start (nb, n).
+            joints_to: Joint positions (n,) at the end.
+            length: Joint-space length of the edge [rad].
+            start: (clearance [m], link end points (n+1, dim)) at ``q_from``, as returned by
+                ``CollisionChecker.clearance_and_points``.
+
+        Returns:
+            (q, G, clearance, link end points) at the end of the edge.
+        """
         o = self.options
-        nbq = robot.nbq
         n_sub = max(1, math.ceil(length / o.resolution))
-        theta_a = q_from[nbq:]
+        theta_a = q_from[self.scenario.robot.nbq :]
         q, g = q_from, g_from
-        clear_a, pts_a = checker.clearance_and_points(q)
+        clear_a, pts_a = start
         for k in range(1, n_sub + 1):
             target = theta_a + (joints_to - theta_a) * (k / n_sub)
             out = self._certified_substep(q, g, clear_a, pts_a, target, o.max_bisections)
             if out is None:
                 return None
             q, g, clear_a, pts_a = out
-        return q, g, pts_a[-1].copy()
+        return q, g, clear_a, pts_a
 
     def _certified_substep(
         self,
@@ -475,6 +497,7 @@ class RRTPlanner(Planner):
         o = self.options
         q = tree.q[index]
         g = robot.reaction(tree.joints[index])
+        start = self.scenario.checker.clearance_and_points(q)
         states: list[np.ndarray] = []
         for _ in range(iterations):
             kin = robot.kinematics(q)
@@ -489,10 +512,11 @@ class RRTPlanner(Planner):
             joints_to = q[robot.nbq :] + step
             if not robot.within_limits(joints_to) or length < 1e-12:
                 return None
-            edge = self._extend(q, g, joints_to, length)
+            edge = self._extend(q, g, joints_to, length, start)
             if edge is None:
                 return None
-            q, g, _ = edge
+            q, g, clear, pts = edge
+            start = (clear, pts)
             states.append(q)
         error = target - robot.ee_position(q)
         return states if float(np.linalg.norm(error)) < o.tolerance else None

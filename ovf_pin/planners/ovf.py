@@ -45,6 +45,7 @@ __all__ = [
     "gamma_sets",
     "perpendicular",
     "repulsive_direction",
+    "repulsive_gain",
 ]
 
 
@@ -209,6 +210,18 @@ def repulsive_direction(
     return (vx / norm, vy / norm) if norm > 0.0 else (vx, vy)
 
 
+def repulsive_gain(distance: float, g_R1: float, g_R2: float, g_R3: float) -> float:
+    """The factor g_R1 (-e^(-g_R2 |P_T - P_ee|) + g_R3) of eq. (31); (F_R)_i = gain U_i v̂_i.
+
+    Args:
+        distance: |P_T - P_ee| [m].
+        g_R1: Gain.
+        g_R2: Exponent rate [1/m].
+        g_R3: Offset.
+    """
+    return g_R1 * (-math.exp(-g_R2 * distance) + g_R3)
+
+
 def away_from_obstacle(approach: Approach) -> Vec2:
     """η̂_i: the unit vector from the obstacle's closest point P_D to the arm's P_r."""
     _, rx, ry, dx, dy, _, _ = approach
@@ -261,7 +274,7 @@ class OVFPlanner(FieldPlanner):
                 jx, jy = frame.jd(n - 1, *ctx.ee)
                 for i, r in enumerate(pinv_apply(jx, jy, n, g_v * fx, g_v * fy)):
                     out[i] += r
-            scale = o.g_R1 * (-math.exp(-o.g_R2 * ctx.distance) + o.g_R3)  # eq. (31)
+            scale = repulsive_gain(ctx.distance, o.g_R1, o.g_R2, o.g_R3)  # eq. (31)
             for a, b, gamma in zip(approaches, ctx.blocks, gammas, strict=True):
                 u_i = firas(a[0], g_P, d_0)
                 if u_i == 0.0:

@@ -29,6 +29,7 @@ from ovf_pin.planners.ovf import (
     gamma_set,
     perpendicular,
     repulsive_direction,
+    repulsive_gain,
 )
 from ovf_pin.scenario import Scenario
 from ovf_pin.viz._mpl import pyplot
@@ -122,7 +123,7 @@ def fig_vector_field(
                 vx, vy = repulsive_direction(
                     eta, perpendicular(eta, gamma), d, blocks, o.g_h, o.g_w, o.d_v
                 )
-                scale = o.g_R1 * (-math.exp(-o.g_R2 * dist) + o.g_R3) * u
+                scale = repulsive_gain(dist, o.g_R1, o.g_R2, o.g_R3) * u
                 fx += scale * vx
                 fy += scale * vy
             norm = math.hypot(fx, fy)

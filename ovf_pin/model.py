@@ -23,7 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -34,6 +34,7 @@ from ovf_pin.errors import ConfigurationError, ModelError
 
 __all__ = [
     "BaseType",
+    "CollisionMode",
     "FreeFloatingRobot",
     "Kinematics",
     "LinkPoint",
@@ -72,6 +73,54 @@ class BaseType(str, Enum):
         except ValueError:
             names = ", ".join(repr(b.value) for b in cls)
             raise ModelError(f"unknown base type {value!r}; use one of {names}") from None
+
+
+class CollisionMode(str, Enum):
+    """What stands for the links in distance queries."""
+
+    SEGMENTS = "segments"  #: zero-radius segments between joint origins (the paper's)
+    CAPSULES = "capsules"  #: capsules of a given radius around those segments
+    URDF = "urdf"  #: the URDF's collision geometry (meshes and primitives)
+
+    @classmethod
+    def parse(cls, value: CollisionMode | str) -> CollisionMode:
+        """Return the mode named by ``value``."""
+        if isinstance(value, CollisionMode):
+            return value
+        try:
+            return cls(str(value).lower())
+        except ValueError:
+            names = ", ".join(repr(b.value) for b in cls)
+            raise ModelError(f"unknown collision mode {value!r}; use one of {names}") from None
+
+
+def load_urdf_models(
+    path: Path,
+    base_type: BaseType,
+    *,
+    package_dirs: list[str] | None = None,
+    collision: bool = False,
+) -> tuple[pin.Model, pin.GeometryModel | None, pin.GeometryModel | None, tuple[str, ...]]:
+    """The model of a URDF whose root link is the satellite, on a floating base.
+
+    Returns:
+        (model, collision geometry or None, visual geometry or None, unbounded joint names).
+
+    Continuous joints become revolute joints with infinite limits (see
+    :mod:`ovf_pin.urdf_loading`); mimic joints are refused by name.
+    """
+    from ovf_pin.urdf_loading import load_urdf
+
+    root = pin.JointModelPlanar() if base_type is BaseType.PLANAR else pin.JointModelFreeFlyer()
+    loaded = load_urdf(path, root, package_dirs=package_dirs, collision=collision)
+    if loaded.mimic:
+        name, other = next(iter(loaded.mimic.items()))
+        raise ModelError(
+            f"{path}: joint '{name}' mimics '{other}'; ovf_pin does not couple joints. Lock "
+            f"it (locked_joints = {{ {name} = 0.0, {other} = 0.0 }} with a [satellite] mount) "
+            "or remove the <mimic> tag"
+        )
+    return loaded.model, loaded.collision, loaded.visual, loaded.unbounded
 
 
 @dataclass(frozen=True)
@@ -232,23 +281,156 @@ class FreeFloatingRobot:
         base: BaseType | str = BaseType.PLANAR,
         ee_frame: str = "end_effector",
         package_dirs: list[str] | None = None,
+        *,
+        collision: str = "segments",
+        capsule_radius: float = 0.0,
     ):
         path = Path(urdf_path)
         if not path.is_file():
             raise ModelError(f"URDF file not found: {path}")
-        self.urdf_path = path.resolve()
-        self.base_type = BaseType.parse(base)
-        root = (
-            pin.JointModelPlanar()
-            if self.base_type is BaseType.PLANAR
-            else pin.JointModelFreeFlyer()
+        base_type = BaseType.parse(base)
+        mode = CollisionMode.parse(collision)
+        model, collision_model, visual_model, unbounded = load_urdf_models(
+            path,
+            base_type,
+            package_dirs=package_dirs,
+            collision=mode is CollisionMode.URDF,
         )
-        try:
-            model = pin.buildModelFromUrdf(str(path), root)
-        except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with C++ text
-            raise ModelError(f"cannot parse URDF {path}: {exc}") from exc
+        self._setup(
+            model,
+            base_type,
+            ee_frame,
+            source=path.resolve(),
+            collision_model=collision_model,
+            visual_model=visual_model,
+            satellite=None,
+            collision=mode,
+            capsule_radius=capsule_radius,
+            package_dirs=package_dirs,
+            unbounded_joints=unbounded,
+        )
+
+    @classmethod
+    def from_model(
+        cls,
+        model: pin.Model,
+        ee_frame: str,
+        *,
+        collision_model: pin.GeometryModel | None = None,
+        visual_model: pin.GeometryModel | None = None,
+        satellite: Any = None,
+        source: str | Path | None = None,
+        collision: str = "segments",
+        capsule_radius: float = 0.0,
+        srdf_path: str | Path | None = None,
+        unbounded_joints: tuple[str, ...] = (),
+        description: dict[str, Any] | None = None,
+        package_dirs: list[str] | None = None,
+    ) -> FreeFloatingRobot:
+        """Wrap a Pinocchio model whose joint 1 is the satellite's floating base.
+
+        The base type is read from joint 1 (``JointModelPlanar`` or ``JointModelFreeFlyer``);
+        joints 2.. must form a serial chain of 1-DoF joints. The model is copied, and its
+        gravity set to zero.
+
+        Args:
+            model: The satellite-manipulator model.
+            ee_frame: End-effector frame, attached to the last joint.
+            collision_model: Collision geometry of the links (needed for ``collision="urdf"``).
+            visual_model: Visual geometry (meshes) for the viewer.
+            satellite: The :class:`~ovf_pin.mounting.Satellite` body, if it was mounted.
+            source: The file the model comes from (for messages and trajectory files).
+            collision: ``"segments"`` (the paper's), ``"capsules"`` or ``"urdf"``.
+            capsule_radius: Radius [m] of the link capsules for ``collision="capsules"``.
+            srdf_path: SRDF whose disabled collision pairs apply to self-collision checks.
+            unbounded_joints: Names of joints without position limits (URDF ``continuous``).
+            description: How the model was built (JSON-ready), for fingerprints and workers.
+            package_dirs: Where ``package://`` meshes were found.
+
+        Raises:
+            ModelError: Not a floating base, unsupported joints, unknown frame.
+        """
+        if not isinstance(model, pin.Model):
+            raise ModelError(f"expected a pinocchio.Model, got {type(model).__name__}")
+        if model.njoints < 2:
+            raise ModelError("the model has no floating base joint (joint 1)")
+        short = model.joints[1].shortname()
+        if short == "JointModelPlanar":
+            base_type = BaseType.PLANAR
+        elif short == "JointModelFreeFlyer":
+            base_type = BaseType.FREE_FLYER
+        else:
+            raise ModelError(
+                f"joint 1 '{model.names[1]}' is a {short}; the satellite needs a "
+                "JointModelPlanar or JointModelFreeFlyer base"
+            )
+        robot = cls.__new__(cls)
+        robot._setup(
+            pin.Model(model),
+            base_type,
+            ee_frame,
+            source=Path(source) if source is not None else None,
+            collision_model=collision_model,
+            visual_model=visual_model,
+            satellite=satellite,
+            collision=CollisionMode.parse(collision),
+            capsule_radius=capsule_radius,
+            srdf_path=srdf_path,
+            unbounded_joints=unbounded_joints,
+            description=description,
+            package_dirs=package_dirs,
+        )
+        return robot
+
+    @classmethod
+    def mounted(cls, arm: Any, satellite: Any, **kwargs: Any) -> FreeFloatingRobot:
+        """Mount an arm (a URDF path, a known robot name or a pinocchio.Model) on a satellite.
+
+        See :func:`ovf_pin.mounting.mount_arm` for the arguments.
+        """
+        from ovf_pin.mounting import mount_arm
+
+        return mount_arm(arm, satellite, **kwargs)
+
+    def _setup(
+        self,
+        model: pin.Model,
+        base_type: BaseType,
+        ee_frame: str,
+        *,
+        source: Path | None,
+        collision_model: pin.GeometryModel | None,
+        visual_model: pin.GeometryModel | None,
+        satellite: Any,
+        collision: CollisionMode,
+        capsule_radius: float,
+        package_dirs: list[str] | None = None,
+        srdf_path: str | Path | None = None,
+        unbounded_joints: tuple[str, ...] = (),
+        description: dict[str, Any] | None = None,
+    ) -> None:
+        if not isinstance(ee_frame, str):
+            raise ModelError(f"ee_frame must be a frame name (a string), got {ee_frame!r}")
+        self.urdf_path = source if source is not None else Path("<pinocchio.Model>")
+        self.base_type = base_type
         model.gravity = pin.Motion.Zero()
         self.model: pin.Model = model
+        self.collision_model: pin.GeometryModel | None = collision_model
+        self._visual_model = visual_model
+        self._visual_factory: Any = None
+        self.satellite = satellite
+        self.collision_mode = collision
+        self.capsule_radius = float(capsule_radius)
+        if not np.isfinite(self.capsule_radius) or self.capsule_radius < 0.0:
+            raise ModelError(f"capsule_radius must be >= 0 [m], got {capsule_radius!r}")
+        if collision is CollisionMode.URDF and collision_model is None:
+            raise ModelError(
+                f"{self.urdf_path}: collision = 'urdf' needs the URDF's collision geometry"
+            )
+        self.package_dirs = list(package_dirs or [])
+        self.srdf_path = None if srdf_path is None else Path(srdf_path)
+        self.unbounded_joints = tuple(unbounded_joints)
+        self.description = dict(description or {"urdf": str(self.urdf_path)})
         self._data = model.createData()
         self.dim = 2 if self.base_type is BaseType.PLANAR else 3
         self.nb = model.joints[1].nv  # base velocity dimension: 3 or 6
@@ -274,9 +456,34 @@ class FreeFloatingRobot:
         self.upper_limits = model.upperPositionLimit[nb_q:].copy()
         self.total_mass = float(sum(model.inertias[j].mass for j in range(1, model.njoints)))
         if self.total_mass <= 0.0:
-            raise ModelError(f"{path}: the system has no mass; give the links <inertial> tags")
+            raise ModelError(
+                f"{self.urdf_path}: the system has no mass; give the links <inertial> tags"
+            )
+        if satellite is None:
+            base_mass = float(model.inertias[1].mass)
+            arm_mass = self.total_mass - base_mass
+            if base_mass < arm_mass:
+                root = next(
+                    (f.name for f in model.frames if f.parentJoint == 1 and f.type == pin.BODY),
+                    model.names[1],
+                )
+                raise ModelError(
+                    f"{self.urdf_path}: the URDF's root link '{root}' "
+                    f"({base_mass:.3g} kg) is lighter than the arm it carries ({arm_mass:.3g} kg), "
+                    "so it cannot be the satellite. Describe the satellite with a [satellite] "
+                    "table (mass, size) and mount the arm with [robot] arm_urdf = ... (or "
+                    "FreeFloatingRobot.mounted in Python)"
+                )
         if self.base_type is BaseType.PLANAR:
             self._check_planar()
+
+    @property
+    def visual_model(self) -> pin.GeometryModel | None:
+        """Visual geometry (meshes) of the system, loaded on first use; ``None`` if none."""
+        if self._visual_model is None and self._visual_factory is not None:
+            self._visual_model = self._visual_factory()
+            self._visual_factory = None
+        return self._visual_model
 
     # ------------------------------------------------------------------ construction checks
     def _check_joints(self) -> None:

@@ -236,6 +236,23 @@ _TOP_KEYS = {
     "target",
     "grid",
     "planner",
+    "satellite",
+}
+
+_ROBOT_KEYS = {"urdf", "base", "ee_frame", "collision", "capsule_radius", "package_dirs"}
+_MOUNT_KEYS = {
+    "arm_urdf",
+    "arm",
+    "base",
+    "ee_frame",
+    "package_dirs",
+    "mount_xyz",
+    "mount_rpy",
+    "mount_rpy_deg",
+    "locked_joints",
+    "collision",
+    "capsule_radius",
+    "srdf",
 }
 
 
@@ -325,9 +342,15 @@ def _load_robot(
     reader: _Reader, doc: Mapping[str, Any], urdf_override: Path | None = None
 ) -> FreeFloatingRobot:
     tab = reader.table(doc, "robot")
-    reader.check_keys(tab, {"urdf", "base", "ee_frame"}, "robot")
+    if "satellite" in doc or "arm_urdf" in tab or "arm" in tab:
+        return _load_mounted(reader, doc, tab)
+    reader.check_keys(tab, _ROBOT_KEYS, "robot")
     if "urdf" not in tab or not isinstance(tab["urdf"], str):
-        raise reader.fail("robot.urdf", "missing: the path of the URDF, relative to this file")
+        raise reader.fail(
+            "robot.urdf",
+            "missing: the path of the URDF (relative to this file) whose root link is the "
+            "satellite; or describe the satellite in [satellite] and give [robot] arm_urdf",
+        )
     urdf = urdf_override or (reader.path.parent / tab["urdf"]).resolve()
     if not urdf.is_file():
         raise reader.fail("robot.urdf", f"URDF file not found: {urdf}")
@@ -337,11 +360,154 @@ def _load_robot(
         raise reader.fail("robot.base", f'must be "planar" or "free_flyer", got {base!r}')
     if not isinstance(ee_frame, str):
         raise reader.fail("robot.ee_frame", f"must be a frame name (a string), got {ee_frame!r}")
+    collision, radius = _collision_keys(reader, tab)
+    dirs = _package_dirs(reader, tab)
     try:
-        return FreeFloatingRobot(urdf, BaseType.parse(base), ee_frame=ee_frame)
+        return FreeFloatingRobot(
+            urdf,
+            BaseType.parse(base),
+            ee_frame=ee_frame,
+            package_dirs=dirs,
+            collision=collision or "segments",
+            capsule_radius=radius,
+        )
     except OvfPinError as exc:
         key = "robot.ee_frame" if "frame" in str(exc) else "robot"
         raise reader.fail(key, str(exc)) from None
+
+
+def _collision_keys(reader: _Reader, tab: Mapping[str, Any]) -> tuple[str, float]:
+    collision = tab.get("collision", None)
+    if collision is not None and collision not in ("urdf", "capsules", "segments"):
+        raise reader.fail(
+            "robot.collision", f'must be "urdf", "capsules" or "segments", got {collision!r}'
+        )
+    radius = 0.0
+    if "capsule_radius" in tab:
+        radius = reader.number(tab, "capsule_radius", "robot")
+        if radius < 0.0:
+            raise reader.fail("robot.capsule_radius", f"must be >= 0 [m], got {radius}")
+        if collision != "capsules":
+            raise reader.fail("robot.capsule_radius", 'only used with collision = "capsules"')
+    return collision or "", radius
+
+
+def _package_dirs(reader: _Reader, tab: Mapping[str, Any]) -> list[str]:
+    dirs = tab.get("package_dirs", [])
+    if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
+        raise reader.fail("robot.package_dirs", f"must be a list of folder paths, got {dirs!r}")
+    return [str((reader.path.parent / d).resolve()) for d in dirs]
+
+
+def _load_satellite(reader: _Reader, doc: Mapping[str, Any]) -> Any:
+    from ovf_pin.mounting import Satellite
+
+    if "satellite" not in doc:
+        raise reader.fail(
+            "satellite",
+            "missing table [satellite] (mass [kg], size [m]): a mounted arm needs its satellite",
+        )
+    sat = reader.table(doc, "satellite")
+    reader.check_keys(sat, {"mass", "size", "inertia"}, "satellite")
+    for key in ("mass", "size"):
+        if key not in sat:
+            raise reader.fail(f"satellite.{key}", "missing")
+    mass = reader.positive(sat, "mass", "satellite")
+    size = reader.vector(sat, "size", 3, "satellite")
+    if np.any(size <= 0.0):
+        raise reader.fail("satellite.size", f"side lengths must be positive, got {size.tolist()}")
+    inertia = None
+    if "inertia" in sat:
+        inertia = reader.vector(sat, "inertia", 3, "satellite")
+    try:
+        return Satellite(mass, tuple(size), None if inertia is None else tuple(inertia))
+    except OvfPinError as exc:
+        raise reader.fail("satellite", str(exc)) from None
+
+
+def _load_mounted(
+    reader: _Reader, doc: Mapping[str, Any], tab: Mapping[str, Any]
+) -> FreeFloatingRobot:
+    from ovf_pin.mounting import KNOWN_ARMS, mount_arm
+
+    if "urdf" in tab:
+        raise reader.fail(
+            "robot.urdf",
+            "with a [satellite] table the arm is mounted: give arm_urdf (or arm) instead of "
+            "urdf (urdf means: the URDF's root link is the satellite)",
+        )
+    reader.check_keys(tab, _MOUNT_KEYS, "robot")
+    satellite = _load_satellite(reader, doc)
+    if ("arm_urdf" in tab) == ("arm" in tab):
+        raise reader.fail(
+            "robot.arm_urdf",
+            "give exactly one of arm_urdf = 'path/arm.urdf' or arm = one of "
+            + ", ".join(repr(k) for k in sorted(KNOWN_ARMS)),
+        )
+    if "arm" in tab:
+        arm = tab["arm"]
+        if not isinstance(arm, str) or arm.lower() not in KNOWN_ARMS:
+            raise reader.fail(
+                "robot.arm",
+                f"unknown arm {arm!r}; known (example-robot-data): "
+                + ", ".join(sorted(KNOWN_ARMS)),
+            )
+        arm_source: Any = arm
+    else:
+        if not isinstance(tab["arm_urdf"], str):
+            raise reader.fail("robot.arm_urdf", "must be a path (a string)")
+        arm_source = (reader.path.parent / tab["arm_urdf"]).resolve()
+        if not arm_source.is_file():
+            raise reader.fail("robot.arm_urdf", f"URDF file not found: {arm_source}")
+    base = tab.get("base", "free_flyer")
+    if not isinstance(base, str):
+        raise reader.fail("robot.base", f'must be "planar" or "free_flyer", got {base!r}')
+    ee_frame = tab.get("ee_frame")
+    if ee_frame is not None and not isinstance(ee_frame, str):
+        raise reader.fail("robot.ee_frame", f"must be a frame name (a string), got {ee_frame!r}")
+    mount_xyz = reader.vector(tab, "mount_xyz", 3, "robot") if "mount_xyz" in tab else np.zeros(3)
+    rpy = reader.angle_vector(tab, "mount_rpy", 3, "robot", required=False)
+    locked = tab.get("locked_joints")
+    if locked is not None:
+        if not isinstance(locked, dict):
+            raise reader.fail(
+                "robot.locked_joints", "must be a table, e.g. { finger_joint1 = 0.0 }"
+            )
+        for name, value in locked.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise reader.fail(
+                    f"robot.locked_joints.{name}", f"must be a number [rad] or [m], got {value!r}"
+                )
+    collision, radius = _collision_keys(reader, tab)
+    srdf = None
+    if "srdf" in tab:
+        if not isinstance(tab["srdf"], str):
+            raise reader.fail("robot.srdf", "must be a path (a string)")
+        srdf = (reader.path.parent / tab["srdf"]).resolve()
+        if not srdf.is_file():
+            raise reader.fail("robot.srdf", f"SRDF file not found: {srdf}")
+    try:
+        return mount_arm(
+            arm_source,
+            satellite,
+            mount_xyz=mount_xyz,
+            mount_rpy=np.zeros(3) if rpy is None else rpy,
+            base=base,
+            ee_frame=ee_frame,
+            locked_joints=locked,
+            package_dirs=_package_dirs(reader, tab),
+            collision=collision or "urdf",
+            capsule_radius=radius,
+            srdf=srdf,
+        )
+    except OvfPinError as exc:
+        text = str(exc)
+        key = (
+            "robot.ee_frame"
+            if "frame" in text
+            else ("robot.locked_joints" if "locked_joints" in text or "lock" in text else "robot")
+        )
+        raise reader.fail(key, text) from None
 
 
 def _load_initial(reader: _Reader, doc: Mapping[str, Any], robot: FreeFloatingRobot) -> State:

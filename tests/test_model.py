@@ -832,13 +832,26 @@ def test_ee_frame_not_on_last_link_raises():
         FreeFloatingRobot(PLANAR_URDF, ee_frame="link1")
 
 
-def test_continuous_joint_raises(tmp_path):
-    """A continuous joint: ModelError that names it and says to use a limited revolute joint."""
+def test_continuous_joint_loads_as_unbounded_revolute(tmp_path):
+    """A continuous joint has one coordinate (the angle) and no limits, and the same dynamics.
+
+    Compared with the same URDF where the joint is revolute: equal mass matrices at a random
+    configuration, nq = nv, limits ±inf for the continuous joint only.
+    """
     path = write_variant(
         tmp_path, 'name="joint2" type="revolute"', 'name="joint2" type="continuous"'
     )
-    with pytest.raises(ModelError, match=r"joint 'joint2'.*'continuous' joint"):
-        FreeFloatingRobot(path)
+    robot = FreeFloatingRobot(path)
+    reference = FreeFloatingRobot(PLANAR_URDF)
+    assert robot.nq == reference.nq and robot.nv == reference.nv
+    assert robot.unbounded_joints == ("joint2",)
+    assert robot.lower_limits[1] == -np.inf and robot.upper_limits[1] == np.inf
+    assert robot.lower_limits[0] == reference.lower_limits[0]
+    q = reference.configuration([0.1, -0.2, 0.3], [0.4, 2.9])
+    m_a = pin.crba(robot.model, robot.model.createData(), q)
+    m_b = pin.crba(reference.model, reference.model.createData(), q)
+    np.testing.assert_allclose(m_a, m_b, atol=1e-14)
+    assert robot.within_limits([0.4, 12.0])
 
 
 def test_branching_tree_raises(tmp_path):

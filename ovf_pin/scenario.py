@@ -40,6 +40,7 @@ and obstacles with ``center`` (3), ``size`` (3) and an optional ``rpy``/``rpy_de
 
 from __future__ import annotations
 
+import json
 import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -73,7 +74,14 @@ __all__ = [
 ]
 
 #: Names of the scenario files shipped with ovf_pin.
-BUNDLED_SCENARIOS = ("case1", "case2", "case3", "spatial_demo")
+BUNDLED_SCENARIOS = (
+    "case1",
+    "case2",
+    "case3",
+    "spatial_demo",
+    "ur5_satellite",
+    "panda_satellite",
+)
 
 
 @dataclass(frozen=True)
@@ -699,6 +707,10 @@ def _scenario_from_text(text: str, file: Path, urdf_override: Path | None = None
 def scenario_bundle(scenario: Scenario) -> dict[str, str]:
     """The scenario file and its URDF as text, to rebuild the scenario on another machine.
 
+    A scenario whose arm is mounted on a ``[satellite]`` carries its file's absolute path
+    instead of a URDF text: its arm URDF and meshes must exist at the same paths on the workers
+    (the same machine or a shared file system), or come from example-robot-data there.
+
     Raises:
         ScenarioError: If the scenario was not loaded from a file.
     """
@@ -706,19 +718,27 @@ def scenario_bundle(scenario: Scenario) -> dict[str, str]:
         raise ScenarioError(
             "only scenarios loaded from a file can be shipped to workers; save it as TOML"
         )
-    return {
+    bundle = {
         "name": scenario.path.name,
         "scenario_text": scenario.path.read_text(encoding="utf-8"),
-        "urdf_name": scenario.robot.urdf_path.name,
-        "urdf_text": scenario.robot.urdf_path.read_text(encoding="utf-8"),
     }
+    if scenario.robot.satellite is not None:
+        bundle["scenario_path"] = str(scenario.path.resolve())
+        bundle["description"] = json.dumps(scenario.robot.description, sort_keys=True)
+        return bundle
+    bundle["urdf_name"] = scenario.robot.urdf_path.name
+    bundle["urdf_text"] = scenario.robot.urdf_path.read_text(encoding="utf-8")
+    return bundle
 
 
 def scenario_from_bundle(bundle: Mapping[str, str], workdir: str | Path) -> Scenario:
     """Rebuild a scenario from :func:`scenario_bundle` output; the URDF goes to ``workdir``.
 
-    URDFs with mesh files are not supported (only their text travels).
+    URDF-root scenarios travel as text (their URDF must not use mesh files); mounted ones are
+    parsed from their text as if they stood at their original path.
     """
+    if "scenario_path" in bundle:
+        return _scenario_from_text(bundle["scenario_text"], Path(bundle["scenario_path"]))
     urdf = Path(workdir) / bundle["urdf_name"]
     urdf.write_text(bundle["urdf_text"], encoding="utf-8")
     return _scenario_from_text(bundle["scenario_text"], Path(bundle["name"]), urdf)

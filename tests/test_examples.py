@@ -51,3 +51,18 @@ def test_export_view(tmp_path):
     out = _run("export_view.py", "--out", "v.html", cwd=tmp_path)
     assert "success" in out
     assert (tmp_path / "v.html").stat().st_size > 500_000
+
+
+def test_mount_arm(tmp_path):
+    """A UR5 from example-robot-data mounts on a satellite; the zero-momentum velocity has none."""
+    import importlib.metadata
+
+    try:
+        importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        pytest.skip('example-robot-data is not installed (pip install "ovf-pin[all]")')
+    out = _run("mount_arm.py", "--arm", "ur5", "--vertices", "300", cwd=tmp_path)
+    assert "6 joints" in out
+    momentum = float(out.split("momentum at zero-momentum base velocity:")[1].split()[0])
+    assert momentum < 1e-12
+    assert "rrt:" in out

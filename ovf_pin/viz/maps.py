@@ -12,7 +12,7 @@ from ovf_pin.scenario import Scenario
 from ovf_pin.viz._mpl import pyplot
 from ovf_pin.viz.drawing import draw_obstacles, draw_system
 
-__all__ = ["STATUS_STYLE", "draw_map", "plot_map"]
+__all__ = ["STATUS_STYLE", "box_section", "draw_map", "plot_map", "plot_map_slices"]
 
 #: Marker colour and label of each status.
 STATUS_STYLE = {
@@ -121,6 +121,123 @@ def plot_map(
     fig, ax = plt.subplots(figsize=(7.5, 4.5), dpi=150)
     draw_map(ax, scenario, points, statuses, title=title)
     fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def box_section(box: Any, z: float) -> np.ndarray | None:
+    """The polygon (k, 2) where the plane at height ``z`` [m] cuts a 3D box, or None.
+
+    Vertices in counter-clockwise order, world x-y [m].
+    """
+    corners = box.corners()  # (8, 3), world frame
+    pts = []
+    for i in range(8):
+        for j in range(i + 1, 8):
+            # Box edges join corners that differ along exactly one box axis.
+            diff = box.rotation.T @ (corners[j] - corners[i])
+            if np.count_nonzero(np.abs(diff) > 1e-12) != 1:
+                continue
+            za, zb = corners[i][2], corners[j][2]
+            if (za - z) * (zb - z) > 0.0:
+                continue
+            if abs(zb - za) < 1e-15:
+                pts.extend([corners[i][:2], corners[j][:2]])
+            else:
+                t = (z - za) / (zb - za)
+                pts.append(corners[i][:2] + t * (corners[j][:2] - corners[i][:2]))
+    if len(pts) < 3:
+        return None
+    pts = np.unique(np.round(np.array(pts), 12), axis=0)
+    if len(pts) < 3:
+        return None
+    c = pts.mean(axis=0)
+    order = np.argsort(np.arctan2(pts[:, 1] - c[1], pts[:, 0] - c[0]))
+    return pts[order]
+
+
+def plot_map_slices(
+    scenario: Scenario,
+    points: np.ndarray,
+    statuses: Sequence[str],
+    path: str | Path,
+    *,
+    title: str | None = None,
+) -> Path:
+    """A 3D map as Fig. 12-style panels, one per z level of the targets (x-y views).
+
+    Each panel shows the statuses of the targets at that z, the cross-sections of the real
+    obstacles (filled) and of their safe zones (dashed) by that plane, and the satellite body's
+    section at the initial state.
+    """
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch, Polygon
+
+    from ovf_pin.obstacles import Box
+
+    plt = pyplot()
+    statuses = np.asarray(statuses)
+    zs = np.unique(points[:, 2])
+    cols = min(4, len(zs))
+    rows = int(np.ceil(len(zs) / cols))
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(3.6 * cols + 1.8, 3.3 * rows), dpi=150, squeeze=False
+    )
+    names = list(STATUS_STYLE)
+    cmap = ListedColormap([c for c, _ in STATUS_STYLE.values()])
+    robot = scenario.robot
+    sat_box = None
+    if getattr(robot, "satellite", None) is not None:
+        q0 = scenario.initial.q
+        pos = q0[:3]
+        sat_box = Box.spatial(pos, robot.satellite.size, robot.base_rotation(q0))
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    for k, z in enumerate(zs):
+        ax = axes[k // cols][k % cols]
+        sel = np.isclose(points[:, 2], z)
+        pts, sts = points[sel], statuses[sel]
+        codes = np.array([names.index(st) if st in STATUS_STYLE else -1 for st in sts])
+        axes_xy = _grid_shape(pts[:, :2])
+        if axes_xy is not None:
+            xs, ys = axes_xy
+            values = np.ma.masked_less(codes.reshape(len(ys), len(xs)).astype(float), 0)
+            ax.pcolormesh(
+                _edges(xs), _edges(ys), values, cmap=cmap, vmin=-0.5, vmax=len(names) - 0.5
+            )
+        else:
+            ax.scatter(pts[:, 0], pts[:, 1], c=codes, cmap=cmap, vmin=-0.5, vmax=len(names) - 0.5)
+        for box, big in zip(scenario.obstacles, scenario.enlarged_obstacles, strict=True):
+            for b, kw in (
+                (big, {"fill": False, "ls": "--", "lw": 0.8, "ec": "#9e9e9e"}),
+                (box, {"fc": "#4d4d4d", "ec": "none"}),
+            ):
+                poly = box_section(b, float(z))
+                if poly is not None:
+                    ax.add_patch(Polygon(poly, closed=True, zorder=4, **kw))
+        if sat_box is not None:
+            poly = box_section(sat_box, float(z))
+            if poly is not None:
+                ax.add_patch(Polygon(poly, closed=True, fc="#7f7f7f", alpha=0.4, zorder=3))
+        ax.set_aspect("equal")
+        ax.set_xlim(lo[0] - 0.05, hi[0] + 0.05)
+        ax.set_ylim(lo[1] - 0.05, hi[1] + 0.05)
+        ax.set_title(f"z = {z:.3f} m", fontsize=8)
+        ax.set_xlabel("x [m]", fontsize=7)
+        ax.set_ylabel("y [m]", fontsize=7)
+        ax.tick_params(labelsize=6)
+    for k in range(len(zs), rows * cols):
+        axes[k // cols][k % cols].axis("off")
+    handles = [
+        Patch(color=color, label=f"{label} ({int((statuses == st).sum())})")
+        for st, (color, label) in STATUS_STYLE.items()
+        if np.any(statuses == st)
+    ]
+    fig.legend(handles=handles, fontsize=7, loc="center right")
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout(rect=(0, 0, 0.84, 1))
     path = Path(path)
     fig.savefig(path)
     plt.close(fig)

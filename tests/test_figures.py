@@ -13,8 +13,14 @@ from ovf_pin.errors import OvfPinError
 from ovf_pin.viz.figures import make_figures
 
 EXPECTED = {
-    "fig4_potential", "fig5_vector_field", "fig6_paths", "fig7_x", "fig8_y",
-    "fig9_joint1", "fig10_joint2", "fig11_snapshots",
+    "fig4_potential",
+    "fig5_vector_field",
+    "fig6_paths",
+    "fig7_x",
+    "fig8_y",
+    "fig9_joint1",
+    "fig10_joint2",
+    "fig11_snapshots",
 }
 
 
@@ -23,8 +29,9 @@ def figures(tmp_path_factory):
     out = {}
     for case, target in (("case1", None), ("case2", [1.2, 0.0])):
         d = tmp_path_factory.mktemp(case)
-        out[case] = {p.stem: p for p in make_figures(load_scenario(case), d, target,
-                                                      rrt_vertices=3000)}
+        out[case] = {
+            p.stem: p for p in make_figures(load_scenario(case), d, target, rrt_vertices=3000)
+        }
     return out
 
 
@@ -74,3 +81,16 @@ def test_figures_cli(tmp_path, capsys):
     listed = capsys.readouterr().out.split()
     assert len(listed) == len(EXPECTED)
     assert all((tmp_path / name.split("/")[-1]).exists() for name in listed)
+
+
+def test_spatial_figures_written(tmp_path):
+    """A free-flyer scenario gets the 3D paths, time plots, satellite reaction and snapshots."""
+    from ovf_pin import load_scenario
+    from ovf_pin.viz.figures import make_figures
+
+    sc = load_scenario("spatial_demo")
+    files = make_figures(sc, tmp_path, methods=("rrt",), rrt_vertices=300)
+    stems = {f.stem for f in files}
+    assert {"fig6_paths", "fig7_x", "fig7_y", "fig7_z"} <= stems
+    assert {f"fig9_{n}" for n in sc.robot.joint_names} <= stems
+    assert all(f.stat().st_size > 5_000 for f in files)

@@ -10,7 +10,7 @@ from ovf_pin import Box
 
 pytest.importorskip("matplotlib")
 
-from ovf_pin.viz.maps import box_section  # noqa: E402
+from ovf_pin.viz.maps import box_section
 
 
 def _area(poly: np.ndarray) -> float:

@@ -214,6 +214,9 @@ def make_figures(
 ) -> list[Path]:
     """Write Figs. 4-11 for a planar scenario into ``out_dir``; return the files.
 
+    A spatial scenario gets the 3D counterparts of Figs. 6-11
+    (:func:`ovf_pin.viz.figures3d.make_figures_3d`).
+
     Args:
         scenario: A planar scenario.
         out_dir: Output directory (created).
@@ -226,13 +229,15 @@ def make_figures(
 
     if fmt not in ("png", "svg", "pdf"):
         raise OvfPinError(f"figure format must be png, svg or pdf, got {fmt!r}")
-    if scenario.robot.dim != 2:
-        raise OvfPinError("the paper's figures are planar; this scenario has a free_flyer base")
     if target is None:
         if scenario.default_target is None:
             raise OvfPinError(f"scenario {scenario.name!r} has no default target; give one")
         target = scenario.default_target
     target = np.asarray(target, dtype=float)
+    if scenario.robot.dim != 2:
+        from ovf_pin.viz.figures3d import make_figures_3d
+
+        return make_figures_3d(scenario, out_dir, target, fmt, rrt_vertices, methods)
     plt = pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

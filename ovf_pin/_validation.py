@@ -11,7 +11,7 @@ from ovf_pin.errors import ConfigurationError, OvfPinError
 
 def as_vector(
     value: Any,
-    size: int | tuple[int, ...],
+    size: int | tuple[int, ...] | None,
     name: str,
     *,
     error: type[OvfPinError] = ConfigurationError,
@@ -20,7 +20,7 @@ def as_vector(
 
     Args:
         value: Anything ``numpy.asarray`` accepts.
-        size: The required length, or a tuple of allowed lengths.
+        size: The required length, a tuple of allowed lengths, or ``None`` for any length.
         name: What the vector is, for the error message.
         error: The exception class to raise.
 
@@ -28,19 +28,43 @@ def as_vector(
         A new 1-D float64 array.
 
     Raises:
-        error: If the value is not numeric, has the wrong shape or is not finite.
+        error: If the value is not numeric (complex numbers and strings are not), has the wrong
+            shape or is not finite.
     """
-    sizes = (size,) if isinstance(size, int) else tuple(size)
+    try:
+        raw = value if isinstance(value, np.ndarray) else np.asarray(value, dtype=object)
+    except (TypeError, ValueError) as exc:
+        raise error(f"{name} must be a vector of numbers, got {_short(value)}") from exc
+    if raw.dtype.kind in "cUSO" and not _all_real(raw):
+        raise error(f"{name} must be a vector of real numbers, got {_short(value)}")
     try:
         arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise error(f"{name} must be a vector of numbers, got {value!r}") from exc
-    if arr.ndim != 1 or arr.shape[0] not in sizes:
-        want = " or ".join(str(s) for s in sizes)
-        raise error(f"{name} must be a vector of length {want}, got shape {arr.shape}")
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise error(f"{name} must be a vector of numbers, got {_short(value)}") from exc
+    if size is None:
+        if arr.ndim != 1 or arr.shape[0] < 1:
+            raise error(f"{name} must be a non-empty vector, got shape {arr.shape}")
+    else:
+        sizes = (size,) if isinstance(size, int) else tuple(size)
+        if arr.ndim != 1 or arr.shape[0] not in sizes:
+            want = " or ".join(str(s) for s in sizes)
+            raise error(f"{name} must be a vector of length {want}, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise error(f"{name} must be finite, got {arr.tolist()}")
     return arr
+
+
+def _all_real(raw: np.ndarray) -> bool:
+    """Whether every element is a real number (bool, int, float, numpy real; not str/complex)."""
+    if raw.dtype.kind in "cUS":
+        return False
+    real = (int, float, np.integer, np.floating)
+    return all(isinstance(x, real) for x in raw.reshape(-1).tolist())
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def as_nonnegative(

@@ -9,6 +9,7 @@ the study writes them as they arrive.
 from __future__ import annotations
 
 import os
+import signal
 import tempfile
 from collections.abc import Iterable, Iterator, Mapping
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -57,6 +58,9 @@ _WORKER: dict[str, Planner] = {}
 
 
 def _init_worker(bundle: Mapping[str, str], method: str, overrides: Mapping[str, Any]) -> None:
+    # Ctrl-C reaches the whole process group: the parent stops the run and reports it; a
+    # worker would only print a KeyboardInterrupt traceback of its own.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _WORKER["planner"] = build_planner(bundle, method, overrides)
 
 
@@ -105,18 +109,22 @@ class LocalBackend:
             pending: set[Future] = set()
             it = iter(tasks)
             window = 4 * self.jobs
-            for task in it:
-                pending.add(pool.submit(_work, task))
-                if len(pending) >= window:
-                    break
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    yield fut.result()
+            try:
                 for task in it:
                     pending.add(pool.submit(_work, task))
                     if len(pending) >= window:
                         break
+                while pending:
+                    done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in done:
+                        yield fut.result()
+                    for task in it:
+                        pending.add(pool.submit(_work, task))
+                        if len(pending) >= window:
+                            break
+            except BaseException:  # Ctrl-C, or the consumer stopped: drop queued targets
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise
 
 
 # ---------------------------------------------------------------------- ray

@@ -4,14 +4,20 @@
 plans one trajectory; SCENARIO is a TOML file or a bundled name (default ``case1``).
 
 Exit status: 0 when the plan succeeds, 1 when planning ends with a failure status (the reason
-is printed), 2 on invalid input (the message says what to fix).
+is printed) or a run is interrupted (Ctrl-C), 2 on invalid input (the message says what to
+fix). No other status: an unexpected error in ovf-pin itself prints a one-line message asking
+to report it (exit 1); ``--debug`` or ``OVF_PIN_DEBUG=1`` adds its traceback.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
+import shlex
 import sys
+import traceback
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -77,6 +83,11 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     parser.add_argument("--version", action="version", version=f"ovf-pin {__version__}")
+    parser.add_argument(
+        "--debug",
+        action="store_true",
+        help="show the Python traceback of an unexpected error (or set OVF_PIN_DEBUG=1)",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
     plan = sub.add_parser(
@@ -157,27 +168,61 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _fmt(vec: Sequence[float] | None, digits: int = 4) -> str:
+    """``[x, y, ...]`` with ``digits`` decimals; scientific notation from 1e6 on."""
     if vec is None:
         return "-"
-    return "[" + ", ".join(f"{x:.{digits}f}" for x in vec) + "]"
+    return (
+        "[" + ", ".join(f"{x:.{digits}f}" if abs(x) < 1e6 else f"{x:.{digits}e}" for x in vec) + "]"
+    )
+
+
+def _base_line(result: PlanResult) -> str:
+    """The final base pose with its units: planar (x, y, yaw), spatial position + roll/pitch/yaw."""
+    pose = result.final_base
+    if pose is None:
+        return "-"
+    if pose.shape[0] == 3:
+        return f"{_fmt(pose)} (x, y [m], yaw [rad])"
+    import pinocchio as pin
+
+    x, y, z, w = pose[3:7]
+    rpy = pin.rpy.matrixToRpy(pin.Quaternion(w, x, y, z).normalized().toRotationMatrix())
+    return f"{_fmt(pose[:3])} m (x, y, z), roll/pitch/yaw {_fmt(rpy)} rad"
 
 
 def _human_summary(result: PlanResult, scenario_name: str) -> str:
     s = result.summary()
+    clearance = s["min_clearance_m"]
     lines = [
         f"{result.method.upper()} on {scenario_name}: {result.status.value}"
         + (f" ({result.message})" if result.message else ""),
         f"  target       {_fmt(s['target'])} m",
         f"  final ee     {_fmt(s['final_ee'])} m  (error {s['final_error_m'] or 0:.2e} m)",
         f"  final joints {_fmt(s['final_joints'])} rad",
-        f"  final base   {_fmt(s['final_base'])} (x, y [m], yaw [rad])",
+        f"  final base   {_base_line(result)}",
         f"  gamma        {s['gamma']}",
         f"  steps        {s['steps']}",
-        f"  clearance    {s['min_clearance_m'] if s['min_clearance_m'] is not None else 'inf'} m"
-        " (min to enlarged obstacles)",
+        "  clearance    "
+        + ("inf (no obstacles)" if clearance is None else f"{clearance:.4f} m")
+        + " (min to enlarged obstacles)",
         f"  planning     {s['planning_time_s']:.3f} s",
     ]
     return "\n".join(lines)
+
+
+def _json_ready(value: Any) -> Any:
+    """``value`` with every non-finite float replaced by ``None`` (JSON has no inf or NaN)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, np.generic):
+        return _json_ready(value.item())
+    if isinstance(value, np.ndarray):
+        return _json_ready(value.tolist())
+    if isinstance(value, dict):
+        return {k: _json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_ready(v) for v in value]
+    return value
 
 
 def _check_out(path: Path | None, suffixes: tuple[str, ...]) -> None:
@@ -191,6 +236,13 @@ def _check_out(path: Path | None, suffixes: tuple[str, ...]) -> None:
         raise OvfPinError(f"--out {path}: directory {parent} does not exist")
 
 
+def _check_tf(t_f: float | None) -> None:
+    if t_f is not None and not (math.isfinite(t_f) and t_f > 0.0):
+        raise OvfPinError(
+            f"--tf: the time of motion t_f must be a positive finite time [s], got {t_f}"
+        )
+
+
 def _overrides(args: argparse.Namespace) -> dict[str, Any]:
     """Planner option overrides from --set and the dedicated flags."""
     overrides = dict(_parse_override(t) for t in args.overrides)
@@ -202,7 +254,28 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
             if args.method != "rrt":
                 raise OvfPinError(f"--{name} is an RRT option; add --method rrt")
             overrides[name] = value
+    seed = overrides.get("seed")
+    if isinstance(seed, int) and not isinstance(seed, bool) and not 0 <= seed < 2**63:
+        raise OvfPinError(f"--seed must be an integer from 0 to 2**63 - 1, got {seed}")
     return overrides
+
+
+def _resume_command(args: argparse.Namespace, out: Path) -> str:
+    """The ``ovf-pin map`` command line that finishes an interrupted study."""
+    parts = ["ovf-pin", "map", str(args.scenario), "--method", args.method]
+    if args.grid is not None:
+        parts += ["--grid", str(args.grid)]
+    for text in args.overrides:
+        parts += ["--set", text]
+    for name in ("vertices", "seed", "jobs"):
+        if getattr(args, name) is not None:
+            parts += [f"--{name}", str(getattr(args, name))]
+    if args.backend != "local":
+        parts += ["--backend", args.backend]
+    if args.address:
+        parts += ["--address", args.address]
+    parts += ["--resume", "--out", str(out)]
+    return shlex.join(parts)
 
 
 def _cmd_map(args: argparse.Namespace) -> int:
@@ -220,23 +293,36 @@ def _cmd_map(args: argparse.Namespace) -> int:
         grid = grid.with_shape(args.grid)
     out = args.out or Path("maps") / f"{scenario.name}_{args.method}_{grid.shape[0]}"
     backend = make_backend(args.backend, args.jobs, args.address)
-    summary = run_map(
-        scenario,
-        args.method,
-        out,
-        grid=grid,
-        backend=backend,
-        resume=args.resume,
-        overrides=overrides,
-        progress=not args.no_progress,
-        plot=not args.no_plot,
-    )
+    try:
+        summary = run_map(
+            scenario,
+            args.method,
+            out,
+            grid=grid,
+            backend=backend,
+            resume=args.resume,
+            overrides=overrides,
+            progress=not args.no_progress,
+            plot=not args.no_plot,
+        )
+    except KeyboardInterrupt:
+        print(
+            f"\novf-pin: interrupted. The results written so far in {out} are intact; finish "
+            f"the study with:\n  {_resume_command(args, out)}",
+            file=sys.stderr,
+        )
+        return 1
     counts = ", ".join(f"{k} {v}" for k, v in summary["status_counts"].items())
     mean = summary["mean_planning_time_success_s"]
+    delta, delta_real = summary["delta"], summary["delta_real"]
+    if delta is None:
+        head = f"δ undefined: {summary['delta_note']}"
+    else:
+        real = "undefined" if delta_real is None else f"{delta_real:.4f}"
+        head = f"δ = {delta:.4f} (Π_Γ: targets in enlarged obstacles; {real} with the real ones)"
     print(
         f"{summary['method'].upper()} on {summary['scenario']}, {summary['targets']} targets: "
-        f"δ = {summary['delta']:.4f} (Π_Γ: targets in enlarged obstacles; "
-        f"{summary['delta_real']:.4f} with the real ones)\n"
+        f"{head}\n"
         f"  {counts}\n"
         f"  mean planning time of solved targets "
         f"{'-' if mean is None else f'{mean:.3f} s'}; wall time {summary['wall_time_s']:.1f} s "
@@ -256,6 +342,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
 
     if args.traj is not None and args.method is not None:
         raise OvfPinError("give either --traj FILE or --method, not both")
+    _check_tf(args.tf)
     scenario = load_scenario(args.scenario)
     t_f = 10.0 if args.tf is None else args.tf
     target = _target(args)
@@ -290,10 +377,14 @@ def _cmd_show(args: argparse.Namespace) -> int:
 
 
 def _cmd_figures(args: argparse.Namespace) -> int:
+    from ovf_pin._validation import as_vector
     from ovf_pin.viz.figures import make_figures
 
     scenario = load_scenario(args.scenario)
-    files = make_figures(scenario, args.out, _target(args), args.format, args.vertices)
+    target = _target(args)
+    if target is not None:
+        target = as_vector(target, scenario.robot.dim, "--target P_T [m]", error=OvfPinError)
+    files = make_figures(scenario, args.out, target, args.format, args.vertices)
     for f in files:
         print(f)
     return 0
@@ -301,6 +392,7 @@ def _cmd_figures(args: argparse.Namespace) -> int:
 
 def _cmd_plan(args: argparse.Namespace) -> int:
     _check_out(args.out, (".csv", ".npz"))
+    _check_tf(args.tf)
     scenario = load_scenario(args.scenario)
     overrides = _overrides(args)
     planner = make_planner(args.method, scenario, **overrides)
@@ -313,7 +405,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         out = result.summary()
         out["scenario"] = scenario.name
         out["trajectory_file"] = None if written is None else str(written)
-        print(json.dumps(out, indent=2, allow_nan=False))
+        print(json.dumps(_json_ready(out), indent=2, allow_nan=False))
     else:
         print(_human_summary(result, scenario.name))
         if written is not None:
@@ -323,27 +415,45 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return 0 if result.success else 1
 
 
+_COMMANDS = {"plan": _cmd_plan, "map": _cmd_map, "show": _cmd_show, "figures": _cmd_figures}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``ovf-pin`` console script."""
+    """Entry point of the ``ovf-pin`` console script.
+
+    Returns:
+        The exit status: 0, 1 or 2 (see the module docstring). Argument errors exit 2 through
+        ``argparse`` (``SystemExit``).
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
+    debug = args.debug or os.environ.get("OVF_PIN_DEBUG", "") not in ("", "0")
     try:
-        if args.command == "plan":
-            return _cmd_plan(args)
-        if args.command == "map":
-            return _cmd_map(args)
-        if args.command == "show":
-            return _cmd_show(args)
-        if args.command == "figures":
-            return _cmd_figures(args)
+        return _COMMANDS[args.command](args)
     except OvfPinError as exc:
         print(f"ovf-pin: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:  # e.g. an output file that cannot be written
         print(f"ovf-pin: error: {exc}", file=sys.stderr)
         return 2
-    parser.error(f"unknown command {args.command}")  # pragma: no cover
-    return 2  # pragma: no cover
+    except KeyboardInterrupt:
+        print("\novf-pin: interrupted", file=sys.stderr)
+        return 1
+    except Exception as exc:  # a bug in ovf_pin itself: say so, keep the exit status 1
+        if debug:
+            traceback.print_exc()
+        text = str(exc).splitlines()[0][:300] if str(exc) else ""
+        print(
+            f"ovf-pin: internal error: {type(exc).__name__}: {text}\n"
+            "  This is a bug in ovf-pin; please report it with the command line"
+            + (
+                " and the traceback above."
+                if debug
+                else " (add --debug, or set OVF_PIN_DEBUG=1, for the traceback)."
+            ),
+            file=sys.stderr,
+        )
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -31,6 +31,8 @@ from scipy.linalg.lapack import dgesv as _dgesv
 
 from ovf_pin._validation import as_vector
 from ovf_pin.errors import ConfigurationError, ModelError
+from ovf_pin.model_check import check_model, check_urdf_file
+from ovf_pin.obstacles import Box
 
 __all__ = [
     "BaseType",
@@ -42,6 +44,18 @@ __all__ = [
 ]
 
 _ARG1 = pin.ArgumentPosition.ARG1
+
+
+def _vec(x: object, size: int, name: str) -> np.ndarray:
+    """``x`` as a finite float vector of length ``size``; cheap for arrays that already are."""
+    if (
+        type(x) is np.ndarray
+        and x.shape == (size,)
+        and x.dtype == np.float64
+        and np.isfinite(x).all()
+    ):
+        return x
+    return as_vector(x, size, name)
 
 
 def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -88,8 +102,8 @@ class State:
     v: np.ndarray
 
     def __post_init__(self) -> None:
-        q = np.array(self.q, dtype=float)
-        v = np.array(self.v, dtype=float)
+        q = as_vector(self.q, None, "state q")
+        v = as_vector(self.v, None, "state v")
         q.setflags(write=False)
         v.setflags(write=False)
         object.__setattr__(self, "q", q)
@@ -236,6 +250,9 @@ class FreeFloatingRobot:
         path = Path(urdf_path)
         if not path.is_file():
             raise ModelError(f"URDF file not found: {path}")
+        check_urdf_file(path)  # before Pinocchio: a cycle would crash it, NaN loads as 0
+        if not isinstance(ee_frame, str) or not ee_frame:
+            raise ModelError(f"ee_frame must be the name of a frame (a string), got {ee_frame!r}")
         self.urdf_path = path.resolve()
         self.base_type = BaseType.parse(base)
         root = (
@@ -247,6 +264,7 @@ class FreeFloatingRobot:
             model = pin.buildModelFromUrdf(str(path), root)
         except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with C++ text
             raise ModelError(f"cannot parse URDF {path}: {exc}") from exc
+        check_model(model, str(path))
         model.gravity = pin.Motion.Zero()
         self.model: pin.Model = model
         self._data = model.createData()
@@ -506,6 +524,7 @@ class FreeFloatingRobot:
     # ------------------------------------------------------------------ kinematics
     def kinematics(self, q: np.ndarray) -> Kinematics:
         """Forward kinematics, joint Jacobians and the zero-momentum map at ``q``."""
+        q = _vec(q, self.nq, "configuration q")
         return Kinematics(self, q)
 
     def points(self, q: np.ndarray) -> np.ndarray:
@@ -632,6 +651,8 @@ class FreeFloatingRobot:
     # ------------------------------------------------------------------ momentum
     def momentum(self, q: np.ndarray, v: np.ndarray) -> Momentum:
         """Total linear momentum and angular momentum about the world origin, eq. (9)."""
+        q = _vec(q, self.nq, "configuration q")
+        v = _vec(v, self.nv, "velocity v")
         model, data = self.model, self._data
         hg = pin.computeCentroidalMomentum(model, data, q, v)
         lin = hg.linear.copy()
@@ -684,6 +705,7 @@ class FreeFloatingRobot:
 
     def center_of_mass(self, q: np.ndarray) -> np.ndarray:
         """System centre of mass (3,) [m], world frame."""
+        q = _vec(q, self.nq, "configuration q")
         return pin.centerOfMass(self.model, self._data, q).copy()
 
     # ------------------------------------------------------------------ dynamics
@@ -692,6 +714,9 @@ class FreeFloatingRobot:
 
         Computed by ABA; the base part is the time derivative of the base-frame base velocity.
         """
+        q = _vec(q, self.nq, "configuration q")
+        v = _vec(v, self.nv, "velocity v")
+        u = _vec(u, self.n_joints, "joint torques u")
         tau = np.zeros(self.nv)
         tau[self.nb :] = u
         return pin.aba(self.model, self._data, q, v, tau).copy()
@@ -708,7 +733,16 @@ class FreeFloatingRobot:
 
         Returns:
             (q_next (nq,), v_next (nv,)).
+
+        Raises:
+            ConfigurationError: ``q``, ``v`` or ``u`` of the wrong length or not finite, or
+                ``dt`` not a positive finite time.
         """
+        q = _vec(q, self.nq, "configuration q")
+        v = _vec(v, self.nv, "velocity v")
+        u = _vec(u, self.n_joints, "joint torques u")
+        if not (isinstance(dt, (int, float, np.floating)) and 0.0 < dt < float("inf")):
+            raise ConfigurationError(f"time step dt must be a positive finite time [s], got {dt!r}")
         model, data = self.model, self._data
         nb = self.nb
         tau = np.concatenate((self._zero_base, u))
@@ -737,6 +771,74 @@ class FreeFloatingRobot:
         q_next = integ(model, q, (h / 6.0) * (v + 2.0 * (k2 + k3) + k4))
         v_next = v + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
         return q_next, v_next
+
+    # ------------------------------------------------------------------ satellite body
+    def satellite_shape(self) -> tuple[np.ndarray, pin.SE3] | None:
+        """The box of the satellite (root) link in its URDF, if it has one.
+
+        Read from the root link's visual geometry (or its collision geometry when it has no
+        visual box), once, then cached.
+
+        Returns:
+            (full side lengths (3,) [m], placement of the box in the satellite frame), or
+            ``None`` when the root link has no box (no geometry, or meshes).
+        """
+        cached = self.__dict__.get("_satellite_shape", ())
+        if cached != ():
+            return cached
+        model = self.model
+        body = next(
+            (
+                i
+                for i, f in enumerate(model.frames)
+                if f.parentJoint == 1 and f.type == pin.FrameType.BODY
+            ),
+            None,
+        )
+        shape = None
+        for kind in (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION):
+            try:
+                geoms = pin.buildGeomFromUrdf(model, str(self.urdf_path), kind)
+            except Exception:  # meshes that cannot be resolved: no box known
+                continue
+            for obj in geoms.geometryObjects:
+                half = getattr(obj.geometry, "halfSide", None)
+                if half is not None and obj.parentJoint == 1 and obj.parentFrame == body:
+                    shape = (2.0 * np.array(half, dtype=float), pin.SE3(obj.placement))
+                    break
+            if shape is not None:
+                break
+        self.__dict__["_satellite_shape"] = shape
+        return shape
+
+    def satellite_box(self, q: np.ndarray) -> Box | None:
+        """The satellite body in the world frame at configuration ``q``, from its URDF box.
+
+        Args:
+            q: Configuration (nq,).
+
+        Returns:
+            A planar rectangle (its cross-section with the XY plane, as seen from above) for
+            a planar base, an oriented box for a free flyer; ``None`` if the root link has no
+            box geometry (see :meth:`satellite_shape`).
+        """
+        q = _vec(q, self.nq, "configuration q")
+        shape = self.satellite_shape()
+        if shape is None:
+            return None
+        size, placement = shape
+        position = np.zeros(3)
+        position[: self.dim] = q[: self.dim]
+        world = pin.SE3(self.base_rotation(q), position) * placement
+        rot = world.rotation
+        center = world.translation
+        if self.dim == 3:
+            return Box.spatial(center, size, rot, "satellite")
+        # The box axis closest to the world z axis is the thickness; the other two span the plane.
+        k_z = int(np.argmax(np.abs(rot[2])))
+        i, j = (k for k in range(3) if k != k_z)
+        angle = float(np.arctan2(rot[1, i], rot[0, i]))
+        return Box.planar(center[:2], size[i], size[j], angle, "satellite")
 
     def __repr__(self) -> str:
         return (

@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from ovf_pin._overlap import boxes_overlap
 from ovf_pin._validation import as_nonnegative
 from ovf_pin.errors import OvfPinError, ScenarioError
 from ovf_pin.geometry import CollisionChecker
@@ -198,6 +199,17 @@ class Scenario:
                 path=self.path,
                 key="initial",
             )
+        body = robot.satellite_box(q)
+        if body is not None:
+            for i, big in enumerate(checker.enlarged):
+                if big.dim == body.dim and boxes_overlap(body, big):
+                    raise ScenarioError(
+                        f"obstacle {self.obstacles[i].name or i} (enlarged by the safe zone) "
+                        "overlaps the satellite body at the initial state; move the obstacle, "
+                        "reduce safe_zone or move the satellite (initial base_pose)",
+                        path=self.path,
+                        key=f"obstacles[{i}]",
+                    )
         object.__setattr__(self, "checker", checker)
         if self.default_target is not None:
             t = np.array(self.default_target, dtype=float)
@@ -485,6 +497,8 @@ def load_scenario(path: str | Path) -> Scenario:
         text = file.read_text(encoding="utf-8")
     except OSError as exc:
         raise ScenarioError(f"cannot read: {exc}", path=file) from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"not UTF-8 text ({exc}); save the file as UTF-8", path=file) from None
     return _scenario_from_text(text, file)
 
 

@@ -14,7 +14,14 @@ A study writes into one directory:
                        without recomputing finished targets; sorted by index at the end,
     ``summary.json``   δ, counts per status, timings, machine and versions,
     ``map.png``        the map in the style of Fig. 12 (needs the ``viz`` extra),
-    ``tree.npz``       (RRT) the tree, reused on resume.
+    ``tree.npz``       (RRT) the tree, reused on resume,
+    ``.lock``          an advisory lock held while a run writes here: a second writer is
+                       refused.
+
+Every file but ``results.csv`` is written atomically (temporary file, fsync, rename), so it
+is either the old version or the new one. ``results.csv`` is appended and fsynced row by row;
+on resume, rows that do not parse or do not match the grid (a damaged disk block, a hand edit)
+are reported and recomputed.
 
 For RRT one tree per scenario answers every target, as in the paper; it is grown once in this
 process and queried here, whatever the backend.
@@ -22,27 +29,41 @@ process and queried here, whatever the backend.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import hashlib
 import json
+import math
 import os
 import platform
 import sys
 import time
 from collections import Counter
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ovf_pin import __version__
+from ovf_pin._atomic import atomic_path, write_text_atomic
 from ovf_pin.backends import LocalBackend, solve_target
 from ovf_pin.errors import MissingDependencyError, OvfPinError
-from ovf_pin.planners import get_planner, make_planner
+from ovf_pin.planners import Status, get_planner, make_planner
 from ovf_pin.scenario import Scenario, TargetGrid, scenario_bundle
 
-__all__ = ["RESULT_COLUMNS", "read_results", "run_map", "summarize"]
+try:  # POSIX; elsewhere a study folder is not locked
+    import fcntl
+except ImportError:  # pragma: no cover
+    fcntl = None  # type: ignore[assignment]
+
+__all__ = ["MAX_TARGETS", "RESULT_COLUMNS", "read_results", "run_map", "summarize"]
+
+#: Most targets in one study. The grid, its flags and the result rows are held in memory
+#: (about 1 kB per target), so a bigger grid is refused before anything is written.
+MAX_TARGETS = 1_000_000
+
+_STATUSES = frozenset(s.value for s in Status)
 
 #: Columns of ``results.csv`` (``z`` only for spatial scenarios).
 RESULT_COLUMNS = [
@@ -88,24 +109,91 @@ def _manifest(
     }
 
 
-def read_results(path: str | Path) -> dict[int, dict[str, str]]:
-    """Rows of a ``results.csv`` by target index; a torn last line (killed run) is skipped."""
-    path = Path(path)
+def _row_problem(row: Mapping[str, Any], points: np.ndarray | None) -> str | None:
+    """Why a parsed results row is unusable, or ``None`` if it is a complete result."""
+    if None in row or any(v is None for v in row.values()):
+        return "wrong number of fields"
+    try:
+        index = int(row["index"])
+        coords = [float(row[c]) for c in ("x", "y", "z") if c in row]
+        time_s = float(row["planning_time_s"])
+        int(row["steps"])
+        int(row["total_steps"])
+        if row["final_error_m"]:
+            float(row["final_error_m"])
+    except (KeyError, TypeError, ValueError):
+        return "a field is missing or not a number"
+    if row["status"] not in _STATUSES:
+        return f"unknown status {row['status']!r}"
+    flags = (row["success"], row["in_obstacle"], row["in_safe_zone"])
+    if any(f not in ("0", "1") for f in flags) or (row["success"] == "1") != (
+        row["status"] == "success"
+    ):
+        return "success/in_obstacle/in_safe_zone flags are not 0/1 or disagree with status"
+    if not (math.isfinite(time_s) and time_s >= 0.0):
+        return f"planning time {row['planning_time_s']!r}"
+    if points is not None:
+        if not 0 <= index < len(points):
+            return f"index {index} outside the grid (0..{len(points) - 1})"
+        if len(coords) != points.shape[1] or not np.allclose(
+            coords, points[index], rtol=0.0, atol=1e-9
+        ):
+            return f"coordinates {coords} are not those of grid target {index}"
+    return None
+
+
+def _read_results(
+    path: Path, points: np.ndarray | None = None
+) -> tuple[dict[int, dict[str, str]], list[str]]:
+    """Valid rows by target index, and a description of each damaged line."""
     rows: dict[int, dict[str, str]] = {}
+    damaged: list[str] = []
     if not path.exists():
-        return rows
-    with path.open(newline="", encoding="utf-8") as fh:
-        text = fh.read()
+        return rows, damaged
+    with path.open("rb") as fh:
+        text = fh.read().decode("utf-8", errors="replace")
     lines = text.splitlines(keepends=True)
-    if lines and not lines[-1].endswith("\n"):
+    if lines and not lines[-1].endswith(("\n", "\r")):
         lines = lines[:-1]  # written only in part when the run was killed
-    reader = csv.DictReader(lines)
-    for row in reader:
+    if not lines:
+        return rows, damaged
+    header = next(csv.reader(lines[:1]), [])
+    if "index" not in header or "status" not in header:
+        raise OvfPinError(
+            f"{path}: the first line is not the results header ({header[:4]}...); "
+            "the file is damaged: move it away and start the study again"
+        )
+    for number, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue  # a blank line carries no result
         try:
-            rows[int(row["index"])] = row
-        except (KeyError, TypeError, ValueError):
+            fields = next(csv.reader([line]))
+        except (csv.Error, StopIteration):
+            damaged.append(f"line {number}: not CSV")
             continue
-    return rows
+        row: dict[Any, Any] = dict(zip(header, fields, strict=False))
+        if len(fields) != len(header):
+            row[None] = fields[len(header) :]
+        problem = _row_problem(row, points)
+        if problem is None:
+            rows[int(row["index"])] = row
+        else:
+            damaged.append(f"line {number}: {problem}")
+    return rows, damaged
+
+
+def read_results(path: str | Path, points: np.ndarray | None = None) -> dict[int, dict[str, str]]:
+    """Complete rows of a ``results.csv`` by target index.
+
+    A torn last line (killed run) and damaged rows (missing or non-numeric fields, an unknown
+    status, and with ``points`` coordinates that are not those of the grid) are skipped; a
+    later row for the same index replaces an earlier one.
+
+    Args:
+        path: The file.
+        points: The grid targets (size, dim) [m], to check each row's coordinates.
+    """
+    return _read_results(Path(path), points)[0]
 
 
 def _format(value: Any) -> str:
@@ -141,6 +229,61 @@ class _ResultsWriter:
 
     def close(self) -> None:
         self._fh.close()
+
+
+@contextlib.contextmanager
+def _study_lock(out: Path) -> Iterator[None]:
+    """Hold an advisory lock on the study folder; refuse if another process holds it."""
+    if fcntl is None:  # pragma: no cover
+        yield
+        return
+    path = out / ".lock"
+    fh = path.open("a+", encoding="utf-8")
+    try:
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.seek(0)
+            holder = fh.read().strip() or "unknown"
+            raise OvfPinError(
+                f"{out} is in use by another ovf-pin map run (pid {holder}); wait for it to "
+                "finish, or pick another --out"
+            ) from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"{os.getpid()}\n")
+        fh.flush()
+        yield
+    finally:
+        fh.close()  # releases the lock
+
+
+def _check_size(grid: TargetGrid) -> None:
+    size = math.prod(grid.shape)  # exact: no overflow of a huge --grid
+    if size > MAX_TARGETS:
+        shape = " x ".join(str(n) for n in grid.shape)
+        raise OvfPinError(
+            f"the grid has {shape} = {size:,} targets, more than the {MAX_TARGETS:,} one study "
+            f"holds (about 1 kB of memory each); use a smaller --grid, or split the area "
+            "into several studies"
+        )
+
+
+def _read_manifest(path: Path) -> dict[str, Any]:
+    try:
+        old = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        old, reason = None, str(exc)
+    else:
+        reason = "not a JSON object"
+    if not isinstance(old, dict):
+        raise OvfPinError(
+            f"{path} is damaged ({reason}). It only records what the study computes: if "
+            f"results.csv in {path.parent} came from this same command, delete {path.name} "
+            "and run again with --resume (it is rebuilt and every result row is checked "
+            "against the grid); otherwise pick another --out"
+        )
+    return old
 
 
 def _repair(path: Path) -> None:
@@ -190,6 +333,12 @@ def summarize(rows: Mapping[int, Mapping[str, str]], grid_size: int) -> dict[str
         "delta": len(solved) / free_enlarged if free_enlarged else None,
         "delta_real": len(solved) / free_real if free_real else None,
         "pi_gamma": "targets in the enlarged obstacles (delta); in the real ones (delta_real)",
+        "delta_note": (
+            None
+            if free_enlarged
+            else "no target of the grid lies outside the enlarged obstacles "
+            "(|Π_T| - |Π_Γ| = 0); move or enlarge the grid"
+        ),
         "status_counts": dict(sorted(statuses.items())),
         "mean_planning_time_success_s": float(np.mean(times)) if times else None,
     }
@@ -227,48 +376,98 @@ def run_map(
         OvfPinError: A grid-less scenario, a study directory that holds another study, or
             existing results without ``resume``.
     """
-    from tqdm.auto import tqdm
-
     start = time.perf_counter()
     grid = grid or scenario.grid
     if grid is None:
         raise OvfPinError(
             f"scenario {scenario.name!r} has no [grid]; give one in the file or --grid N"
         )
+    _check_size(grid)
     overrides = dict(overrides or {})
     options = (
         get_planner(method)
         .Options.from_mapping(scenario.options_for(method), **overrides)
         .to_dict()
     )
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     manifest = _manifest(scenario, method, grid, options)
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise OvfPinError(f"{out} is a file, not a study directory; pick another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    with _study_lock(out):
+        return _run_locked(
+            scenario,
+            method,
+            out,
+            grid,
+            backend,
+            resume,
+            overrides,
+            progress,
+            plot,
+            manifest,
+            start,
+        )
+
+
+def _run_locked(
+    scenario: Scenario,
+    method: str,
+    out: Path,
+    grid: TargetGrid,
+    backend: Any,
+    resume: bool,
+    overrides: dict[str, Any],
+    progress: bool,
+    plot: bool,
+    manifest: dict[str, Any],
+    start: float,
+) -> dict[str, Any]:
+    """:func:`run_map` once the study folder is locked."""
+    from tqdm.auto import tqdm
+
     manifest_path = out / "manifest.json"
     results_path = out / "results.csv"
+    points = grid.points()
     if manifest_path.exists():
         if not resume:
             raise OvfPinError(
                 f"{out} already holds a study; add --resume to finish it or pick another --out"
             )
-        old = json.loads(manifest_path.read_text(encoding="utf-8"))
+        old = _read_manifest(manifest_path)
         if old != manifest:
             changed = sorted(k for k in manifest if old.get(k) != manifest[k])
             raise OvfPinError(
-                f"{out} holds a different study (differs in {', '.join(changed)}); "
+                f"{out} holds a different study (differs in {', '.join(changed) or 'keys'}); "
                 "pick another --out"
             )
     else:
-        if results_path.exists():
-            raise OvfPinError(f"{results_path} exists without a manifest; pick another --out")
-        manifest_path.write_text(json.dumps(manifest, indent=2), encoding="utf-8")
+        if results_path.exists() and results_path.stat().st_size > 0:
+            if not resume:
+                raise OvfPinError(
+                    f"{results_path} exists without a manifest; add --resume to finish that "
+                    "study with this command (its rows are checked against the grid), or pick "
+                    "another --out"
+                )
+            rows, damaged = _read_results(results_path, points)
+            if damaged and not rows:
+                raise OvfPinError(
+                    f"{results_path} does not match this grid ({damaged[0]}); pick another --out"
+                )
+        write_text_atomic(manifest_path, json.dumps(manifest, indent=2))
 
-    points = grid.points()
     checker = scenario.checker
     in_real = [checker.obstacle_containing(p, enlarged=False) is not None for p in points]
     in_enl = [checker.obstacle_containing(p, enlarged=True) is not None for p in points]
     _repair(results_path)
-    done = read_results(results_path)
+    done, damaged = _read_results(results_path, points)
+    if damaged:
+        shown = "; ".join(damaged[:5]) + ("; ..." if len(damaged) > 5 else "")
+        print(
+            f"ovf-pin: {results_path}: {len(damaged)} damaged row(s) ignored and their targets "
+            f"recomputed ({shown})",
+            file=sys.stderr,
+        )
     todo = [(i, tuple(float(x) for x in p)) for i, p in enumerate(points) if i not in done]
     columns = _columns(scenario.robot.dim)
     writer = _ResultsWriter(results_path, columns)
@@ -300,7 +499,7 @@ def run_map(
         writer.close()
         bar.close()
 
-    rows = read_results(results_path)
+    rows = read_results(results_path, points)
     missing = [i for i in range(len(points)) if i not in rows]
     if missing:
         raise OvfPinError(f"{len(missing)} targets have no result (e.g. index {missing[0]})")
@@ -314,13 +513,14 @@ def run_map(
         jobs=getattr(backend, "jobs", None),
         computed_this_run=len(todo),
         resumed_with=len(done),
+        damaged_rows_recomputed=len(damaged),
         wall_time_s=time.perf_counter() - start,
         options=manifest["options"],
         machine=_machine(),
         **extra,
     )
     summary["map_png"] = _plot(scenario, points, rows, out, method, summary) if plot else None
-    (out / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
+    write_text_atomic(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False))
     return summary
 
 
@@ -355,8 +555,18 @@ def _solve_rrt(
 
     planner = make_planner("rrt", scenario, **dict(overrides))
     tree_path = out / "tree.npz"
-    if tree_path.exists():
-        planner.use_tree(RRTTree.load(tree_path))
+    tree = None
+    if tree_path.exists() and todo:  # with every result present the tree is not needed
+        try:
+            tree = RRTTree.load(tree_path)
+        except OvfPinError as exc:
+            print(
+                f"ovf-pin: {tree_path} is damaged ({exc}); growing the tree again (the same "
+                "seed gives the same tree)",
+                file=sys.stderr,
+            )
+    if tree is not None:
+        planner.use_tree(tree)
     elif todo:
         bar = tqdm(
             total=planner.options.vertices,
@@ -376,7 +586,8 @@ def _solve_rrt(
             tree = planner.build(progress=tick)
         finally:
             bar.close()
-        tree.save(tree_path)
+        with atomic_path(tree_path) as tmp:
+            tree.save(tmp)
     if planner.tree is not None:
         extra["tree_vertices"] = len(planner.tree)
         extra["tree_build_time_s"] = planner.tree.build_time_s
@@ -386,15 +597,11 @@ def _solve_rrt(
 
 
 def _rewrite_sorted(path: Path, rows: Mapping[int, Mapping[str, str]], columns: list[str]) -> None:
-    tmp = path.with_suffix(".csv.tmp")
-    with tmp.open("w", newline="", encoding="utf-8") as fh:
+    with atomic_path(path) as tmp, tmp.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
         writer.writerow(columns)
         for i in sorted(rows):
             writer.writerow([rows[i].get(c, "") for c in columns])
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
 
 
 def _plot(
@@ -412,11 +619,13 @@ def _plot(
         return None
     statuses = [rows[i]["status"] for i in range(len(points))]
     path = out / "map.png"
-    plot_map(
+    delta = summary["delta"]
+    plot_map(  # written atomically
         scenario,
         points,
         statuses,
         path,
-        title=f"{scenario.name}, {method.upper()}: δ = {summary['delta']:.4f}",
+        title=f"{scenario.name}, {method.upper()}: "
+        + ("δ undefined (no free target)" if delta is None else f"δ = {delta:.4f}"),
     )
     return str(path)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ovf_pin._atomic import atomic_path
 from ovf_pin.errors import TrajectoryError
 from ovf_pin.model import BaseType, FreeFloatingRobot
 
@@ -195,7 +196,7 @@ class Trajectory:
     def to_csv(self, path: str | Path) -> Path:
         """Write a CSV file with a header row (SI units, angles in radians)."""
         path = Path(path)
-        with path.open("w", newline="", encoding="utf-8") as fh:
+        with atomic_path(path) as tmp, tmp.open("w", newline="", encoding="utf-8") as fh:
             writer = csv.writer(fh)
             writer.writerow(self.columns())
             for row in self.table():
@@ -205,7 +206,8 @@ class Trajectory:
     def to_npz(self, path: str | Path) -> Path:
         """Write an NPZ file that :meth:`from_npz` reads back exactly."""
         path = Path(path)
-        with path.open("wb") as fh:  # a file object: np.savez would append ".npz" to a name
+        # A file object: np.savez would append ".npz" to a name.
+        with atomic_path(path) as tmp, tmp.open("wb") as fh:
             np.savez(
                 fh,
                 format_version=_FORMAT_VERSION,
@@ -234,7 +236,7 @@ class Trajectory:
                     str(data["base_type"]),
                     str(data["robot_name"]),
                 )
-        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile) as exc:
             raise TrajectoryError(f"{path}: not an ovf_pin trajectory file ({exc})") from None
 
     @classmethod
@@ -245,7 +247,7 @@ class Trajectory:
             with path.open(newline="", encoding="utf-8") as fh:
                 rows = list(csv.reader(fh))
             header, body = rows[0], np.array(rows[1:], dtype=float)
-        except (OSError, IndexError, ValueError) as exc:
+        except (OSError, IndexError, ValueError, UnicodeDecodeError, csv.Error) as exc:
             raise TrajectoryError(f"{path}: not an ovf_pin trajectory CSV ({exc})") from None
         if body.ndim != 2 or body.shape[0] < 1 or header[0] != "t":
             raise TrajectoryError(f"{path}: not an ovf_pin trajectory CSV (no rows or no t)")
@@ -289,10 +291,15 @@ class Trajectory:
         if not path.is_file():
             raise TrajectoryError(f"trajectory file not found: {path}")
         if path.suffix.lower() == ".npz":
-            return cls.from_npz(path)
-        if path.suffix.lower() == ".csv":
-            return cls.from_csv(path)
-        raise TrajectoryError(f"{path}: unknown trajectory format; use .csv or .npz")
+            traj = cls.from_npz(path)
+        elif path.suffix.lower() == ".csv":
+            traj = cls.from_csv(path)
+        else:
+            raise TrajectoryError(f"{path}: unknown trajectory format; use .csv or .npz")
+        for name in ("q", "v", "ee"):
+            if not np.all(np.isfinite(getattr(traj, name))):
+                raise TrajectoryError(f"{path}: column(s) of {name} hold NaN or inf values")
+        return traj
 
     def write(self, path: str | Path) -> Path:
         """Write CSV or NPZ according to the file suffix."""

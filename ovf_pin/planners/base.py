@@ -9,6 +9,7 @@ raises :class:`~ovf_pin.errors.PlanningInputError`.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 import types
 import typing
@@ -75,7 +76,7 @@ class Attempt:
             "status": self.status.value,
             "steps": self.steps,
             "final_distance_m": self.final_distance,
-            "min_clearance_m": self.min_clearance,
+            "min_clearance_m": _json_float(self.min_clearance),
             "label": self.label,
         }
 
@@ -321,13 +322,20 @@ class Planner(ABC):
             where = "inside" if real else "in the safe zone of"
             name = sc.obstacles[i].name or str(i)
             return Status.TARGET_IN_OBSTACLE, f"target {target.tolist()} is {where} obstacle {name}"
+        body = sc.robot.satellite_box(sc.initial.q)
+        if body is not None and body.contains(target):
+            return (
+                Status.TARGET_IN_OBSTACLE,
+                f"target {target.tolist()} is inside the satellite body (at its initial pose)",
+            )
         reach = sc.robot.max_reach_from_com()
         com = sc.robot.center_of_mass(sc.initial.q)[: sc.robot.dim]
-        gap = float(np.linalg.norm(target - com))
+        gap = math.hypot(*(target - com))  # no overflow for a target at 1e300 m
         if gap > reach + 1e-9:
+            distance = f"{gap:.3f}" if gap < 1e6 else f"{gap:.3e}"
             return (
                 Status.UNREACHABLE,
-                f"target is {gap:.3f} m from the system centre of mass, which stays fixed; "
+                f"target is {distance} m from the system centre of mass, which stays fixed; "
                 f"the arm reaches at most {reach:.3f} m from it",
             )
         return None

@@ -86,7 +86,7 @@ class RRTOptions(PlannerOptions):
                 f"option vertices must be at least 2 (the root and one more), got {self.vertices}"
             )
         self._positive("step", "resolution", "t_f")
-        self._nonnegative("tolerance", "connect_radius", "max_bisections", "max_samples")
+        self._nonnegative("tolerance", "connect_radius", "max_bisections", "max_samples", "seed")
 
 
 @dataclass

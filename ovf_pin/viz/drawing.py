@@ -24,21 +24,14 @@ SATELLITE_SIDE = 0.433
 
 
 def satellite_size(robot: FreeFloatingRobot) -> np.ndarray:
-    """Full side lengths (3,) [m] of the satellite's visual box in its URDF, if it has one.
+    """Full side lengths (3,) [m] of the satellite's box in its URDF, if it has one.
 
-    Falls back to a SATELLITE_SIDE square plate 0.1 m thick (e.g. for mesh visuals).
+    Read by :meth:`FreeFloatingRobot.satellite_shape`; falls back to a SATELLITE_SIDE square
+    plate 0.1 m thick (e.g. for mesh visuals).
     """
-    try:
-        import pinocchio as pin
-
-        visual = pin.buildGeomFromUrdf(robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL)
-    except Exception:  # meshes that cannot be resolved: use the default shape
-        visual = None
-    if visual is not None:
-        for obj in visual.geometryObjects:
-            half = getattr(obj.geometry, "halfSide", None)
-            if obj.parentJoint == 1 and half is not None:
-                return 2.0 * np.asarray(half, dtype=float)
+    shape = robot.satellite_shape()
+    if shape is not None:
+        return shape[0].copy()
     return np.array([SATELLITE_SIDE, SATELLITE_SIDE, 0.1])
 
 

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ovf_pin._atomic import atomic_path
 from ovf_pin.planners import make_planner
 from ovf_pin.planners.base import PlanResult
 from ovf_pin.planners.ovf import (
@@ -242,7 +243,8 @@ def make_figures(
     def save(fig: Any, stem: str) -> None:
         fig.tight_layout()
         path = out / f"{stem}.{fmt}"
-        fig.savefig(path, dpi=150)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=150, format=fmt)
         plt.close(fig)
         written.append(path)
 

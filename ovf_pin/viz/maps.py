@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from ovf_pin._atomic import atomic_path
 from ovf_pin.scenario import Scenario
 from ovf_pin.viz._mpl import pyplot
 from ovf_pin.viz.drawing import draw_obstacles, draw_system
@@ -122,6 +123,7 @@ def plot_map(
     draw_map(ax, scenario, points, statuses, title=title)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format=path.suffix.lstrip(".").lower() or "png")
     plt.close(fig)
     return path

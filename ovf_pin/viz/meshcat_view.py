@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ovf_pin._atomic import write_text_atomic
 from ovf_pin.errors import MissingDependencyError
 from ovf_pin.scenario import Scenario
 from ovf_pin.trajectory import Trajectory
@@ -163,12 +164,24 @@ def _box_geometry(
     return geom.Box(list(box.size)), _pose(box.center, box.rotation)
 
 
-def _frames(traj: Trajectory, fps: int) -> list[int]:
-    """Indices of the trajectory states shown at each animation frame (nearest in time)."""
-    n_frames = max(2, round(traj.duration * fps) + 1)
+#: Most animation frames in a scene: a long t_f lowers the frame rate instead (30 fps for 10 s
+#: is 301 frames; a 1e9 s trajectory at 30 fps would need 3e10 frames, hundreds of GiB).
+MAX_FRAMES = 6000
+
+
+def _frames(traj: Trajectory, fps: float) -> tuple[list[int], float]:
+    """Indices of the trajectory states shown at each animation frame (nearest in time).
+
+    Returns:
+        (indices, frame rate [1/s]): ``fps`` unless the animation would need more than
+        :data:`MAX_FRAMES` frames; then MAX_FRAMES frames over t_f, at a lower rate.
+    """
+    wanted = traj.duration * float(fps) + 1.0  # float: no overflow for a huge t_f
+    n_frames = int(min(max(2.0, round(wanted)), MAX_FRAMES))
+    rate = float(fps) if wanted <= MAX_FRAMES else (n_frames - 1) / traj.duration
     times = np.linspace(0.0, traj.duration, n_frames)
     idx = np.searchsorted(traj.t, times).clip(0, len(traj) - 1)
-    return idx.tolist()
+    return idx.tolist(), rate
 
 
 # ---------------------------------------------------------------------- the scene
@@ -241,8 +254,9 @@ def build_scene(
     for path, matrices in place.items():
         sc.set_transform(path, matrices[0])
     if trajectory is not None and len(trajectory) > 1:
-        animation = anim_mod.Animation(default_framerate=fps)
-        for frame, i in enumerate(_frames(trajectory, fps)):
+        frames, rate = _frames(trajectory, fps)
+        animation = anim_mod.Animation(default_framerate=rate)
+        for frame, i in enumerate(frames):
             for path, matrices in place.items():
                 frame_vis = anim_mod.AnimationFrameVisualizer(animation, sc._path(path), frame)
                 frame_vis.set_transform(matrices[i])
@@ -308,7 +322,7 @@ def export_html(
     """Write the scene as one self-contained HTML file that plays the animation offline."""
     path = Path(path)
     scene = build_scene(scenario, trajectory, target, fps)
-    path.write_text(scene.to_html(title=f"ovf_pin: {scenario.name}"), encoding="utf-8")
+    write_text_atomic(path, scene.to_html(title=f"ovf_pin: {scenario.name}"))
     return path
 
 

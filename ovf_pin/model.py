@@ -46,13 +46,17 @@ __all__ = [
 _ARG1 = pin.ArgumentPosition.ARG1
 
 
-def _vec(x: object, size: int, name: str) -> np.ndarray:
-    """``x`` as a finite float vector of length ``size``; cheap for arrays that already are."""
+def _vec(x: object, size: int, name: str, finite: bool = True) -> np.ndarray:
+    """``x`` as a float vector of length ``size`` (finite unless ``finite`` is False).
+
+    Cheap for float arrays of the right shape, which are returned as given. ``finite=False``
+    is for the integrator's hot loop: NaN there makes a diverged status, not a C++ error.
+    """
     if (
         type(x) is np.ndarray
         and x.shape == (size,)
         and x.dtype == np.float64
-        and np.isfinite(x).all()
+        and (not finite or np.isfinite(x).all())
     ):
         return x
     return as_vector(x, size, name)
@@ -714,9 +718,9 @@ class FreeFloatingRobot:
 
         Computed by ABA; the base part is the time derivative of the base-frame base velocity.
         """
-        q = _vec(q, self.nq, "configuration q")
-        v = _vec(v, self.nv, "velocity v")
-        u = _vec(u, self.n_joints, "joint torques u")
+        q = _vec(q, self.nq, "configuration q", finite=False)
+        v = _vec(v, self.nv, "velocity v", finite=False)
+        u = _vec(u, self.n_joints, "joint torques u", finite=False)
         tau = np.zeros(self.nv)
         tau[self.nb :] = u
         return pin.aba(self.model, self._data, q, v, tau).copy()
@@ -738,9 +742,9 @@ class FreeFloatingRobot:
             ConfigurationError: ``q``, ``v`` or ``u`` of the wrong length or not finite, or
                 ``dt`` not a positive finite time.
         """
-        q = _vec(q, self.nq, "configuration q")
-        v = _vec(v, self.nv, "velocity v")
-        u = _vec(u, self.n_joints, "joint torques u")
+        q = _vec(q, self.nq, "configuration q", finite=False)
+        v = _vec(v, self.nv, "velocity v", finite=False)
+        u = _vec(u, self.n_joints, "joint torques u", finite=False)
         if not (isinstance(dt, (int, float, np.floating)) and 0.0 < dt < float("inf")):
             raise ConfigurationError(f"time step dt must be a positive finite time [s], got {dt!r}")
         model, data = self.model, self._data

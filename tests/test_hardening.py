@@ -27,12 +27,11 @@ from ovf_pin.cli import main
 from ovf_pin.errors import (
     ConfigurationError,
     ModelError,
-    OvfPinError,
     PlanningInputError,
     ScenarioError,
 )
 from ovf_pin.planners import Status
-from ovf_pin.study import MAX_TARGETS, read_results, run_map
+from ovf_pin.study import read_results, run_map
 from ovf_pin.trajectory import Trajectory
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -207,8 +206,10 @@ def test_issue9_05_damaged_manifest_says_what_to_do(tmp_path, capsys, small_rrt_
 
 
 def test_issue9_05_damaged_tree_is_regrown_or_not_needed(tmp_path, capsys, small_rrt_map):
-    """A torn tree.npz: not read when every result is present; otherwise grown again (same
-    seed, same tree, same results) with a note on stderr, never a bare exit 2."""
+    """A torn tree.npz is not needed when every result is present, else grown again.
+
+    The same seed gives the same tree and results; stderr says so (before: a bare exit 2).
+    """
     ref, _ = small_rrt_map
     out = _copy_study(ref, tmp_path / "s")
     data = (out / "tree.npz").read_bytes()
@@ -260,8 +261,11 @@ def small_ovf_map(tmp_path_factory, case1):
 
 
 def test_issue9_06_damaged_middle_row_is_reported_and_recomputed(tmp_path, capsys, small_ovf_map):
-    """Row ``5,,,,`` in the middle: not counted as done; --resume reports it, recomputes
-    target 5 only, and the rewritten results.csv has no damaged row."""
+    """A damaged middle row ``5,,,,`` is reported and recomputed on --resume.
+
+    It does not count as done; only target 5 is recomputed, and the rewritten results.csv
+    has no damaged row.
+    """
     out = _copy_study(small_ovf_map, tmp_path / "s")
     lines = (out / "results.csv").read_text().splitlines(keepends=True)
     assert lines[6].startswith("5,")
@@ -288,7 +292,7 @@ def test_issue9_07_negative_seed(tmp_path, capsys, command):
     argv = [command, "case1", "--method", "rrt", "--seed", "-3", "--vertices", "50"]
     if command == "map":
         argv += ["--grid", "2", "--out", str(tmp_path / "m"), "--no-progress"]
-    code, out, err = run(capsys, *argv)
+    code, _, err = run(capsys, *argv)
     assert code == 2
     assert "--seed" in err and "Traceback" not in err
     assert not (tmp_path / "m").exists()
@@ -298,8 +302,10 @@ def test_issue9_07_negative_seed(tmp_path, capsys, command):
 
 # ------------------------------------------------------------------ 8. frame count
 def test_issue9_08_animation_frames_are_bounded(case1):
-    """A trajectory retimed to t_f = 1e9 s or 1e300 s gives at most MAX_FRAMES frames at a
-    rate that still spans t_f (before: ~3e10 frames, a 224 GiB allocation)."""
+    """A trajectory retimed to t_f = 1e9 s or 1e300 s gives at most MAX_FRAMES frames.
+
+    The frame rate drops so the frames still span t_f (before: ~3e10 frames, 224 GiB).
+    """
     from ovf_pin.viz.meshcat_view import MAX_FRAMES, _frames
 
     traj = make_planner("ovf", case1).plan().trajectory
@@ -330,8 +336,12 @@ def test_issue9_08_show_with_huge_tf(tmp_path, capsys):
 
 # ------------------------------------------------------------------ 9. huge grid
 def test_issue9_09_huge_grid_refused_before_writing(tmp_path, capsys):
-    """--grid 100000 (1e10 targets): exit 2 naming the limit; nothing written, so a rerun
-    without --resume works."""
+    """--grid 100000 (1e10 targets) is exit 2 naming the limit, before anything is written.
+
+    So a rerun without --resume works.
+    """
+    from ovf_pin.study import MAX_TARGETS
+
     out = tmp_path / "m"
     code, _, err = run(capsys, "map", "case1", "--grid", "100000", "--out", str(out))
     assert code == 2
@@ -354,8 +364,10 @@ def test_issue9_10_scenario_not_utf8(tmp_path, capsys):
 
 # ------------------------------------------------------------------ 11. Ctrl-C
 def test_issue9_11_ctrl_c_during_a_map(tmp_path):
-    """SIGINT to the process group of a 2-worker map: no traceback, a note that the data is
-    intact and the --resume command, which then finishes the study."""
+    """Ctrl-C (SIGINT to the process group) during a 2-worker map prints no traceback.
+
+    It says the data is intact and prints the --resume command, which then finishes the study.
+    """
     out = tmp_path / "m"
     argv = ["map", "case1", "--grid", "6", "--jobs", "2", "--out", str(out), "--no-progress"]
     proc = subprocess.Popen(
@@ -422,8 +434,11 @@ def test_issue9_12_second_writer_is_refused(tmp_path, case1, capsys):
 
 # ------------------------------------------------------------------ 13. API input checks
 def test_issue9_13_api_input_checks(case1):
-    """ee_frame=None, wrong sizes to kinematics/momentum/rk4_step/center_of_mass, malformed
-    State arrays and a complex target: ovf_pin errors, not Boost/C++/numpy ones."""
+    """Bad API input raises ovf_pin errors, not Boost, C++ or numpy ones.
+
+    ee_frame=None, wrong sizes to kinematics/momentum/rk4_step/center_of_mass, malformed
+    State arrays and a complex target.
+    """
     with pytest.raises(ModelError, match="ee_frame"):
         FreeFloatingRobot(URDF, ee_frame=None)
     robot = case1.robot
@@ -451,8 +466,11 @@ def test_issue9_13_api_input_checks(case1):
 
 # ------------------------------------------------------------------ 14. satellite body
 def test_issue9_14_obstacle_on_the_satellite_body_is_refused(tmp_path):
-    """An obstacle overlapping the satellite's 0.433 m square at the start: ScenarioError
-    naming it. (The links are clear of it: the arm starts at x >= 0.4 m.)"""
+    """An obstacle overlapping the satellite body at the start: ScenarioError naming it.
+
+    The satellite is the URDF's 0.433 m square; the links are clear of the obstacle (the arm
+    starts at x >= 0.4 m), so only the body check can refuse it.
+    """
     extra = '[[obstacles]]\nname = "debris"\ncenter = [-0.2, 0.2]\nwidth = 0.05\nheight = 0.05\n'
     text = CASE1_TEXT.replace("[target]", extra + "\n[target]")
     with pytest.raises(ScenarioError, match=r"obstacles\[3\].*debris.*satellite body"):
@@ -472,8 +490,10 @@ def test_issue9_14_target_inside_the_satellite_body(case1, capsys):
 
 # ------------------------------------------------------------------ 15. cosmetics
 def test_issue9_15_clearance_printed_with_4_decimals_and_readme_in_sync(capsys):
-    """The clearance line has 4 decimals, and README's sample output is what `ovf-pin plan`
-    prints (except the planning time)."""
+    """The clearance has 4 decimals; README's sample output is what `ovf-pin plan` prints.
+
+    The planning time line is not compared.
+    """
     code, out, _ = run(capsys, "plan")
     assert code == 0
     assert re.search(r"^  clearance    \d\.\d{4} m \(min to enlarged obstacles\)$", out, re.M)
@@ -488,7 +508,7 @@ def test_issue9_15_clearance_printed_with_4_decimals_and_readme_in_sync(capsys):
 
 def test_issue9_15_spatial_base_line_has_units(capsys):
     """In 3D the final base is a position [m] and roll/pitch/yaw [rad], labelled so."""
-    code, out, _ = run(capsys, "plan", "spatial_demo", "--method", "rrt", "--vertices", "200")
+    _, out, _ = run(capsys, "plan", "spatial_demo", "--method", "rrt", "--vertices", "200")
     line = next(x for x in out.splitlines() if "final base" in x)
     assert "(x, y [m], yaw [rad])" not in line
     assert "m (x, y, z)" in line and "roll/pitch/yaw" in line and line.endswith("rad")
@@ -516,7 +536,7 @@ def test_unexpected_error_asks_for_a_report(monkeypatch, capsys):
         raise RuntimeError("boom")
 
     monkeypatch.setitem(cli_module._COMMANDS, "plan", broken)
-    code, out, err = run(capsys, "plan")
+    code, _, err = run(capsys, "plan")
     assert code == 1
     assert "internal error: RuntimeError: boom" in err and "report" in err
     assert "Traceback" not in err

@@ -9,6 +9,7 @@ survives a power cut. A killed writer leaves at most a hidden ``.<name>.*.tmp<su
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 from collections.abc import Iterator
@@ -47,6 +48,8 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     """
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():  # say so for the final path, not for the temporary name
+        raise FileNotFoundError(errno.ENOENT, "directory does not exist", str(folder))
     fd, tmp_name = tempfile.mkstemp(
         prefix=f".{path.name}.", suffix=f".tmp{path.suffix}", dir=folder
     )

@@ -82,6 +82,12 @@ class LocalBackend:
         jobs = (os.cpu_count() or 1) if jobs is None else int(jobs)
         if jobs < 1:
             raise OvfPinError(f"--jobs must be at least 1, got {jobs}")
+        limit = max(64, 8 * (os.cpu_count() or 1))  # a typo must not fork thousands of processes
+        if jobs > limit:
+            raise OvfPinError(
+                f"--jobs {jobs} is more than {limit} worker processes ({os.cpu_count()} CPUs "
+                "here); use at most the number of CPUs, or the ray backend for a cluster"
+            )
         self.jobs = jobs
 
     def run(

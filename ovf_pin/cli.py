@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ovf_pin import __version__
+from ovf_pin._limits import check_option_sizes
 from ovf_pin.errors import OvfPinError
 from ovf_pin.planners import available_planners, make_planner
 from ovf_pin.planners.base import PlanResult
@@ -225,15 +226,17 @@ def _json_ready(value: Any) -> Any:
     return value
 
 
-def _check_out(path: Path | None, suffixes: tuple[str, ...]) -> None:
+def _check_out(path: Path | None, suffixes: tuple[str, ...], flag: str = "--out") -> None:
     """Fail before planning if the output file cannot be written."""
     if path is None:
         return
     if path.suffix.lower() not in suffixes:
-        raise OvfPinError(f"--out {path}: use a file name ending in {' or '.join(suffixes)}")
+        raise OvfPinError(f"{flag} {path}: use a file name ending in {' or '.join(suffixes)}")
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
-        raise OvfPinError(f"--out {path}: directory {parent} does not exist")
+        raise OvfPinError(f"{flag} {path}: directory {parent} does not exist")
+    if path.is_dir():
+        raise OvfPinError(f"{flag} {path} is a directory; give a file name")
 
 
 def _check_tf(t_f: float | None) -> None:
@@ -343,6 +346,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
     if args.traj is not None and args.method is not None:
         raise OvfPinError("give either --traj FILE or --method, not both")
     _check_tf(args.tf)
+    _check_out(args.html, (".html", ".htm"), "--html")
     scenario = load_scenario(args.scenario)
     t_f = 10.0 if args.tf is None else args.tf
     target = _target(args)
@@ -354,7 +358,9 @@ def _cmd_show(args: argparse.Namespace) -> int:
             trajectory = trajectory.retimed(t_f)
     elif args.method is not None or target is not None:
         overrides = dict(_parse_override(t) for t in args.overrides)
-        result = make_planner(args.method or "ovf", scenario, **overrides).plan(target)
+        planner = make_planner(args.method or "ovf", scenario, **overrides)
+        check_option_sizes(planner.options.to_dict())
+        result = planner.plan(target)
         print(f"{result.method.upper()}: {result.status.value} ({result.message})")
         target = result.target
         if result.trajectory is not None:
@@ -380,6 +386,7 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     from ovf_pin._validation import as_vector
     from ovf_pin.viz.figures import make_figures
 
+    check_option_sizes({"vertices": args.vertices})
     scenario = load_scenario(args.scenario)
     target = _target(args)
     if target is not None:
@@ -396,6 +403,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     overrides = _overrides(args)
     planner = make_planner(args.method, scenario, **overrides)
+    check_option_sizes(planner.options.to_dict())
     result = planner.plan(_target(args))
     written = None
     if args.out is not None and result.trajectory is not None:

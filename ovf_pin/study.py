@@ -47,6 +47,7 @@ import numpy as np
 
 from ovf_pin import __version__
 from ovf_pin._atomic import atomic_path, write_text_atomic
+from ovf_pin._limits import check_option_sizes
 from ovf_pin.backends import LocalBackend, solve_target
 from ovf_pin.errors import MissingDependencyError, OvfPinError
 from ovf_pin.planners import Status, get_planner, make_planner
@@ -389,6 +390,7 @@ def run_map(
         .Options.from_mapping(scenario.options_for(method), **overrides)
         .to_dict()
     )
+    check_option_sizes(options)
     manifest = _manifest(scenario, method, grid, options)
     out = Path(out_dir)
     if out.exists() and not out.is_dir():

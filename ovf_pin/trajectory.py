@@ -159,8 +159,14 @@ class Trajectory:
                 self.robot_name,
             )
         scale = t_f / self.duration
+        with np.errstate(over="ignore", invalid="ignore"):
+            t = self.t * scale
+        if not (np.isfinite(scale) and np.all(np.isfinite(t))):
+            raise TrajectoryError(
+                f"t_f = {t_f:g} s is too long to represent for this trajectory; use a shorter t_f"
+            )
         return Trajectory(
-            self.t * scale,
+            t,
             self.q,
             self.v / scale,
             self.ee,
@@ -290,12 +296,14 @@ class Trajectory:
         path = Path(path)
         if not path.is_file():
             raise TrajectoryError(f"trajectory file not found: {path}")
-        if path.suffix.lower() == ".npz":
-            traj = cls.from_npz(path)
-        elif path.suffix.lower() == ".csv":
-            traj = cls.from_csv(path)
-        else:
+        if path.suffix.lower() not in (".npz", ".csv"):
             raise TrajectoryError(f"{path}: unknown trajectory format; use .csv or .npz")
+        try:
+            traj = cls.from_npz(path) if path.suffix.lower() == ".npz" else cls.from_csv(path)
+        except TrajectoryError as exc:
+            if str(path) in str(exc):
+                raise
+            raise TrajectoryError(f"{path}: {exc}") from None
         for name in ("q", "v", "ee"):
             if not np.all(np.isfinite(getattr(traj, name))):
                 raise TrajectoryError(f"{path}: column(s) of {name} hold NaN or inf values")

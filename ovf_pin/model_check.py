@@ -8,9 +8,9 @@ what to fix:
 
 * :func:`check_urdf_text` / :func:`check_urdf_file`: the XML, before Pinocchio sees it: one
   root link, no cycles, existing parent and child links, one parent per link; numeric finite
-  attributes; masses > 0; inertia tensors positive definite and obeying the triangle
-  inequality of principal moments; non-zero finite joint axes; finite limits with
-  lower <= upper; mimic joints that exist.
+  attributes; masses > 0 (or 0 with zero inertia: a massless frame link); inertia tensors
+  positive semi-definite and obeying the triangle inequality of principal moments; non-zero
+  finite joint axes; finite limits with lower <= upper; mimic joints that exist.
 * :func:`check_model`: a built ``pinocchio.Model`` (e.g. one not loaded from a URDF): masses,
   inertias, joint axes, position limits, and a mass matrix that is positive definite (every
   joint moves some mass).
@@ -33,6 +33,8 @@ _JOINT_TYPES = {"revolute", "continuous", "prismatic", "fixed", "floating", "pla
 _INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 #: Relative slack of the triangle inequality I1 + I2 >= I3 (round-off in URDF numbers).
 _TRIANGLE_RTOL = 1e-6
+#: Absolute slack on principal moments [kg m^2]: URDF round-off such as -1e-22.
+_ABS_SLACK = 1e-12
 
 
 def _fail(source: str, where: str, message: str) -> ModelError:
@@ -83,20 +85,29 @@ def _check_origin(source: str, where: str, parent: ET.Element) -> None:
         _numbers(source, where, origin, "rpy", "0 0 0", 3)
 
 
-def _check_inertia_tensor(source: str, where: str, tensor: np.ndarray, kind: str) -> None:
-    """Symmetric positive definite, principal moments obeying I1 + I2 >= I3."""
+def _check_inertia_tensor(
+    source: str, where: str, tensor: np.ndarray, kind: str, triangle: bool
+) -> None:
+    """Symmetric positive semi-definite, principal moments obeying I1 + I2 >= I3.
+
+    Semi-definite: a point mass (zero inertia) is a valid body; round-off of the order of
+    1e-9 of the largest moment is tolerated. A joint that then moves no inertia at all is
+    caught by :func:`check_model` (singular mass matrix).
+    """
     if not np.allclose(tensor, tensor.T, rtol=1e-9, atol=0.0):
         raise _fail(source, where, f"{kind} inertia tensor is not symmetric: {tensor.tolist()}")
     moments = np.linalg.eigvalsh(0.5 * (tensor + tensor.T))
-    if moments[0] <= 0.0:
+    scale = float(np.max(np.abs(moments)))
+    slack = 1e-9 * scale + _ABS_SLACK
+    if moments[0] < -slack:
         raise _fail(
             source,
             where,
-            f"{kind} inertia tensor is not positive definite (principal moments "
-            f"{[float(f'{m:.6g}') for m in moments]} kg m^2); give positive ixx, iyy, izz "
-            "larger than the products of inertia",
+            f"{kind} inertia tensor has a negative principal moment (principal moments "
+            f"{[float(f'{m:.6g}') for m in moments]} kg m^2); give non-negative ixx, iyy, izz "
+            "at least as large as the products of inertia",
         )
-    if moments[0] + moments[1] < moments[2] * (1.0 - _TRIANGLE_RTOL):
+    if triangle and moments[0] + moments[1] < moments[2] * (1.0 - _TRIANGLE_RTOL) - slack:
         raise _fail(
             source,
             where,
@@ -106,7 +117,7 @@ def _check_inertia_tensor(source: str, where: str, tensor: np.ndarray, kind: str
         )
 
 
-def _check_link(source: str, link: ET.Element, name: str) -> None:
+def _check_link(source: str, link: ET.Element, name: str, triangle: bool) -> None:
     where = f"link '{name}'"
     inertial = link.find("inertial")
     if inertial is not None:
@@ -115,12 +126,9 @@ def _check_link(source: str, link: ET.Element, name: str) -> None:
         if mass is None:
             raise _fail(source, where, "<inertial> has no <mass>; give <mass value='...'/> [kg]")
         m = _number(source, where, mass, "value", None)
-        if m <= 0.0:
+        if m < 0.0:
             raise _fail(
-                source,
-                where,
-                f"mass must be positive, got {m:g} kg; give a positive <mass value> or remove "
-                "the <inertial> of a massless link",
+                source, where, f"mass must be positive, got {m:g} kg; give a positive <mass value>"
             )
         inertia = inertial.find("inertia")
         if inertia is None:
@@ -133,7 +141,18 @@ def _check_link(source: str, link: ET.Element, name: str) -> None:
                 [i["ixz"], i["iyz"], i["izz"]],
             ]
         )
-        _check_inertia_tensor(source, where, tensor, "the")
+        if m == 0.0:
+            # A massless frame link (common in arm URDFs) is fine; mass 0 with an inertia
+            # is a typo that Pinocchio would load as given.
+            if np.any(tensor != 0.0):
+                raise _fail(
+                    source,
+                    where,
+                    "mass is 0 kg but the inertia is not zero; give a positive <mass value>, "
+                    "or zero inertia for a massless frame link",
+                )
+        else:
+            _check_inertia_tensor(source, where, tensor, "the", triangle)
     for tag in ("visual", "collision"):
         for elem in link.findall(tag):
             _check_origin(source, where, elem)
@@ -268,12 +287,14 @@ def _check_tree(source: str, links: dict[str, ET.Element], joints: dict[str, ET.
         )
 
 
-def check_urdf_text(text: str, source: str = "<urdf>") -> None:
+def check_urdf_text(text: str, source: str = "<urdf>", *, triangle: bool = True) -> None:
     """Validate URDF XML before it reaches Pinocchio.
 
     Args:
         text: The URDF document.
         source: What to call it in messages (e.g. the file path).
+        triangle: Also require the triangle inequality of principal moments (some
+            third-party URDFs break it on sensor links; pass False to accept them).
 
     Raises:
         ModelError: Naming ``source``, the link or joint, and what to fix.
@@ -286,17 +307,17 @@ def check_urdf_text(text: str, source: str = "<urdf>") -> None:
         raise ModelError(f"{source}: the root element is <{root.tag}>, not <robot>")
     links = _named(source, root.findall("link"), "link")
     if not links:
-        raise ModelError(f"{source}: no <link>; a URDF needs the satellite body as its root link")
+        raise ModelError(f"{source}: no <link>; a URDF needs at least its root link")
     joints = _named(source, root.findall("joint"), "joint")
     _check_tree(source, links, joints)
     for name, link in links.items():
-        _check_link(source, link, name)
+        _check_link(source, link, name, triangle)
     names = set(joints)
     for name, joint in joints.items():
         _check_joint(source, joint, name, names)
 
 
-def check_urdf_file(path: str | Path) -> None:
+def check_urdf_file(path: str | Path, *, triangle: bool = True) -> None:
     """Validate a URDF file (see :func:`check_urdf_text`).
 
     Raises:
@@ -311,14 +332,14 @@ def check_urdf_file(path: str | Path) -> None:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ModelError(f"{path}: not UTF-8 text ({exc}); save the URDF as UTF-8") from None
-    check_urdf_text(text, str(path))
+    check_urdf_text(text, str(path), triangle=triangle)
 
 
 def _shortname(joint: Any) -> str:
     return str(joint.shortname())
 
 
-def check_model(model: Any, source: str = "<model>") -> None:
+def check_model(model: Any, source: str = "<model>", *, triangle: bool = True) -> None:
     """Validate a built ``pinocchio.Model``: masses, inertias, axes, limits, mass matrix.
 
     Bodies of Pinocchio joints (links merged across fixed joints) may be massless, but their
@@ -330,6 +351,7 @@ def check_model(model: Any, source: str = "<model>") -> None:
     Args:
         model: A ``pinocchio.Model``.
         source: What to call it in messages.
+        triangle: Also require the triangle inequality of principal moments.
 
     Raises:
         ModelError: Naming ``source``, the joint, and what to fix.
@@ -355,13 +377,15 @@ def check_model(model: Any, source: str = "<model>") -> None:
             scale = max(abs(moments[-1]), 1e-300)
             if not np.allclose(rot, rot.T, rtol=1e-9, atol=1e-12 * scale):
                 raise _fail(source, where, "body inertia tensor is not symmetric")
-            if moments[0] < -1e-12 * scale:
+            if moments[0] < -(1e-9 * scale + _ABS_SLACK):
                 raise _fail(
                     source,
                     where,
                     f"body inertia has a negative principal moment ({moments[0]:.6g} kg m^2)",
                 )
-            if moments[0] + moments[1] < moments[2] * (1.0 - _TRIANGLE_RTOL):
+            if triangle and moments[0] + moments[1] < moments[2] * (1.0 - _TRIANGLE_RTOL) - (
+                1e-9 * scale + _ABS_SLACK
+            ):
                 raise _fail(
                     source,
                     where,

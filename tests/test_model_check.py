@@ -52,7 +52,7 @@ EDITS = {
         edited(
             'ixx="0.001" ixy="0" ixz="0" iyy="0.135"', 'ixx="0.001" ixy="0.1" ixz="0" iyy="0.135"'
         ),
-        "not positive definite",
+        "negative principal moment",
     ),
     "axis_nan": (TEXT.replace('<axis xyz="0 0 1"/>', '<axis xyz="0 nan 1"/>', 1), "joint1"),
     "axis_two_numbers": (TEXT.replace('<axis xyz="0 0 1"/>', '<axis xyz="0 1"/>', 1), "3 numbers"),
@@ -128,3 +128,47 @@ def test_check_model_on_models_built_in_code():
     bad.inertias[3] = pin.Inertia.Zero()  # link2 massless: joint2 moves nothing
     with pytest.raises(ModelError, match=r"joint 'joint2': moves no mass"):
         check_model(bad, "code")
+
+
+def _robots_dir() -> Path | None:
+    import sys
+
+    hits = list(
+        Path(sys.prefix).glob(
+            "lib/python*/site-packages/cmeel.prefix/share/example-robot-data/robots"
+        )
+    )
+    return hits[0] if hits else None
+
+
+@pytest.mark.parametrize(
+    "relative",
+    ["panda_description/urdf/panda.urdf", "ur_description/urdf/ur5_robot.urdf"],
+)
+def test_third_party_arms_pass(relative):
+    """Real arm URDFs (example-robot-data) pass, massless frame links included."""
+    robots = _robots_dir()
+    if robots is None:
+        pytest.skip("example-robot-data is not installed")
+    path = robots / relative
+    check_urdf_file(path)
+    check_model(pin.buildModelFromUrdf(str(path)), str(path))
+
+
+def test_massless_frame_link_and_triangle_switch():
+    """Mass 0 with zero inertia is a frame link; mass 0 with an inertia is refused.
+
+    The triangle inequality can be switched off for third-party URDFs.
+    """
+    frame = edited(
+        '<link name="end_effector"/>',
+        '<link name="end_effector"><inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0"'
+        ' iyy="0" iyz="0" izz="0"/></inertial></link>',
+    )
+    check_urdf_text(frame)
+    with pytest.raises(ModelError, match="mass is 0 kg but the inertia is not zero"):
+        check_urdf_text(edited('<mass value="4.5"/>', '<mass value="0"/>'))
+    flat = edited(
+        'ixx="0.001" ixy="0" ixz="0" iyy="0.135"', 'ixx="0.001" ixy="0" ixz="0" iyy="0.01"'
+    )
+    check_urdf_text(flat, triangle=False)

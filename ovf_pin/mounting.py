@@ -24,6 +24,7 @@ import pinocchio as pin
 
 from ovf_pin.errors import MissingDependencyError, ModelError
 from ovf_pin.model import BaseType, CollisionMode, FreeFloatingRobot
+from ovf_pin.model_check import check_urdf_file
 from ovf_pin.urdf_loading import load_urdf
 
 __all__ = [
@@ -310,6 +311,7 @@ def mount_arm(
             raise ModelError(
                 f"arm URDF not found: {path} (known arm names: {', '.join(sorted(KNOWN_ARMS))})"
             )
+        check_urdf_file(path)  # before Pinocchio: a cycle would crash it, NaN loads as 0
         loaded = load_urdf(
             path, package_dirs=dirs, collision=mode is CollisionMode.URDF, visual=visual
         )

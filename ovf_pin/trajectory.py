@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ovf_pin._atomic import atomic_path
 from ovf_pin.errors import TrajectoryError
 from ovf_pin.model import BaseType, FreeFloatingRobot
 
@@ -158,8 +159,14 @@ class Trajectory:
                 self.robot_name,
             )
         scale = t_f / self.duration
+        with np.errstate(over="ignore", invalid="ignore"):
+            t = self.t * scale
+        if not (np.isfinite(scale) and np.all(np.isfinite(t))):
+            raise TrajectoryError(
+                f"t_f = {t_f:g} s is too long to represent for this trajectory; use a shorter t_f"
+            )
         return Trajectory(
-            self.t * scale,
+            t,
             self.q,
             self.v / scale,
             self.ee,
@@ -195,7 +202,7 @@ class Trajectory:
     def to_csv(self, path: str | Path) -> Path:
         """Write a CSV file with a header row (SI units, angles in radians)."""
         path = Path(path)
-        with path.open("w", newline="", encoding="utf-8") as fh:
+        with atomic_path(path) as tmp, tmp.open("w", newline="", encoding="utf-8") as fh:
             writer = csv.writer(fh)
             writer.writerow(self.columns())
             for row in self.table():
@@ -205,7 +212,8 @@ class Trajectory:
     def to_npz(self, path: str | Path) -> Path:
         """Write an NPZ file that :meth:`from_npz` reads back exactly."""
         path = Path(path)
-        with path.open("wb") as fh:  # a file object: np.savez would append ".npz" to a name
+        # A file object: np.savez would append ".npz" to a name.
+        with atomic_path(path) as tmp, tmp.open("wb") as fh:
             np.savez(
                 fh,
                 format_version=_FORMAT_VERSION,
@@ -234,7 +242,7 @@ class Trajectory:
                     str(data["base_type"]),
                     str(data["robot_name"]),
                 )
-        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile) as exc:
             raise TrajectoryError(f"{path}: not an ovf_pin trajectory file ({exc})") from None
 
     @classmethod
@@ -245,7 +253,7 @@ class Trajectory:
             with path.open(newline="", encoding="utf-8") as fh:
                 rows = list(csv.reader(fh))
             header, body = rows[0], np.array(rows[1:], dtype=float)
-        except (OSError, IndexError, ValueError) as exc:
+        except (OSError, IndexError, ValueError, UnicodeDecodeError, csv.Error) as exc:
             raise TrajectoryError(f"{path}: not an ovf_pin trajectory CSV ({exc})") from None
         if body.ndim != 2 or body.shape[0] < 1 or header[0] != "t":
             raise TrajectoryError(f"{path}: not an ovf_pin trajectory CSV (no rows or no t)")
@@ -288,11 +296,18 @@ class Trajectory:
         path = Path(path)
         if not path.is_file():
             raise TrajectoryError(f"trajectory file not found: {path}")
-        if path.suffix.lower() == ".npz":
-            return cls.from_npz(path)
-        if path.suffix.lower() == ".csv":
-            return cls.from_csv(path)
-        raise TrajectoryError(f"{path}: unknown trajectory format; use .csv or .npz")
+        if path.suffix.lower() not in (".npz", ".csv"):
+            raise TrajectoryError(f"{path}: unknown trajectory format; use .csv or .npz")
+        try:
+            traj = cls.from_npz(path) if path.suffix.lower() == ".npz" else cls.from_csv(path)
+        except TrajectoryError as exc:
+            if str(path) in str(exc):
+                raise
+            raise TrajectoryError(f"{path}: {exc}") from None
+        for name in ("q", "v", "ee"):
+            if not np.all(np.isfinite(getattr(traj, name))):
+                raise TrajectoryError(f"{path}: column(s) of {name} hold NaN or inf values")
+        return traj
 
     def write(self, path: str | Path) -> Path:
         """Write CSV or NPZ according to the file suffix."""

@@ -687,7 +687,11 @@ class OracleModel:
         for g in self.geometry.geometryObjects:
             h = pin.GeometryObject(g)
             if isinstance(g.geometry, coal.BVHModelBase):
-                g.geometry.buildConvexRepresentation(False)
+                # A real hull (qhull): buildConvexRepresentation would take the mesh as convex.
+                # (It returns whether the mesh was convex already.)
+                g.geometry.buildConvexHull(False, "Qt")
+                if g.geometry.convex is None:
+                    raise ValueError(f"qhull failed on the mesh of {g.name}")
                 h.geometry = g.geometry.convex
             self.hulls.addGeometryObject(h)
         for cp in self.geometry.collisionPairs:
@@ -852,6 +856,7 @@ def replay(
     *,
     model: OracleModel | None = None,
     max_motion: float = 0.002,
+    collisions: bool = True,
 ) -> ReplayReport:
     """Replay a planned trajectory independently (see the module docstring).
 
@@ -862,6 +867,8 @@ def replay(
         target: P_T (3,) [m].
         model: A prebuilt :class:`OracleModel` for this scenario (saves the mesh loading).
         max_motion: Largest displacement of a geometry point between checks [m].
+        collisions: Run the collision checks (``False``: base, EE and limits only; the
+            distances are then reported as ``nan`` and ``checks`` as 0).
     """
     desc = scenario if isinstance(scenario, ScenarioDescription) else read_scenario(scenario)
     om = model or OracleModel(desc.mount, desc.boxes)
@@ -899,6 +906,9 @@ def replay(
     checks = 0
     worst_motion = 0.0
     segments = [(k, k + 1) for k in range(len(path) - 1)] or [(0, 0)]
+    if not collisions:
+        segments = []
+        best = {"obstacle": (math.nan, ""), "satellite": (math.nan, "")}
     for k, b in segments:
         step = path[b] - path[k]
         n_sub = max(1, math.ceil(np.max(np.abs(step)) / 0.002))

@@ -45,8 +45,8 @@ SCENARIOS = {
         center = [0.75, 0.0, 0.95]
         size = [0.1, 0.3, 0.1]
         [[obstacles]]
-        center = [0.55, 0.55, 0.3]
-        size = [0.2, 0.2, 0.2]
+        center = [0.34, 0.016, 0.98]
+        size = [0.1, 0.1, 0.1]
         [target]
         default = [0.614, 0.112, 0.671]
     """,
@@ -70,8 +70,8 @@ SCENARIOS = {
         center = [0.35, 0.3, 0.85]
         size = [0.1, 0.1, 0.3]
         [[obstacles]]
-        center = [0.6, 0.0, 0.8]
-        size = [0.1, 0.3, 0.2]
+        center = [0.03, 0.0, 1.22]
+        size = [0.1, 0.1, 0.1]
         [target]
         default = [0.31, 0.004, 0.884]
     """,
@@ -111,6 +111,7 @@ def planned(request, tmp_path_factory):
         low.append(points[:, 2].min())
     picked = [int(i) for i in np.flatnonzero((reach > 0.10) & (reach < 0.25) & (edges <= 25))[:1]]
     picked += [int(short[np.argmin(clear)]), int(short[np.argmin(low)])]
+    picked = list(dict.fromkeys(picked))  # the same vertex may be both
     targets = [scenario.default_target] + [tree.ee[i] + [0.003, 0.0, 0.0] for i in picked]
     desc = ro.read_scenario(path)
     oracle = ro.OracleModel(desc.mount, desc.boxes)
@@ -121,7 +122,11 @@ def planned(request, tmp_path_factory):
             ro.replay(desc, result.trajectory, target, model=oracle) if result.success else None
         )
         if report is not None:
-            print(f"\n{name} target {np.round(target, 4).tolist()}: {report.summary()}")
+            print(
+                f"\n{name} target {np.round(target, 4).tolist()}, {len(result.trajectory) - 1} "
+                f"edges, planner clearance (segments, enlarged boxes) "
+                f"{result.min_clearance_m * 1e3:.1f} mm: {report.summary()}"
+            )
         runs.append((target, result, report))
     return name, path, desc, oracle, runs
 
@@ -220,7 +225,7 @@ def test_oracle_detects_a_wrong_base_pose(planned):
             w * d - x * a - y * b - z * c,
         ]
     moved = dataclasses.replace(traj, q=q)
-    rep = ro.replay(desc, moved, traj.ee[-1], model=oracle, max_motion=0.02)
+    rep = ro.replay(desc, moved, traj.ee[-1], model=oracle, collisions=False)
     assert rep.base_position_error == pytest.approx(0.003, abs=1e-6)
     assert rep.base_rotation_error == pytest.approx(0.006, abs=1e-6)
 
@@ -236,7 +241,10 @@ def test_oracle_detects_a_box_on_the_path(planned):
     pin.forwardKinematics(oracle.model, oracle.data, q_mid)
     elbow = oracle.data.oMi[4].translation.copy()  # the third arm joint's origin
     boxed = dataclasses.replace(desc, boxes=((elbow, np.array([0.04, 0.04, 0.04]), np.eye(3)),))
-    rep = ro.replay(boxed, traj, target, model=ro.OracleModel(boxed.mount, boxed.boxes))
+    head = dataclasses.replace(
+        traj, t=traj.t[: k + 2], q=traj.q[: k + 2], v=traj.v[: k + 2], ee=traj.ee[: k + 2]
+    )
+    rep = ro.replay(boxed, head, target, model=ro.OracleModel(boxed.mount, boxed.boxes))
     assert rep.penetrations, rep.summary()
     assert any("oracle_box_0" in name for name, *_ in rep.penetrations)
     assert rep.min_distance_obstacles < 0.0

@@ -16,17 +16,21 @@ nothing from ``ovf_pin``. It
    v_b = -M_bb^-1 M_bm θ̇ (base-frame twist, from ``pinocchio.crba`` of its own model), and
    the pose (position, unit quaternion) is integrated with ``scipy.integrate.solve_ivp``
    (DOP853, rtol 1e-11, atol 1e-13) using its own quaternion kinematics (no ``pin.integrate``);
-3. runs ``pinocchio.computeDistances`` and ``pinocchio.computeCollisions`` on the URDF
-   collision meshes against the real (not enlarged) boxes and the satellite body box, densely
-   along the path: every trajectory segment is split until no point of any collision geometry
-   moves more than ``max_motion`` between consecutive checks (bound |Δt_g| + ||ΔR_g||_2 r_g,
-   r_g the radius of the geometry's bounding sphere about its frame, times 1.05 for the arc);
-   so a penetration deeper than about ``max_motion / 2`` cannot fall between two checks.
+3. checks the URDF collision meshes against the real (not enlarged) boxes and the satellite
+   body box, densely along the path: every trajectory segment is split until no point of any
+   collision geometry moves more than ``max_motion`` (2 mm) between consecutive checks (bound
+   |Δt_g| + ||ΔR_g||_2 r_g, r_g the radius of the geometry's bounding sphere about its frame,
+   times 1.05 for the arc), so an overlap deeper than about ``max_motion / 2`` cannot fall
+   between two checks. At each check: ``pinocchio.computeCollisions`` on the meshes (the
+   verdict), ``pinocchio.computeDistances`` on their convex hulls (qhull; a hull contains its
+   mesh, so its distance is a lower bound), and ``pinocchio.computeDistance`` on the meshes for
+   every pair whose hull distance could beat the smallest distance found so far, so the
+   reported clearance is the meshes' own.
 
 Coal's signed distance between a triangle mesh and a box is not a penetration depth once they
 overlap, so a colliding pair gets two depths: a lower bound (the deepest triangle-box contact:
 separating the solid separates each of its triangles) and an upper bound (the depth between the
-mesh's convex hull, which contains it, and the box, by GJK/EPA).
+mesh's convex hull and the box, by GJK/EPA).
 
 Satellite-body pairs: the satellite box against every arm geometry that is neither fixed to the
 satellite nor on the first moving joint (those touch the mount face by design). Obstacle pairs:
@@ -792,8 +796,9 @@ class ReplayReport:
         base_rotation_error: Largest rotation angle between the two base attitudes [rad].
         ee_error: |P_ee(oracle, last sample) - target| [m].
         ee_vs_trajectory: Largest |P_ee(oracle) - trajectory ee column| [m].
-        min_distance_obstacles: Smallest arm/satellite-to-real-box distance [m] (inf: none).
-        min_distance_satellite: Smallest arm-link-to-satellite-box distance [m].
+        min_distance_obstacles: Smallest arm/satellite-to-real-box distance [m] (inf: no box;
+            negative: the hull depth of a colliding pair; nan: collisions not checked).
+        min_distance_satellite: Smallest arm-link-to-satellite-box distance [m], the same way.
         closest_obstacle_pair: Pair names at ``min_distance_obstacles``.
         closest_satellite_pair: Pair names at ``min_distance_satellite``.
         penetrations: (pair names, sample parameter along the path, lower, upper depth [m]),

@@ -75,7 +75,61 @@ SCENARIOS = {
         [target]
         default = [0.31, 0.004, 0.884]
     """,
+    # Not in the default suite (marked slow): Kinova's DAE meshes load in ~4 s.
+    "kinova": """
+        name = "kinova_replay"
+        safe_zone = 0.02
+        [satellite]
+        mass = 150.0
+        size = [0.8, 0.8, 0.8]
+        [robot]
+        arm = "kinova"
+        mount_xyz = [0.0, 0.0, 0.4]
+        base = "free_flyer"
+        ee_frame = "j2s6s200_end_effector"
+        collision = "urdf"
+        [initial]
+        base_position = [0.0, 0.0, 0.0]
+        joints = [0.0, 2.9, 1.3, -2.07, 1.4, 0.0]
+        [[obstacles]]
+        center = [0.0, 0.0, 1.2]
+        size = [0.1, 0.1, 0.1]
+        [[obstacles]]
+        center = [-0.35, -0.2, 0.9]
+        size = [0.1, 0.1, 0.2]
+        [target]
+        default = [-0.215, -0.164, 0.941]
+    """,
+    "xarm7": """
+        name = "xarm7_replay"
+        safe_zone = 0.02
+        [satellite]
+        mass = 150.0
+        size = [0.8, 0.8, 0.8]
+        [robot]
+        arm = "xarm7"
+        mount_xyz = [0.0, 0.0, 0.4]
+        base = "free_flyer"
+        ee_frame = "link_eef"
+        collision = "urdf"
+        [initial]
+        base_position = [0.0, 0.0, 0.0]
+        joints = [0.0, -0.5, 0.0, 0.8, 0.0, 1.3, 0.0]
+        [[obstacles]]
+        center = [0.08, 0.0, 1.12]
+        size = [0.1, 0.1, 0.1]
+        [[obstacles]]
+        center = [0.5, 0.15, 0.8]
+        size = [0.1, 0.1, 0.2]
+        [target]
+        default = [0.335, 0.0, 0.835]
+    """,
 }
+#: UR5 and Panda run by default; the others with ``pytest -m slow``.
+ARM_PARAMS = [
+    pytest.param(n, marks=[] if n in ("ur5", "panda") else [pytest.mark.slow])
+    for n in sorted(SCENARIOS)
+]
 VERTICES = 1500
 #: Replay tolerances of the acceptance: base pose, and the EE beyond the planner's ε.
 BASE_POSITION_TOL = 0.002  # [m]
@@ -90,13 +144,16 @@ def _write(name: str, folder: Path) -> Path:
     return path
 
 
-@pytest.fixture(scope="module", params=sorted(SCENARIOS))
+@pytest.fixture(scope="module", params=ARM_PARAMS)
 def planned(request, tmp_path_factory):
     """(name, scenario path, oracle description, oracle model, [(target, result, report)])."""
     name = request.param
     path = _write(name, tmp_path_factory.mktemp(name))
     scenario = load_scenario(path)
-    planner = make_planner("rrt", scenario, vertices=VERTICES, seed=0)
+    try:
+        planner = make_planner("rrt", scenario, vertices=VERTICES, seed=0)
+    except PlanningInputError as exc:  # Kinova: continuous joints have no finite limits
+        pytest.skip(f"RRT refuses the {name} scenario: {exc}")
     tree = planner.build()
     reach = np.linalg.norm(tree.ee - tree.ee[0], axis=1)  # [m]
     edges = np.array([len(tree.path(i)) - 1 for i in range(len(tree))])

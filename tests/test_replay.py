@@ -198,6 +198,8 @@ def test_rrt_plans_succeed(planned):
     """The default target and the vertex targets are reached (else the replay proves nothing)."""
     runs = _successes(planned)
     assert any(len(r.trajectory) > 5 for _, r, _ in runs)
+    for _, result, rep in runs:  # and the replay checked densely: <= 2 mm of motion apart
+        assert rep.max_motion <= 0.002 and rep.checks >= len(result.trajectory), rep.summary()
 
 
 def test_replayed_base_pose_matches_the_trajectory(planned):

@@ -1,25 +1,40 @@
-"""Distances and collisions between the arm's link segments and box obstacles, on Coal.
+"""Distances and collisions between the robot's geometry and box obstacles, on Coal.
 
-The links are line segments between consecutive joints (Rybus 2022, Section 3.1); each is a
-zero-radius Coal capsule attached to its Pinocchio joint. The obstacles, enlarged by the safe
-zone, are Coal boxes fixed in the world (a planar rectangle becomes a prism of depth
-:data:`PLANAR_DEPTH` about the plane z = 0, so in-plane distances are exact). One Pinocchio
-``GeometryModel`` holds every link/obstacle pair and ``pin.computeDistances`` evaluates them
-all in one call.
+What stands for the arm depends on ``robot.collision_mode``:
+
+* ``SEGMENTS`` (the paper's, Rybus 2022, Section 3.1): each link is the line segment between
+  consecutive joints, a zero-radius Coal capsule attached to its Pinocchio joint.
+* ``CAPSULES``: the same segments swept by a sphere of radius ``robot.capsule_radius``.
+* ``URDF``: the objects of ``robot.collision_model`` (the arm's URDF collision geometry):
+  meshes are replaced by their convex hulls (Coal's qhull), which contain them, so a hull
+  distance never exceeds the mesh distance (conservative) and GJK/EPA give true signed
+  distances (penetration depths) at a fraction of the cost of a BVH traversal; primitives
+  (boxes, cylinders, ...) are used as they are.
+
+The obstacles, enlarged by the safe zone, are Coal boxes fixed in the world (a planar
+rectangle becomes a prism of depth :data:`PLANAR_DEPTH` about the plane z = 0, so in-plane
+distances are exact). When the robot was mounted on a :class:`~ovf_pin.mounting.Satellite`,
+the satellite body (its box; planar: its rectangle) is checked against every arm body that is
+neither fixed to it nor on the first moving joint. In ``URDF`` mode, non-adjacent links are
+checked against each other (self-collision), minus the pairs the robot's SRDF disables. One
+Pinocchio ``GeometryModel`` holds every pair and ``pin.computeDistances`` evaluates them all in
+one call.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import coal
 import numpy as np
 import pinocchio as pin
 
 from ovf_pin._validation import as_nonnegative, as_vector
-from ovf_pin.errors import GeometryError
-from ovf_pin.model import FreeFloatingRobot, LinkPoint
+from ovf_pin.errors import GeometryError, ModelError
+from ovf_pin.model import CollisionMode, FreeFloatingRobot, LinkPoint
 from ovf_pin.obstacles import Box
 
 __all__ = ["PLANAR_DEPTH", "CollisionChecker", "Proximity", "project_to_segment"]
@@ -27,6 +42,11 @@ __all__ = ["PLANAR_DEPTH", "CollisionChecker", "Proximity", "project_to_segment"
 #: Extent [m] along z of the prism that stands for a planar rectangle in Coal. Penetration
 #: depths (negative signed distances) are exact in the plane while shallower than half of it.
 PLANAR_DEPTH = 100.0
+
+#: Name of the satellite body's geometry object (as mounting.py names it).
+SATELLITE_OBJECT = "satellite_body"
+
+_SQRT2 = math.sqrt(2.0)
 
 
 @dataclass(frozen=True)
@@ -36,9 +56,16 @@ class Proximity:
     Attributes:
         obstacle: Obstacle index.
         distance: Signed distance d [m]: positive when apart, negative when penetrating.
-        arm_point: Closest point on the arm, P_r (dim,) [m], world frame.
+        arm_point: Closest point on the arm, P_r (dim,) [m], world frame. In ``SEGMENTS`` mode
+            it lies on the link segment; in ``CAPSULES`` and ``URDF`` modes it is the true
+            nearest point on the geometry (capsule surface, mesh hull, primitive), which is
+            generally off the segment. Planners must use ``arm_point`` with ``joint`` (the
+            body it moves with) for J_D, not ``where``.
         obstacle_point: Closest point on the obstacle, P_D (dim,) [m], world frame.
-        where: Link and position along it of P_r.
+        where: Link and position along its segment: in ``SEGMENTS`` mode the exact location
+            of P_r; otherwise the link of ``joint`` and the projection of P_r on that link's
+            segment (an approximate location, for plots and diagnostics).
+        joint: Pinocchio joint index of the arm-side body that P_r belongs to.
     """
 
     obstacle: int
@@ -46,6 +73,7 @@ class Proximity:
     arm_point: np.ndarray
     obstacle_point: np.ndarray
     where: LinkPoint
+    joint: int
 
 
 def project_to_segment(
@@ -83,20 +111,99 @@ def _capsule_placement(end_local: np.ndarray) -> pin.SE3:
     return pin.SE3(rot.matrix(), 0.5 * end_local)
 
 
+def _shape_points(shape: coal.CollisionGeometry) -> tuple[np.ndarray, float]:
+    """Points (k, 3) in the shape's frame and a swept radius r [m] that cover the shape.
+
+    The shape lies within r of the points' convex hull, so bounding the points' motion and
+    adding r bounds the motion of every point of the shape.
+    """
+    if isinstance(shape, coal.BVHModelBase):
+        return np.array(shape.vertices(), dtype=float).reshape(-1, 3), 0.0
+    if isinstance(shape, coal.ConvexBase):
+        return np.array(shape.points(), dtype=float).reshape(-1, 3), 0.0
+    if isinstance(shape, coal.Box):
+        h = np.asarray(shape.halfSide, dtype=float)
+        return _corners(-h, h), 0.0
+    if isinstance(shape, coal.Capsule):
+        return np.array([[0.0, 0.0, -shape.halfLength], [0.0, 0.0, shape.halfLength]]), float(
+            shape.radius
+        )
+    if isinstance(shape, coal.Sphere):
+        return np.zeros((1, 3)), float(shape.radius)
+    shape.computeLocalAABB()  # anything else: the corners of its local bounding box
+    box = shape.aabb_local
+    return _corners(np.asarray(box.min_, dtype=float), np.asarray(box.max_, dtype=float)), 0.0
+
+
+def _corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The 8 corners (8, 3) of the axis-aligned box lo..hi."""
+    return np.array(
+        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    )
+
+
+@dataclass(frozen=True)
+class _Sphere:
+    """A bounding sphere of the geometry rigidly attached to one joint (motion certificate).
+
+    Attributes:
+        joint: Pinocchio joint index.
+        center: Centre c (3,) [m] in the joint frame.
+        radius: rho [m]: every point x of the geometry has |x - c| <= rho (planar: the
+            in-plane part of R_0 (x - c), R_0 the joint's rotation at the neutral
+            configuration, so that world rotations are Rz(phi) R_0).
+        rot0_rows: The first ``dim`` rows of R_0 (dim, 3), used in the plane only.
+    """
+
+    joint: int
+    center: np.ndarray
+    radius: float
+    rot0_rows: np.ndarray
+
+
 class CollisionChecker:
-    """Geometric queries between a robot's link segments and a set of box obstacles.
+    """Geometric queries between a robot's geometry and a set of box obstacles.
+
+    Contract for planners (kept stable; the field kernels rely on it):
+
+    * ``geometry_model``: the ``pin.GeometryModel`` of every checked object and pair; evaluate
+      it with ``pin.computeDistances(robot.model, data, geometry_model, geometry_data, q)``
+      on a ``pin.GeometryData(geometry_model)`` of your own (copy the distance requests'
+      ``gjk_tolerance`` and ``enable_signed_distance`` from ``checker._gdata``).
+    * ``obstacle_pairs``: ``list[list[int]]``; ``obstacle_pairs[i]`` holds the indices into
+      ``geometry_model.collisionPairs`` of the pairs (arm-side object, enlarged obstacle i),
+      the arm-side object FIRST (so ``getNearestPoint1`` is P_r and ``getNearestPoint2``
+      P_D). The arm-side objects are those on the moving joints (Pinocchio joints >= 2); the
+      object's ``parentJoint`` is the joint of the body it is on (use it for J_D at P_r).
+    * ``enlarged``: the obstacles grown by the safe zone (tuple of :class:`Box`).
+    * ``base_pairs``, ``satellite_pairs``, ``self_pairs``: the other pairs (objects fixed to
+      the satellite vs obstacles; satellite body vs arm; link vs link). They count for
+      :meth:`all_clearance` (stopping rules, RRT) but not for :meth:`proximities`.
 
     Args:
-        robot: The robot whose links are checked.
+        robot: The robot whose geometry is checked (its ``collision_mode`` selects segments,
+            capsules or the URDF geometry).
         obstacles: Real obstacles, planar (robot.dim == 2) or spatial (robot.dim == 3).
         safe_zone: z_Γ [m]; every query uses the obstacles enlarged by it (each side length
-            + z_Γ), except where a method says otherwise.
+            + z_Γ), except where a method says otherwise. Satellite and self contacts use the
+            real geometry.
+        convex_hulls: In ``URDF`` mode, replace meshes by their convex hulls (default; about
+            300 times faster per separated pair, conservative, true penetration depths).
+            ``False`` keeps the triangle meshes (Coal then gives no penetration depth).
 
     Raises:
         GeometryError: Obstacles of the wrong dimension or a negative safe zone.
+        ModelError: An SRDF that cannot be read.
     """
 
-    def __init__(self, robot: FreeFloatingRobot, obstacles: Sequence[Box], safe_zone: float = 0.0):
+    def __init__(
+        self,
+        robot: FreeFloatingRobot,
+        obstacles: Sequence[Box],
+        safe_zone: float = 0.0,
+        *,
+        convex_hulls: bool = True,
+    ):
         self.robot = robot
         self.safe_zone = as_nonnegative(safe_zone, "safe zone", error=GeometryError)
         self.obstacles: tuple[Box, ...] = tuple(obstacles)
@@ -109,19 +216,34 @@ class CollisionChecker:
                     f"{robot.dim}D; use Box.{'planar' if robot.dim == 2 else 'spatial'}"
                 )
         self.enlarged: tuple[Box, ...] = tuple(b.enlarged(self.safe_zone) for b in self.obstacles)
+        self.mode: CollisionMode = robot.collision_mode
+        self.convex_hulls = bool(convex_hulls)
         self._build()
 
+    # ------------------------------------------------------------------ construction
     def _build(self) -> None:
         robot = self.robot
+        n, m = robot.n_joints, len(self.enlarged)
         gmodel = pin.GeometryModel()
-        n = robot.n_joints
-        for k in range(n):
-            end_local = robot._segment_end_local[k]
-            shape = coal.Capsule(0.0, float(np.linalg.norm(end_local)))
-            obj = pin.GeometryObject(
-                f"link_{k}", robot.joint_id(k), _capsule_placement(end_local), shape
-            )
+        if self.mode is CollisionMode.URDF:
+            arm, fixed = self._urdf_objects()
+        else:
+            radius = self.robot.capsule_radius if self.mode is CollisionMode.CAPSULES else 0.0
+            arm = []
+            for k in range(n):
+                end_local = robot._segment_end_local[k]
+                shape = coal.Capsule(radius, float(np.linalg.norm(end_local)))
+                arm.append(
+                    pin.GeometryObject(
+                        f"link_{k}", robot.joint_id(k), _capsule_placement(end_local), shape
+                    )
+                )
+            fixed = []
+        if robot.satellite is not None:
+            fixed.insert(0, self._satellite_object())
+        for obj in arm:
             gmodel.addGeometryObject(obj)
+        first_obstacle = gmodel.ngeoms
         for i, box in enumerate(self.enlarged):
             if box.dim == 2:
                 size = [box.size[0], box.size[1], PLANAR_DEPTH]
@@ -134,21 +256,203 @@ class CollisionChecker:
                 f"obstacle_{i}", 0, pin.SE3(rot, np.asarray(center, float)), coal.Box(*size)
             )
             gmodel.addGeometryObject(obj)
-        self._pairs = [[0] * len(self.enlarged) for _ in range(n)]
-        for k in range(n):
-            for i in range(len(self.enlarged)):
-                self._pairs[k][i] = len(gmodel.collisionPairs)
-                gmodel.addCollisionPair(pin.CollisionPair(k, n + i))
+        first_fixed = gmodel.ngeoms
+        for obj in fixed:
+            gmodel.addGeometryObject(obj)
+        n_arm = len(arm)
+        self._arm_joint = [int(obj.parentJoint) for obj in arm]
+        # Obstacle pairs first, arm-object-major (segments: pair index k * m + i, as the
+        # planar kernel's ``_pairs[k][i]`` expects).
+        per_object = [[0] * m for _ in range(n_arm)]
+        for a in range(n_arm):
+            for i in range(m):
+                per_object[a][i] = len(gmodel.collisionPairs)
+                gmodel.addCollisionPair(pin.CollisionPair(a, first_obstacle + i))
+        self.obstacle_pairs: list[list[int]] = [
+            [per_object[a][i] for a in range(n_arm)] for i in range(m)
+        ]
+        self.base_pairs: list[int] = []
+        for f in range(len(fixed)):
+            for i in range(m):
+                self.base_pairs.append(len(gmodel.collisionPairs))
+                gmodel.addCollisionPair(pin.CollisionPair(first_fixed + f, first_obstacle + i))
+        self.satellite_pairs: list[int] = []
+        if robot.satellite is not None:
+            for a in range(n_arm):
+                if self._arm_joint[a] >= 3:  # neither on the satellite nor on its first joint
+                    self.satellite_pairs.append(len(gmodel.collisionPairs))
+                    gmodel.addCollisionPair(pin.CollisionPair(a, first_fixed))
+        self.self_pairs: list[int] = []
+        if self.mode is CollisionMode.URDF:
+            links = [(a, obj) for a, obj in enumerate(arm)]
+            links += [
+                (first_fixed + f, obj)
+                for f, obj in enumerate(fixed)
+                if obj.name != SATELLITE_OBJECT
+            ]
+            for a, b in self._self_pair_candidates(links):
+                self.self_pairs.append(len(gmodel.collisionPairs))
+                gmodel.addCollisionPair(pin.CollisionPair(a, b))
         self._gmodel = gmodel
         self._gdata = pin.GeometryData(gmodel)
         for req in self._gdata.distanceRequests:
             req.gjk_tolerance = 1e-9
             req.enable_signed_distance = True
+        self._results = list(self._gdata.distanceResults)  # live wrappers, fetched once
         self._data = robot.model.createData()
+        # Per link and obstacle, the pairs of the objects on that link (distances()).
+        self._link_pairs = [
+            [
+                [per_object[a][i] for a in range(n_arm) if self._arm_joint[a] == robot.joint_id(k)]
+                for i in range(m)
+            ]
+            for k in range(n)
+        ]
+        # The planar kernel reads _pairs[k][i] (one object per link): segments and capsules.
+        self._pairs = per_object if self.mode is not CollisionMode.URDF else None
+        self._build_certificate(arm, fixed, first_fixed)
+
+    def _satellite_object(self) -> pin.GeometryObject:
+        """The satellite box on joint 1 (planar: its rectangle as a deep prism)."""
+        size = list(self.robot.satellite.size)
+        if self.robot.dim == 2:
+            size[2] = PLANAR_DEPTH
+        return pin.GeometryObject(SATELLITE_OBJECT, 1, pin.SE3.Identity(), coal.Box(*size))
+
+    def _urdf_objects(self) -> tuple[list[pin.GeometryObject], list[pin.GeometryObject]]:
+        """Copies of the collision objects: (on moving joints, fixed to the satellite).
+
+        The satellite box is left out (it is rebuilt from ``robot.satellite``); meshes become
+        convex hulls when asked for. The robot's own geometry is not modified.
+        """
+        arm, fixed = [], []
+        for obj in self.robot.collision_model.geometryObjects:
+            if obj.name == SATELLITE_OBJECT and obj.parentJoint == 1:
+                continue
+            shape = obj.geometry
+            if self.convex_hulls and isinstance(shape, coal.BVHModelBase):
+                shape = _convex_hull(shape, obj.name)
+            copy = pin.GeometryObject(
+                obj.name, int(obj.parentJoint), int(obj.parentFrame), obj.placement, shape
+            )
+            (arm if obj.parentJoint >= 2 else fixed).append(copy)
+        return arm, fixed
+
+    def _self_pair_candidates(
+        self, links: list[tuple[int, pin.GeometryObject]]
+    ) -> list[tuple[int, int]]:
+        """Object pairs on non-adjacent joints (not the same, not parent/child), minus SRDF."""
+        parents = self.robot.model.parents
+        allowed = self._srdf_allowed(links) if self.robot.srdf_path is not None else None
+        out = []
+        for x in range(len(links)):
+            for y in range(x + 1, len(links)):
+                (a, oa), (b, ob) = links[x], links[y]
+                ja, jb = int(oa.parentJoint), int(ob.parentJoint)
+                if ja == jb or parents[ja] == jb or parents[jb] == ja:
+                    continue
+                if allowed is not None and frozenset((oa.name, ob.name)) not in allowed:
+                    continue
+                out.append((a, b) if a < b else (b, a))
+        return sorted(out)
+
+    def _srdf_allowed(self, links: list[tuple[int, pin.GeometryObject]]) -> set[frozenset[str]]:
+        """Name pairs left after ``pin.removeCollisionPairs`` with the robot's SRDF."""
+        path = Path(self.robot.srdf_path)
+        if not path.is_file():
+            raise ModelError(f"SRDF not found: {path} (robot.srdf_path)")
+        every = pin.GeometryModel()
+        for _, obj in links:
+            every.addGeometryObject(obj)
+        every.addAllCollisionPairs()
+        try:
+            pin.removeCollisionPairs(self.robot.model, every, str(path))
+        except Exception as exc:  # Pinocchio raises plain RuntimeError/ValueError
+            raise ModelError(f"{path}: cannot apply the SRDF's disabled pairs: {exc}") from None
+        names = [o.name for o in every.geometryObjects]
+        return {frozenset((names[p.first], names[p.second])) for p in every.collisionPairs}
+
+    def _build_certificate(
+        self, arm: list[pin.GeometryObject], fixed: list[pin.GeometryObject], first_fixed: int
+    ) -> None:
+        """Bodies, bounding spheres and body pairs for :meth:`motion_bound`.
+
+        Body indices: links 0..n-1 (segments/capsules mode) or one sphere per joint carrying
+        arm objects (URDF mode), then the sphere of the objects fixed to the satellite (joint
+        1), then the static world (bound 0).
+        """
+        robot = self.robot
+        n = robot.n_joints
+        segments_like = self.mode is not CollisionMode.URDF
+        self._segments_like = segments_like
+        self._link_radius = robot.capsule_radius if self.mode is CollisionMode.CAPSULES else 0.0
+        spheres: list[_Sphere] = []
+        joint_body: dict[int, int] = {}
+        if not segments_like:
+            by_joint: dict[int, list[pin.GeometryObject]] = {}
+            for obj in arm:
+                by_joint.setdefault(int(obj.parentJoint), []).append(obj)
+            for j in sorted(by_joint):
+                joint_body[j] = len(spheres)
+                spheres.append(self._sphere(j, by_joint[j]))
+        if fixed:
+            joint_body[1] = len(spheres)
+            spheres.append(self._sphere(1, fixed))
+        n_links = n if segments_like else 0
+        self._spheres = spheres
+        # Blocks of the witness: one per sphere, plus one per link when capsules have a radius.
+        self._link_blocks = segments_like and self._link_radius > 0.0
+        self._block_joints = [s.joint for s in spheres]
+        if self._link_blocks:
+            self._block_joints += [robot.joint_id(k) for k in range(n)]
+        self._n_blocks = len(self._block_joints)
+        dim = robot.dim
+        self._points_row = self._n_blocks * (dim + 1)
+        self.witness_shape: tuple[int, int] = (self._points_row + n + 1, dim)
+        self._legacy_bound = segments_like and not self._link_blocks and not fixed
+        self._n_bodies = n_links + len(spheres)
+        world = self._n_bodies
+
+        def body_of(index: int) -> int:
+            if index >= first_fixed:
+                return n_links + joint_body[1]
+            if index < len(arm):
+                j = int(arm[index].parentJoint)
+                return j - 2 if segments_like else n_links + joint_body[j]
+            return world  # an obstacle
+
+        pairs = {(body_of(p.first), body_of(p.second)) for p in self._gmodel.collisionPairs}
+        pairs = sorted(pairs)
+        self._pair_a = np.array([a for a, _ in pairs], dtype=np.int64)
+        self._pair_b = np.array([b for _, b in pairs], dtype=np.int64)
+        self.body_joints: tuple[int, ...] = tuple(
+            [robot.joint_id(k) for k in range(n_links)] + [s.joint for s in spheres]
+        )
+        self._sphere_centers = np.array([s.center for s in spheres]).reshape(-1, 3)
+        self._sphere_radii = np.array([s.radius for s in spheres], dtype=float)
+
+    def _sphere(self, joint: int, objects: list[pin.GeometryObject]) -> _Sphere:
+        """Bounding sphere of objects on one joint, in that joint's frame."""
+        pts, swept = [], []
+        for obj in objects:
+            local, r = _shape_points(obj.geometry)
+            place = obj.placement
+            pts.append(local @ place.rotation.T + place.translation)
+            swept.append(np.full(len(local), r))
+        p = np.vstack(pts)
+        r = np.concatenate(swept)
+        center = 0.5 * (p.min(axis=0) + p.max(axis=0))
+        data = self.robot.model.createData()
+        pin.forwardKinematics(self.robot.model, data, pin.neutral(self.robot.model))
+        rot0 = data.oMi[joint].rotation.copy()
+        dim = self.robot.dim
+        offsets = (p - center) @ rot0.T  # R_0 (x - c), rows
+        radius = float(np.max(np.linalg.norm(offsets[:, :dim], axis=1) + r))
+        return _Sphere(joint, center, radius, rot0[:dim].copy())
 
     @property
     def geometry_model(self) -> pin.GeometryModel:
-        """The Pinocchio geometry model: link capsules first, then enlarged obstacles."""
+        """The Pinocchio geometry model: arm objects, enlarged obstacles, satellite objects."""
         return self._gmodel
 
     @property
@@ -161,16 +465,32 @@ class CollisionChecker:
         pin.computeDistances(self.robot.model, self._data, self._gmodel, self._gdata, q)
 
     def distances(self, q: np.ndarray) -> np.ndarray:
-        """Signed distances (n_links, m) [m] between each link segment and each obstacle."""
+        """Signed distances (n_links, m) [m] between each link and each enlarged obstacle.
+
+        In ``URDF`` mode a link's distance is the smallest over the objects on its joint
+        (``inf`` for a link without collision geometry).
+        """
         q = self.robot.check_q(q)
         self._compute(q)
-        results = self._gdata.distanceResults
+        results = self._results
+        n, m = self.robot.n_joints, self.n_obstacles
+        if self._pairs is not None:
+            return np.array(
+                [[results[p].min_distance for p in row] for row in self._pairs], dtype=float
+            ).reshape(n, m)
         return np.array(
-            [[results[p].min_distance for p in row] for row in self._pairs], dtype=float
-        ).reshape(self.robot.n_joints, self.n_obstacles)
+            [
+                [min((results[p].min_distance for p in cell), default=math.inf) for cell in row]
+                for row in self._link_pairs
+            ],
+            dtype=float,
+        ).reshape(n, m)
 
     def proximities(self, q: np.ndarray) -> list[Proximity]:
         """For each obstacle, the closest point on the arm P_r, on the obstacle P_D, and d.
+
+        Only the arm-side objects on moving joints count (``obstacle_pairs``); contacts of
+        the satellite and self contacts are in :meth:`all_clearance`.
 
         Args:
             q: Configuration (nq,).
@@ -184,24 +504,28 @@ class CollisionChecker:
     def _proximities(self, q: np.ndarray) -> list[Proximity]:
         """:meth:`proximities` without input checks, for planner inner loops."""
         self._compute(q)
-        results = self._gdata.distanceResults
-        pairs = self._pairs
-        n_links, m = len(pairs), self.n_obstacles
+        results = self._results
         dim = self.robot.dim
+        arm_joint = self._arm_joint
+        segments = self.mode is CollisionMode.SEGMENTS
         out = []
-        for i in range(m):
-            best = None
-            best_d = np.inf
-            for k in range(n_links):
-                r = results[pairs[k][i]]
-                if r.min_distance < best_d:
-                    best_d = r.min_distance
-                    best = (k, r)
-            k, r = best
-            p_arm = r.getNearestPoint1()
+        for i, row in enumerate(self.obstacle_pairs):
+            best_a = -1
+            best_d = math.inf
+            for a, p in enumerate(row):
+                d = results[p].min_distance
+                if d < best_d:
+                    best_d = d
+                    best_a = a
+            if best_a < 0:  # no arm geometry at all
+                continue
+            r = results[row[best_a]]
+            joint = arm_joint[best_a]
+            p_arm = r.getNearestPoint1()[:dim].copy()
             p_obs = r.getNearestPoint2()
-            where, p_seg = self._locate(k, p_arm[:dim])
-            out.append(Proximity(i, float(best_d), p_seg, p_obs[:dim].copy(), where))
+            where, p_seg = self._locate(joint - 2, p_arm)
+            point = p_seg if segments else p_arm
+            out.append(Proximity(i, float(best_d), point, p_obs[:dim].copy(), where, joint))
         return out
 
     def _locate(self, link: int, point: np.ndarray) -> tuple[LinkPoint, np.ndarray]:
@@ -213,25 +537,161 @@ class CollisionChecker:
         s, p_seg = project_to_segment(a, b, point.tolist())
         return LinkPoint(link, s), np.array(p_seg)
 
+    def all_clearance(self, q: np.ndarray) -> float:
+        """Smallest signed distance [m] over every checked pair (inf if there is none).
+
+        The pairs: arm objects and objects fixed to the satellite vs the enlarged obstacles,
+        satellite body vs arm, link vs link. This is what stopping rules check: <= 0 is a
+        collision.
+        """
+        q = self.robot.check_q(q)
+        self._compute(q)
+        return float(min((r.min_distance for r in self._results), default=math.inf))
+
     def clearance_and_points(self, q: np.ndarray) -> tuple[float, np.ndarray]:
-        """Smallest arm-obstacle distance [m] and the link end points (n+1, dim) at ``q``.
+        """Smallest distance over every pair [m] and the link end points (n+1, dim) at ``q``.
 
         One distance pass for motion certification (RRT): no input checks, ``q`` must be a
         valid (nq,) array. Points are the joints P_1..P_n and the end effector, world frame.
+        Only a valid certificate in ``SEGMENTS`` mode without a satellite; use
+        :meth:`clearance_and_witness` with :meth:`motion_bound` in general.
         """
         self._compute(q)
-        results = self._gdata.distanceResults
-        clearance = min((r.min_distance for r in results), default=float("inf"))
+        clearance = min((r.min_distance for r in self._results), default=float("inf"))
         return float(clearance), self.robot._points_from(self._data)
 
+    def clearance_and_witness(self, q: np.ndarray) -> tuple[float, np.ndarray]:
+        """Smallest distance over every pair [m] and the motion witness W at ``q``.
+
+        W (``witness_shape``: (rows, dim)) holds, per body that needs it, its bounding-sphere
+        centre (world) and its rotation (dim rows), then the link end points P_1..P_n, P_ee
+        as its LAST n+1 rows (so ``W[-1]`` is P_ee). In ``SEGMENTS`` mode without a satellite
+        W is exactly the end points of :meth:`clearance_and_points`. No input checks: ``q``
+        must be a valid (nq,) array.
+        """
+        self._compute(q)
+        clearance = min((r.min_distance for r in self._results), default=float("inf"))
+        points = self.robot._points_from(self._data)
+        if self._n_blocks == 0:
+            return float(clearance), points
+        dim = self.robot.dim
+        w = np.empty(self.witness_shape)
+        w[self._points_row :] = points
+        oMi = self._data.oMi
+        n_spheres = len(self._spheres)
+        for b, joint in enumerate(self._block_joints):
+            pose = oMi[joint]
+            rot = pose.rotation
+            row = b * (dim + 1)
+            if b < n_spheres:
+                s = self._spheres[b]
+                w[row] = (pose.translation + rot @ s.center)[:dim]
+                w[row + 1 : row + 1 + dim] = rot[:dim] @ s.rot0_rows.T if dim == 2 else rot
+            else:
+                w[row] = pose.translation[:dim]
+                w[row + 1 : row + 1 + dim] = (
+                    rot[:dim] @ self._link_rot0(b - n_spheres).T if dim == 2 else rot
+                )
+        return float(clearance), w
+
+    def _link_rot0(self, link: int) -> np.ndarray:
+        """First dim rows of link ``link``'s joint rotation at the neutral configuration."""
+        cache = getattr(self, "_rot0_cache", None)
+        if cache is None:
+            data = self.robot.model.createData()
+            pin.forwardKinematics(self.robot.model, data, pin.neutral(self.robot.model))
+            dim = self.robot.dim
+            cache = [
+                data.oMi[self.robot.joint_id(k)].rotation[:dim].copy()
+                for k in range(self.robot.n_joints)
+            ]
+            self._rot0_cache = cache
+        return cache[link]
+
+    def body_motion_bounds(self, w_a: np.ndarray, w_b: np.ndarray) -> np.ndarray:
+        """Per body, an upper bound [m] on the displacement of any of its points, a -> b.
+
+        Bodies (``body_joints`` gives their Pinocchio joints): the links in ``SEGMENTS`` and
+        ``CAPSULES`` modes, else one per joint with arm geometry; then the objects fixed to
+        the satellite, if any. A point x = c + R u of a body with bounding sphere (c, rho)
+        moves by |Δx| <= |Δc| + ||ΔR||_2 rho, and for a difference of two rotations
+        ||ΔR||_2 = ||ΔR||_F / sqrt(2) exactly (R_a^T R_b - I has singular values
+        2 sin(θ/2), 2 sin(θ/2), 0). A segment's points are convex combinations of its end
+        points, so they move at most max(|ΔP_k|, |ΔP_k+1|); a capsule adds r ||ΔR||_2.
+
+        Args:
+            w_a: Witness at the first configuration (``witness_shape``).
+            w_b: Witness at the second configuration.
+
+        Returns:
+            Bounds (n_bodies,) [m]. The displacement between the two configurations only:
+            along a path between them, bound each sub-step (as RRT does with its arc margin).
+        """
+        dim = self.robot.dim
+        row0 = self._points_row
+        d = w_b[row0:] - w_a[row0:]
+        dp = np.sqrt(np.einsum("ij,ij->i", d, d))
+        out = np.empty(self._n_bodies)
+        n_spheres = len(self._spheres)
+        if self._n_blocks:
+            blocks_a = w_a[:row0].reshape(self._n_blocks, dim + 1, dim)
+            blocks_b = w_b[:row0].reshape(self._n_blocks, dim + 1, dim)
+            dc = np.linalg.norm(blocks_b[:, 0] - blocks_a[:, 0], axis=1)
+            rot = np.linalg.norm(blocks_b[:, 1:] - blocks_a[:, 1:], axis=(1, 2)) / _SQRT2
+        if self._segments_like:
+            n = self.robot.n_joints
+            out[:n] = np.maximum(dp[:-1], dp[1:])
+            if self._link_blocks:
+                out[:n] += self._link_radius * rot[n_spheres:]
+            first = n
+        else:
+            first = 0
+        if n_spheres:
+            out[first:] = dc[:n_spheres] + self._sphere_radii * rot[:n_spheres]
+        return out
+
+    def motion_bound(self, w_a: np.ndarray, w_b: np.ndarray) -> float:
+        """Upper bound [m] on the change of any checked pair's distance between two witnesses.
+
+        The largest, over the checked pairs, of the sum of both sides' displacement bounds
+        (:meth:`body_motion_bounds`; obstacles do not move): a self or satellite pair counts
+        both bodies. If ``motion_bound(w_a, w_b) < clear_a + clear_b`` (both from
+        :meth:`clearance_and_witness`), no pair can reach contact on a motion from a to b
+        along which every point moves by at most that bound (RRT adds an arc margin). In
+        ``SEGMENTS`` mode without a satellite it is the largest displacement of a link end
+        point, the same float as RRT's point certificate.
+        """
+        if self._legacy_bound:
+            d = w_b - w_a
+            return float(math.sqrt(np.max(np.einsum("ij,ij->i", d, d))))
+        if len(self._pair_a) == 0:
+            return 0.0
+        bounds = np.append(self.body_motion_bounds(w_a, w_b), 0.0)  # last: the world
+        return float(np.max(bounds[self._pair_a] + bounds[self._pair_b]))
+
     def in_collision(self, q: np.ndarray) -> bool:
-        """Whether any link segment touches or penetrates any enlarged obstacle."""
-        return bool(np.any(self.distances(q) <= 0.0))
+        """Whether any checked pair touches or penetrates (see :meth:`all_clearance`)."""
+        return self.all_clearance(q) <= 0.0
 
     def colliding_pairs(self, q: np.ndarray) -> list[tuple[int, int]]:
         """(link, obstacle) pairs that touch or penetrate, link and obstacle indices."""
         d = self.distances(q)
         return [(int(k), int(i)) for k, i in zip(*np.nonzero(d <= 0.0), strict=True)]
+
+    def colliding_objects(self, q: np.ndarray) -> list[tuple[str, str]]:
+        """Names of the geometry objects of every touching or penetrating pair, any kind.
+
+        Arm objects are named as in the URDF collision model (``link_k`` for segments and
+        capsules), obstacles ``obstacle_i``, the satellite ``satellite_body``.
+        """
+        q = self.robot.check_q(q)
+        self._compute(q)
+        objects = self._gmodel.geometryObjects
+        return [
+            (objects[p.first].name, objects[p.second].name)
+            for p, r in zip(self._gmodel.collisionPairs, self._results, strict=True)
+            if r.min_distance <= 0.0
+        ]
 
     def min_clearance(self, q: np.ndarray) -> float:
         """Smallest signed distance [m] from the arm to the enlarged obstacles (inf if none)."""
@@ -264,3 +724,15 @@ class CollisionChecker:
             if box.contains(p):
                 return i
         return None
+
+
+def _convex_hull(mesh: coal.BVHModelBase, name: str) -> coal.ConvexBase:
+    """The convex hull of a triangle mesh (on a clone: the robot's mesh is left as it is)."""
+    clone = mesh.clone()
+    try:
+        clone.buildConvexHull(False, "Qt")
+    except Exception as exc:  # qhull fails on flat or degenerate meshes
+        raise ModelError(
+            f"collision mesh of '{name}' has no convex hull ({exc}); pass convex_hulls=False"
+        ) from None
+    return clone.convex

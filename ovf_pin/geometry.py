@@ -406,6 +406,18 @@ class CollisionChecker:
         if self._link_blocks:
             self._block_joints += [robot.joint_id(k) for k in range(n)]
         self._n_blocks = len(self._block_joints)
+        # Per block: the centre in the joint frame (links: the joint origin) and, in the plane,
+        # R_0's first two rows so that R R_0^T restricted to the plane is the 2D rotation.
+        centers = [s.center for s in spheres]
+        rot0 = [s.rot0_rows for s in spheres]
+        if self._link_blocks:
+            link_rot0 = self._neutral_rotations([robot.joint_id(k) for k in range(n)])
+            centers += [np.zeros(3)] * n
+            rot0 += [r[: robot.dim] for r in link_rot0]
+        self._block_centers = np.array(centers, dtype=float).reshape(-1, 3)
+        self._block_rot0_t = np.array([r.T for r in rot0], dtype=float).reshape(
+            -1, 3, robot.dim
+        )  # (n_blocks, 3, dim)
         dim = robot.dim
         self._points_row = self._n_blocks * (dim + 1)
         self.witness_shape: tuple[int, int] = (self._points_row + n + 1, dim)
@@ -442,9 +454,7 @@ class CollisionChecker:
         p = np.vstack(pts)
         r = np.concatenate(swept)
         center = 0.5 * (p.min(axis=0) + p.max(axis=0))
-        data = self.robot.model.createData()
-        pin.forwardKinematics(self.robot.model, data, pin.neutral(self.robot.model))
-        rot0 = data.oMi[joint].rotation.copy()
+        (rot0,) = self._neutral_rotations([joint])
         dim = self.robot.dim
         offsets = (p - center) @ rot0.T  # R_0 (x - c), rows
         radius = float(np.max(np.linalg.norm(offsets[:, :dim], axis=1) + r))
@@ -575,38 +585,21 @@ class CollisionChecker:
         if self._n_blocks == 0:
             return float(clearance), points
         dim = self.robot.dim
-        w = np.empty(self.witness_shape)
-        w[self._points_row :] = points
         oMi = self._data.oMi
-        n_spheres = len(self._spheres)
-        for b, joint in enumerate(self._block_joints):
-            pose = oMi[joint]
-            rot = pose.rotation
-            row = b * (dim + 1)
-            if b < n_spheres:
-                s = self._spheres[b]
-                w[row] = (pose.translation + rot @ s.center)[:dim]
-                w[row + 1 : row + 1 + dim] = rot[:dim] @ s.rot0_rows.T if dim == 2 else rot
-            else:
-                w[row] = pose.translation[:dim]
-                w[row + 1 : row + 1 + dim] = (
-                    rot[:dim] @ self._link_rot0(b - n_spheres).T if dim == 2 else rot
-                )
+        h = np.array([oMi[j].homogeneous for j in self._block_joints])  # (n_blocks, 4, 4)
+        rot = h[:, :3, :3]
+        w = np.empty(self.witness_shape)
+        blocks = w[: self._points_row].reshape(self._n_blocks, dim + 1, dim)
+        blocks[:, 0] = (h[:, :3, 3] + np.einsum("bij,bj->bi", rot, self._block_centers))[:, :dim]
+        blocks[:, 1:] = rot if dim == 3 else rot[:, :2] @ self._block_rot0_t
+        w[self._points_row :] = points
         return float(clearance), w
 
-    def _link_rot0(self, link: int) -> np.ndarray:
-        """First dim rows of link ``link``'s joint rotation at the neutral configuration."""
-        cache = getattr(self, "_rot0_cache", None)
-        if cache is None:
-            data = self.robot.model.createData()
-            pin.forwardKinematics(self.robot.model, data, pin.neutral(self.robot.model))
-            dim = self.robot.dim
-            cache = [
-                data.oMi[self.robot.joint_id(k)].rotation[:dim].copy()
-                for k in range(self.robot.n_joints)
-            ]
-            self._rot0_cache = cache
-        return cache[link]
+    def _neutral_rotations(self, joints: list[int]) -> list[np.ndarray]:
+        """World rotations (3, 3) of the given joints at the neutral configuration."""
+        data = self.robot.model.createData()
+        pin.forwardKinematics(self.robot.model, data, pin.neutral(self.robot.model))
+        return [data.oMi[j].rotation.copy() for j in joints]
 
     def body_motion_bounds(self, w_a: np.ndarray, w_b: np.ndarray) -> np.ndarray:
         """Per body, an upper bound [m] on the displacement of any of its points, a -> b.

@@ -167,9 +167,9 @@ class CollisionChecker:
     Contract for planners (kept stable; the field kernels rely on it):
 
     * ``geometry_model``: the ``pin.GeometryModel`` of every checked object and pair; evaluate
-      it with ``pin.computeDistances(robot.model, data, geometry_model, geometry_data, q)``
-      on a ``pin.GeometryData(geometry_model)`` of your own (copy the distance requests'
-      ``gjk_tolerance`` and ``enable_signed_distance`` from ``checker._gdata``).
+      it with ``pin.computeDistances(robot.model, data, geometry_model, gdata, q)`` on a
+      ``gdata = checker.geometry_data("obstacles")`` (only the obstacle pairs active, several
+      times cheaper on real arms) or ``checker.geometry_data("all")`` of your own.
     * ``obstacle_pairs``: ``list[list[int]]``; ``obstacle_pairs[i]`` holds the indices into
       ``geometry_model.collisionPairs`` of the pairs (arm-side object, enlarged obstacle i),
       the arm-side object FIRST (so ``getNearestPoint1`` is P_r and ``getNearestPoint2``
@@ -294,11 +294,15 @@ class CollisionChecker:
                 self.self_pairs.append(len(gmodel.collisionPairs))
                 gmodel.addCollisionPair(pin.CollisionPair(a, b))
         self._gmodel = gmodel
-        self._gdata = pin.GeometryData(gmodel)
-        for req in self._gdata.distanceRequests:
-            req.gjk_tolerance = 1e-9
-            req.enable_signed_distance = True
+        self._gdata = self.geometry_data("all")
         self._results = list(self._gdata.distanceResults)  # live wrappers, fetched once
+        # Proximities need the obstacle pairs only (several times cheaper on real arms: the
+        # self and satellite pairs are close, hence slow); segments keep the shared data.
+        if self.mode is CollisionMode.SEGMENTS:
+            self._gdata_obs, self._results_obs = self._gdata, self._results
+        else:
+            self._gdata_obs = self.geometry_data("obstacles")
+            self._results_obs = list(self._gdata_obs.distanceResults)
         self._data = robot.model.createData()
         # Per link and obstacle, the pairs of the objects on that link (distances()).
         self._link_pairs = [
@@ -460,6 +464,32 @@ class CollisionChecker:
         radius = float(np.max(np.linalg.norm(offsets[:, :dim], axis=1) + r))
         return _Sphere(joint, center, radius, rot0[:dim].copy())
 
+    def geometry_data(self, pairs: str = "all") -> pin.GeometryData:
+        """A new ``pin.GeometryData`` of :attr:`geometry_model` set up as the checker's own.
+
+        Distance requests get ``gjk_tolerance = 1e-9`` and signed distances; only the chosen
+        pairs stay active, so ``pin.computeDistances`` skips the others.
+
+        Args:
+            pairs: ``"all"`` (what :meth:`all_clearance` checks) or ``"obstacles"`` (the
+                ``obstacle_pairs``, what the field needs at each step).
+
+        Raises:
+            GeometryError: Another value of ``pairs``.
+        """
+        if pairs not in ("all", "obstacles"):
+            raise GeometryError(f"pairs must be 'all' or 'obstacles', got {pairs!r}")
+        gdata = pin.GeometryData(self._gmodel)
+        for req in gdata.distanceRequests:
+            req.gjk_tolerance = 1e-9
+            req.enable_signed_distance = True
+        if pairs == "obstacles":
+            keep = {p for row in self.obstacle_pairs for p in row}
+            for p in range(len(self._gmodel.collisionPairs)):
+                if p not in keep:
+                    gdata.deactivateCollisionPair(p)
+        return gdata
+
     @property
     def geometry_model(self) -> pin.GeometryModel:
         """The Pinocchio geometry model: arm objects, enlarged obstacles, satellite objects."""
@@ -513,8 +543,8 @@ class CollisionChecker:
 
     def _proximities(self, q: np.ndarray) -> list[Proximity]:
         """:meth:`proximities` without input checks, for planner inner loops."""
-        self._compute(q)
-        results = self._results
+        pin.computeDistances(self.robot.model, self._data, self._gmodel, self._gdata_obs, q)
+        results = self._results_obs
         dim = self.robot.dim
         arm_joint = self._arm_joint
         segments = self.mode is CollisionMode.SEGMENTS

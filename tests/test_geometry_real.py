@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ovf_pin.errors import MissingDependencyError, ModelError
+from ovf_pin.errors import GeometryError, MissingDependencyError, ModelError
 from ovf_pin.geometry import SATELLITE_OBJECT, CollisionChecker
 from ovf_pin.model import FreeFloatingRobot, LinkPoint
 from ovf_pin.mounting import Satellite, example_robot_data_dir, mount_arm
@@ -671,3 +671,41 @@ def test_certificate_planar_mounted_segments(tmp_path):
     assert checker.witness_shape == (3 + robot.n_joints + 1, 2)
     assert len(checker.satellite_pairs) == robot.n_joints - 1
     _check_certificate(robot, checker, rng, 60, 0.05)
+
+
+def test_certificate_planar_capsules():
+    """Planar 2-DoF with capsules: the motion bound holds.
+
+    r = 0.08: capsule surface points obey the link bounds (end points plus r times the
+    in-plane rotation change).
+    """
+    rng = np.random.default_rng(13)
+    robot = FreeFloatingRobot(URDF_2DOF, collision="capsules", capsule_radius=0.08)
+    checker = CollisionChecker(robot, [Box.planar([1.0, 0.8], 0.3, 0.3)])
+    assert checker.witness_shape == (robot.n_joints * 3 + robot.n_joints + 1, 2)
+    _check_certificate(robot, checker, rng, 60, 0.05)
+
+
+def test_obstacle_only_geometry_data(ur5):
+    """geometry_data('obstacles') evaluates exactly the obstacle pairs.
+
+    Same results as the full data on them; other values of ``pairs`` are a GeometryError.
+    """
+    rng = np.random.default_rng(14)
+    checker = CollisionChecker(ur5, boxes_around(rng))
+    model, data = ur5.model, ur5.model.createData()
+    full, obs = checker.geometry_data("all"), checker.geometry_data("obstacles")
+    wanted = {p for row in checker.obstacle_pairs for p in row}
+    assert [bool(a) for a in obs.activeCollisionPairs] == [
+        p in wanted for p in range(len(checker.geometry_model.collisionPairs))
+    ]
+    for _ in range(5):
+        q = random_q(ur5, rng)
+        pin.computeDistances(model, data, checker.geometry_model, full, q)
+        pin.computeDistances(model, data, checker.geometry_model, obs, q)
+        for p in wanted:
+            assert obs.distanceResults[p].min_distance == pytest.approx(
+                full.distanceResults[p].min_distance, abs=1e-9
+            )
+    with pytest.raises(GeometryError, match="obstacles"):
+        checker.geometry_data("self")

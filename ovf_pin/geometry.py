@@ -192,8 +192,9 @@ class CollisionChecker:
             ``False`` keeps the triangle meshes (Coal then gives no penetration depth).
 
     Raises:
-        GeometryError: Obstacles of the wrong dimension or a negative safe zone.
-        ModelError: An SRDF that cannot be read.
+        GeometryError: Obstacles of the wrong dimension, a negative safe zone, or ``URDF``
+            mode without collision geometry on the arm.
+        ModelError: An SRDF that cannot be read, a mesh without a convex hull.
     """
 
     def __init__(
@@ -227,6 +228,12 @@ class CollisionChecker:
         gmodel = pin.GeometryModel()
         if self.mode is CollisionMode.URDF:
             arm, fixed = self._urdf_objects()
+            if not arm:
+                raise GeometryError(
+                    f"{robot.urdf_path}: collision = 'urdf' but no link after the satellite has "
+                    "<collision> geometry; add it to the URDF or use collision = 'capsules' "
+                    "(with capsule_radius) or 'segments'"
+                )
         else:
             radius = self.robot.capsule_radius if self.mode is CollisionMode.CAPSULES else 0.0
             arm = []
@@ -550,15 +557,13 @@ class CollisionChecker:
         segments = self.mode is CollisionMode.SEGMENTS
         out = []
         for i, row in enumerate(self.obstacle_pairs):
-            best_a = -1
+            best_a = 0
             best_d = math.inf
             for a, p in enumerate(row):
                 d = results[p].min_distance
                 if d < best_d:
                     best_d = d
                     best_a = a
-            if best_a < 0:  # no arm geometry at all
-                continue
             r = results[row[best_a]]
             joint = arm_joint[best_a]
             p_arm = r.getNearestPoint1()[:dim].copy()

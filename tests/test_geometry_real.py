@@ -709,3 +709,10 @@ def test_obstacle_only_geometry_data(ur5):
             )
     with pytest.raises(GeometryError, match="obstacles"):
         checker.geometry_data("self")
+
+
+def test_urdf_mode_without_collision_geometry_is_refused():
+    """collision='urdf' on a URDF without <collision> tags: GeometryError saying what to use."""
+    robot = FreeFloatingRobot(URDF_2DOF, collision="urdf")
+    with pytest.raises(GeometryError, match="capsules"):
+        CollisionChecker(robot, [Box.planar([1.0, 0.5], 0.2, 0.2)])

@@ -430,8 +430,6 @@ class CollisionChecker:
             -1, 3, robot.dim
         )  # (n_blocks, 3, dim)
         dim = robot.dim
-        self._points_row = self._n_blocks * (dim + 1)
-        self.witness_shape: tuple[int, int] = (self._points_row + n + 1, dim)
         self._legacy_bound = segments_like and not self._link_blocks and not fixed
         self._n_bodies = n_links + len(spheres)
         world = self._n_bodies
@@ -444,14 +442,48 @@ class CollisionChecker:
                 return j - 2 if segments_like else n_links + joint_body[j]
             return world  # an obstacle
 
-        pairs = {(body_of(p.first), body_of(p.second)) for p in self._gmodel.collisionPairs}
-        pairs = sorted(pairs)
-        self._pair_a = np.array([a for a, _ in pairs], dtype=np.int64)
-        self._pair_b = np.array([b for _, b in pairs], dtype=np.int64)
+        def block_of(body: int) -> int | None:
+            if body >= n_links:
+                return body - n_links  # spheres are the first blocks
+            return len(spheres) + body if self._link_blocks else None
+
+        # Body pairs: (body, world) or (frame body with a block, other body).
+        keyed = []
+        for p in self._gmodel.collisionPairs:
+            x, y = body_of(p.first), body_of(p.second)
+            if x == world or (y != world and y >= n_links > x):
+                x, y = y, x  # the world second; a sphere (the satellite) frames a link
+            keyed.append((x, y))
+        body_pairs = sorted(set(keyed))
+        index = {bp: i for i, bp in enumerate(body_pairs)}
+        pair_bp = np.array([index[k] for k in keyed], dtype=np.int64)
+        self._bp_order = np.argsort(pair_bp, kind="stable")
+        self._bp_starts = np.searchsorted(pair_bp[self._bp_order], np.arange(len(body_pairs)))
+        self.body_pairs: tuple[tuple[int, int], ...] = tuple(
+            (x, -1 if y == world else y) for x, y in body_pairs
+        )
+        self._bp_a = np.array([x for x, _ in body_pairs], dtype=np.int64)
+        self._bp_b = np.array([y for _, y in body_pairs], dtype=np.int64)
+        rel = [i for i, (x, y) in enumerate(body_pairs) if y != world]
+        self._rel_sphere = np.array([i for i in rel if body_pairs[i][1] >= n_links], np.int64)
+        self._rel_link = np.array([i for i in rel if body_pairs[i][1] < n_links], np.int64)
+        self._rs_frame = np.array([block_of(body_pairs[i][0]) for i in self._rel_sphere], np.int64)
+        self._rs_block = np.array([block_of(body_pairs[i][1]) for i in self._rel_sphere], np.int64)
+        self._rs_radius = np.array(
+            [spheres[body_pairs[i][1] - n_links].radius for i in self._rel_sphere], dtype=float
+        )
+        self._rl_frame = np.array([block_of(body_pairs[i][0]) for i in self._rel_link], np.int64)
+        self._rl_link = np.array([body_pairs[i][1] for i in self._rel_link], np.int64)
+        n_bp = len(body_pairs)
+        self._n_bp = n_bp
+        # Witness rows: blocks, then the body-pair distances (dim per row), then the points.
+        self._dist_row = self._n_blocks * (dim + 1)
+        n_dist_rows = 0 if self._legacy_bound else -(-n_bp // dim)
+        self._points_row = self._dist_row + n_dist_rows
+        self.witness_shape: tuple[int, int] = (self._points_row + n + 1, dim)
         self.body_joints: tuple[int, ...] = tuple(
             [robot.joint_id(k) for k in range(n_links)] + [s.joint for s in spheres]
         )
-        self._sphere_centers = np.array([s.center for s in spheres]).reshape(-1, 3)
         self._sphere_radii = np.array([s.radius for s in spheres], dtype=float)
 
     def _sphere(self, joint: int, objects: list[pin.GeometryObject]) -> _Sphere:
@@ -620,13 +652,21 @@ class CollisionChecker:
         if self._n_blocks == 0:
             return float(clearance), points
         dim = self.robot.dim
-        oMi = self._data.oMi
-        h = np.array([oMi[j].homogeneous for j in self._block_joints])  # (n_blocks, 4, 4)
-        rot = h[:, :3, :3]
         w = np.empty(self.witness_shape)
-        blocks = w[: self._points_row].reshape(self._n_blocks, dim + 1, dim)
-        blocks[:, 0] = (h[:, :3, 3] + np.einsum("bij,bj->bi", rot, self._block_centers))[:, :dim]
-        blocks[:, 1:] = rot if dim == 3 else rot[:, :2] @ self._block_rot0_t
+        if self._n_blocks:
+            oMi = self._data.oMi
+            h = np.array([oMi[j].homogeneous for j in self._block_joints])  # (n_blocks, 4, 4)
+            rot = h[:, :3, :3]
+            blocks = w[: self._dist_row].reshape(self._n_blocks, dim + 1, dim)
+            blocks[:, 0] = (h[:, :3, 3] + np.einsum("bij,bj->bi", rot, self._block_centers))[
+                :, :dim
+            ]
+            blocks[:, 1:] = rot if dim == 3 else rot[:, :2] @ self._block_rot0_t
+        flat = w[self._dist_row : self._points_row].reshape(-1)
+        if self._n_bp:
+            d = np.array([r.min_distance for r in self._results])
+            flat[: self._n_bp] = np.minimum.reduceat(d[self._bp_order], self._bp_starts)
+        flat[self._n_bp :] = math.inf
         w[self._points_row :] = points
         return float(clearance), w
 
@@ -662,8 +702,8 @@ class CollisionChecker:
         out = np.empty(self._n_bodies)
         n_spheres = len(self._spheres)
         if self._n_blocks:
-            blocks_a = w_a[:row0].reshape(self._n_blocks, dim + 1, dim)
-            blocks_b = w_b[:row0].reshape(self._n_blocks, dim + 1, dim)
+            blocks_a = w_a[: self._dist_row].reshape(self._n_blocks, dim + 1, dim)
+            blocks_b = w_b[: self._dist_row].reshape(self._n_blocks, dim + 1, dim)
             dc = np.linalg.norm(blocks_b[:, 0] - blocks_a[:, 0], axis=1)
             rot = np.linalg.norm(blocks_b[:, 1:] - blocks_a[:, 1:], axis=(1, 2)) / _SQRT2
         if self._segments_like:
@@ -678,24 +718,128 @@ class CollisionChecker:
             out[first:] = dc[:n_spheres] + self._sphere_radii * rot[:n_spheres]
         return out
 
+    def pair_motion_bounds(self, w_a: np.ndarray, w_b: np.ndarray) -> np.ndarray:
+        """Per body pair (``body_pairs``), a bound [m] on the change of its distance, a -> b.
+
+        A body against the world (obstacles): the body's bound (:meth:`body_motion_bounds`).
+        Two bodies: the smaller of the sum of both bounds and the motion of the second body
+        seen from the first one's frame, |Δ(R_a^T (c_b - c_a))| + rho_b ||Δ(R_a^T R_b)||_2
+        (link: its end points in that frame, plus r ||Δ(R_a^T R_b)||_2): their distance depends
+        on their relative pose alone, so the reaction of the satellite, which turns both, does
+        not count.
+
+        Returns:
+            Bounds (len(body_pairs),) [m].
+        """
+        bounds = np.append(self.body_motion_bounds(w_a, w_b), 0.0)  # last: the world
+        out = bounds[self._bp_a] + bounds[self._bp_b]
+        if len(self._rel_sphere) == 0 and len(self._rel_link) == 0:
+            return out
+        return np.minimum(out, self._relative_bounds(w_a, w_b))
+
+    def _relative_bounds(self, w_a: np.ndarray, w_b: np.ndarray) -> np.ndarray:
+        """Per body pair, the motion [m] of the second body's points in the first's frame.
+
+        ``inf`` for pairs with the world. Unlike the distance bound, this also bounds the
+        displacement of each point in that frame (what the tests sample).
+        """
+        out = np.full(self._n_bp, math.inf)
+        dim = self.robot.dim
+        nb = self._n_blocks
+        blocks_a = w_a[: self._dist_row].reshape(nb, dim + 1, dim)
+        blocks_b = w_b[: self._dist_row].reshape(nb, dim + 1, dim)
+        if len(self._rel_sphere):
+            f, g = self._rs_frame, self._rs_block
+            turned = []
+            for blocks in (blocks_a, blocks_b):
+                c, rot = blocks[:, 0], blocks[:, 1:]
+                c_rel = np.einsum("pji,pj->pi", rot[f], c[g] - c[f])  # R_a^T (c_b - c_a)
+                turned.append((c_rel, np.einsum("pji,pjk->pik", rot[f], rot[g])))
+            moved = np.linalg.norm(turned[1][0] - turned[0][0], axis=1)
+            spin = np.linalg.norm(turned[1][1] - turned[0][1], axis=(1, 2)) / _SQRT2
+            out[self._rel_sphere] = moved + self._rs_radius * spin
+        if len(self._rel_link):
+            f, k = self._rl_frame, self._rl_link
+            ends = []
+            for w, blocks in ((w_a, blocks_a), (w_b, blocks_b)):
+                pts = w[self._points_row :]
+                c, rot = blocks[:, 0], blocks[:, 1:]
+                ends.append(
+                    (
+                        np.einsum("pji,pj->pi", rot[f], pts[k] - c[f]),
+                        np.einsum("pji,pj->pi", rot[f], pts[k + 1] - c[f]),
+                    )
+                )
+            rel = np.maximum(
+                np.linalg.norm(ends[1][0] - ends[0][0], axis=1),
+                np.linalg.norm(ends[1][1] - ends[0][1], axis=1),
+            )
+            if self._link_blocks:
+                g = len(self._spheres) + k
+                ra = np.einsum("pji,pjk->pik", blocks_a[f, 1:], blocks_a[g, 1:])
+                rb = np.einsum("pji,pjk->pik", blocks_b[f, 1:], blocks_b[g, 1:])
+                rel = rel + self._link_radius * np.linalg.norm(rb - ra, axis=(1, 2)) / _SQRT2
+            out[self._rel_link] = rel
+        return out
+
+    def pair_distances(self, w: np.ndarray) -> np.ndarray:
+        """Per body pair (``body_pairs``), its smallest signed distance [m] stored in ``w``."""
+        if self._legacy_bound:
+            raise GeometryError(
+                "segments without a satellite keep the paper's witness (the link end points) "
+                "without pair distances; use the clearance"
+            )
+        return w[self._dist_row : self._points_row].reshape(-1)[: self._n_bp]
+
     def motion_bound(self, w_a: np.ndarray, w_b: np.ndarray) -> float:
         """Upper bound [m] on the change of any checked pair's distance between two witnesses.
 
-        The largest, over the checked pairs, of the sum of both sides' displacement bounds
-        (:meth:`body_motion_bounds`; obstacles do not move): a self or satellite pair counts
-        both bodies. If ``motion_bound(w_a, w_b) < clear_a + clear_b`` (both from
-        :meth:`clearance_and_witness`), no pair can reach contact on a motion from a to b
-        along which every point moves by at most that bound (RRT adds an arc margin). In
+        The largest of :meth:`pair_motion_bounds` (obstacles do not move; a self or satellite
+        pair counts the relative motion of its bodies). If ``motion_bound(w_a, w_b) < clear_a
+        + clear_b`` (both from :meth:`clearance_and_witness`), no pair can reach contact on a
+        motion from a to b along which every point moves by at most that bound (RRT adds an
+        arc margin). :meth:`certifies` is the sharper per-pair form of that test. In
         ``SEGMENTS`` mode without a satellite it is the largest displacement of a link end
         point, the same float as RRT's point certificate.
         """
         if self._legacy_bound:
             d = w_b - w_a
             return float(math.sqrt(np.max(np.einsum("ij,ij->i", d, d))))
-        if len(self._pair_a) == 0:
+        if self._n_bp == 0:
             return 0.0
-        bounds = np.append(self.body_motion_bounds(w_a, w_b), 0.0)  # last: the world
-        return float(np.max(bounds[self._pair_a] + bounds[self._pair_b]))
+        return float(np.max(self.pair_motion_bounds(w_a, w_b)))
+
+    def certifies(
+        self,
+        clear_a: float,
+        w_a: np.ndarray,
+        clear_b: float,
+        w_b: np.ndarray,
+        margin: float = 1.0,
+    ) -> bool:
+        """Whether the motion a -> b is certified collision-free, pair by pair.
+
+        For every body pair p: ``margin * bound_p < d_p(a) + d_p(b)``, with bound_p from
+        :meth:`pair_motion_bounds` and d_p the pair's distances stored in the witnesses. Along
+        a motion on which every point travels at most ``margin`` times its chord bound, the
+        distance of p at any instant is >= (d_p(a) + d_p(b) - margin bound_p) / 2 > 0. It
+        certifies at least every motion that ``margin * motion_bound < clear_a + clear_b``
+        does; in ``SEGMENTS`` mode without a satellite it is exactly that test (the paper's
+        RRT, bitwise).
+
+        Args:
+            clear_a: Clearance [m] at a (from :meth:`clearance_and_witness`).
+            w_a: Witness at a.
+            clear_b: Clearance [m] at b.
+            w_b: Witness at b.
+            margin: Factor >= 1 on the chord bounds for the arc travelled (RRT: 1.05).
+        """
+        if self._legacy_bound:
+            return margin * self.motion_bound(w_a, w_b) < clear_a + clear_b
+        if self._n_bp == 0:
+            return True
+        need = margin * self.pair_motion_bounds(w_a, w_b)
+        return bool(np.all(need < self.pair_distances(w_a) + self.pair_distances(w_b)))
 
     def in_collision(self, q: np.ndarray) -> bool:
         """Whether any checked pair touches or penetrates (see :meth:`all_clearance`)."""

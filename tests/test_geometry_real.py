@@ -619,6 +619,39 @@ def _check_certificate(robot, checker, rng, n_pairs: int, scale: float) -> int:
         assert change <= checker.motion_bound(wa, wb) + 1e-9
         assert min(ca, cb) == min(da.min(), db.min())
         assert np.array_equal(wb[-1], robot.ee_position(qb))
+        # Per body pair: stored distances, distance changes and relative vertex motion.
+        pair_bounds = checker.pair_motion_bounds(wa, wb)
+        assert float(np.max(pair_bounds)) == checker.motion_bound(wa, wb)
+        index = {bp: i for i, bp in enumerate(checker.body_pairs)}
+        gm = checker.geometry_model
+        want_a = np.full(len(index), np.inf)
+        for p, pair in enumerate(gm.collisionPairs):
+            x = gm.geometryObjects[pair.first].parentJoint
+            y = gm.geometryObjects[pair.second].parentJoint
+            bx = body_of[x] if x >= 1 else -1
+            by = body_of[y] if y >= 1 else -1
+            i = index.get((bx, by), index.get((by, bx)))
+            assert i is not None
+            want_a[i] = min(want_a[i], da[p])
+            assert abs(db[p] - da[p]) <= pair_bounds[i] + 1e-9
+        assert np.array_equal(checker.pair_distances(wa), want_a)
+        if any(by >= 0 for _, by in checker.body_pairs):
+            relative = checker._relative_bounds(wa, wb)
+        for i, (bx, by) in enumerate(checker.body_pairs):
+            if by < 0:
+                continue
+            fx = checker.body_joints[bx]
+            for o, local in zip(objs, samples, strict=True):
+                if body_of.get(int(o.parentJoint)) != by:
+                    continue
+                rel = []
+                for poses in (pa, pb):
+                    x = local @ poses[o.parentJoint].rotation.T + poses[o.parentJoint].translation
+                    rel.append((x - poses[fx].translation) @ poses[fx].rotation)
+                moved = float(np.max(np.linalg.norm(rel[1] - rel[0], axis=1)))
+                assert moved <= relative[i] + 1e-12, (o.name, moved, relative[i])
+        if checker.motion_bound(wa, wb) < ca + cb:  # the global test implies the per-pair one
+            assert checker.certifies(ca, wa, cb, wb)
     return tight
 
 
@@ -668,7 +701,9 @@ def test_certificate_planar_mounted_segments(tmp_path):
         collision="segments",
     )
     checker = CollisionChecker(robot, [Box.planar([1.0, 0.8], 0.3, 0.3)])
-    assert checker.witness_shape == (3 + robot.n_joints + 1, 2)
+    # One block (centre, 2 rotation rows), the body-pair distances 2 per row, the points.
+    n_rows = 3 + -(-len(checker.body_pairs) // 2) + robot.n_joints + 1
+    assert checker.witness_shape == (n_rows, 2)
     assert len(checker.satellite_pairs) == robot.n_joints - 1
     _check_certificate(robot, checker, rng, 60, 0.05)
 
@@ -682,7 +717,8 @@ def test_certificate_planar_capsules():
     rng = np.random.default_rng(13)
     robot = FreeFloatingRobot(URDF_2DOF, collision="capsules", capsule_radius=0.08)
     checker = CollisionChecker(robot, [Box.planar([1.0, 0.8], 0.3, 0.3)])
-    assert checker.witness_shape == (robot.n_joints * 3 + robot.n_joints + 1, 2)
+    n_rows = robot.n_joints * 3 + -(-len(checker.body_pairs) // 2) + robot.n_joints + 1
+    assert checker.witness_shape == (n_rows, 2)
     _check_certificate(robot, checker, rng, 60, 0.05)
 
 
@@ -716,3 +752,39 @@ def test_urdf_mode_without_collision_geometry_is_refused():
     robot = FreeFloatingRobot(URDF_2DOF, collision="urdf")
     with pytest.raises(GeometryError, match="capsules"):
         CollisionChecker(robot, [Box.planar([1.0, 0.5], 0.2, 0.2)])
+
+
+def test_certified_substeps_are_free_along_the_zero_momentum_path(ur5):
+    """Certified RRT-like sub-steps are collision-free along the way.
+
+    Whenever certifies(..., margin=1.05) accepts a zero-momentum propagated sub-step, every
+    one of 16 intermediate states along it is collision-free (all_clearance > 0), satellite
+    and self pairs included.
+    """
+    rng = np.random.default_rng(15)
+    boxes = [
+        Box.spatial([0.5, 0.0, 0.9], [0.2, 0.4, 0.3]),
+        Box.spatial([-0.4, 0.4, 0.7], [0.2] * 3),
+    ]
+    checker = CollisionChecker(ur5, boxes, 0.02)
+    certified = close = 0
+    for _ in range(400):
+        qa = random_q(ur5, rng, spread=0.0)
+        ca, wa = checker.clearance_and_witness(qa)
+        if ca <= 0.0:
+            continue
+        step = rng.normal(size=ur5.n_joints)
+        step *= rng.uniform(0.05, 0.4) / np.linalg.norm(step)
+        theta_a = qa[ur5.nbq :]
+        qb, _ = ur5.propagate(qa, theta_a + step)
+        cb, wb = checker.clearance_and_witness(qb)
+        if cb <= 0.0 or not checker.certifies(ca, wa, cb, wb, margin=1.05):
+            continue
+        certified += 1
+        inner = [
+            checker.all_clearance(ur5.propagate(qa, theta_a + t * step)[0])
+            for t in np.linspace(0.0, 1.0, 18)[1:-1]
+        ]
+        assert min(inner) > 0.0
+        close += min(inner) < 0.03
+    assert certified > 50 and close > 5

@@ -19,6 +19,14 @@ neither fixed to it nor on the first moving joint. In ``URDF`` mode, non-adjacen
 checked against each other (self-collision), minus the pairs the robot's SRDF disables. One
 Pinocchio ``GeometryModel`` holds every pair and ``pin.computeDistances`` evaluates them all in
 one call.
+
+Motion certificate (RRT edges): :meth:`CollisionChecker.clearance_and_witness` returns, with
+the clearance, a witness array per configuration (bounding-sphere centres and rotations of
+the moving bodies, each body pair's distance, the link end points);
+:meth:`CollisionChecker.motion_bound` bounds how much any pair's distance can change between
+two witnesses and :meth:`CollisionChecker.certifies` applies that bound pair by pair. In
+``SEGMENTS`` mode without a satellite both reduce exactly to the paper's bound on the link
+end points.
 """
 
 from __future__ import annotations
@@ -179,6 +187,10 @@ class CollisionChecker:
     * ``base_pairs``, ``satellite_pairs``, ``self_pairs``: the other pairs (objects fixed to
       the satellite vs obstacles; satellite body vs arm; link vs link). They count for
       :meth:`all_clearance` (stopping rules, RRT) but not for :meth:`proximities`.
+    * Motion certificate: ``clear, w = clearance_and_witness(q)`` at both ends of a motion,
+      then ``certifies(clear_a, w_a, clear_b, w_b, margin)`` (or the global form
+      ``margin * motion_bound(w_a, w_b) < clear_a + clear_b``); ``w[-1]`` is P_ee and
+      ``witness_shape`` the array shape, for preallocated storage.
 
     Args:
         robot: The robot whose geometry is checked (its ``collision_mode`` selects segments,
@@ -476,6 +488,7 @@ class CollisionChecker:
         self._rl_link = np.array([body_pairs[i][1] for i in self._rel_link], np.int64)
         n_bp = len(body_pairs)
         self._n_bp = n_bp
+        self._n_pairs = len(keyed)
         # Witness rows: blocks, then the body-pair distances (dim per row), then the points.
         self._dist_row = self._n_blocks * (dim + 1)
         n_dist_rows = 0 if self._legacy_bound else -(-n_bp // dim)
@@ -647,26 +660,26 @@ class CollisionChecker:
         must be a valid (nq,) array.
         """
         self._compute(q)
-        clearance = min((r.min_distance for r in self._results), default=float("inf"))
         points = self.robot._points_from(self._data)
-        if self._n_blocks == 0:
+        if self._legacy_bound:  # the paper's: clearance and link end points, as RRT had them
+            clearance = min((r.min_distance for r in self._results), default=float("inf"))
             return float(clearance), points
         dim = self.robot.dim
         w = np.empty(self.witness_shape)
-        if self._n_blocks:
-            oMi = self._data.oMi
-            h = np.array([oMi[j].homogeneous for j in self._block_joints])  # (n_blocks, 4, 4)
-            rot = h[:, :3, :3]
-            blocks = w[: self._dist_row].reshape(self._n_blocks, dim + 1, dim)
-            blocks[:, 0] = (h[:, :3, 3] + np.einsum("bij,bj->bi", rot, self._block_centers))[
-                :, :dim
-            ]
-            blocks[:, 1:] = rot if dim == 3 else rot[:, :2] @ self._block_rot0_t
+        oMi = self._data.oMi
+        h = np.array([oMi[j].homogeneous for j in self._block_joints])  # (n_blocks, 4, 4)
+        rot = h[:, :3, :3]
+        blocks = w[: self._dist_row].reshape(self._n_blocks, dim + 1, dim)
+        centers = h[:, :3, 3] + (rot @ self._block_centers[:, :, None])[:, :, 0]
+        blocks[:, 0] = centers[:, :dim]
+        blocks[:, 1:] = rot if dim == 3 else rot[:, :2] @ self._block_rot0_t
         flat = w[self._dist_row : self._points_row].reshape(-1)
-        if self._n_bp:
-            d = np.array([r.min_distance for r in self._results])
-            flat[: self._n_bp] = np.minimum.reduceat(d[self._bp_order], self._bp_starts)
         flat[self._n_bp :] = math.inf
+        clearance = math.inf
+        if self._n_bp:
+            d = np.fromiter((r.min_distance for r in self._results), float, self._n_pairs)
+            flat[: self._n_bp] = np.minimum.reduceat(d[self._bp_order], self._bp_starts)
+            clearance = float(flat[: self._n_bp].min())
         w[self._points_row :] = points
         return float(clearance), w
 
@@ -753,8 +766,9 @@ class CollisionChecker:
             turned = []
             for blocks in (blocks_a, blocks_b):
                 c, rot = blocks[:, 0], blocks[:, 1:]
-                c_rel = np.einsum("pji,pj->pi", rot[f], c[g] - c[f])  # R_a^T (c_b - c_a)
-                turned.append((c_rel, np.einsum("pji,pjk->pik", rot[f], rot[g])))
+                rot_t = rot[f].transpose(0, 2, 1)
+                c_rel = (rot_t @ (c[g] - c[f])[:, :, None])[:, :, 0]  # R_a^T (c_b - c_a)
+                turned.append((c_rel, rot_t @ rot[g]))
             moved = np.linalg.norm(turned[1][0] - turned[0][0], axis=1)
             spin = np.linalg.norm(turned[1][1] - turned[0][1], axis=(1, 2)) / _SQRT2
             out[self._rel_sphere] = moved + self._rs_radius * spin
@@ -764,10 +778,11 @@ class CollisionChecker:
             for w, blocks in ((w_a, blocks_a), (w_b, blocks_b)):
                 pts = w[self._points_row :]
                 c, rot = blocks[:, 0], blocks[:, 1:]
+                rot_t = rot[f].transpose(0, 2, 1)
                 ends.append(
                     (
-                        np.einsum("pji,pj->pi", rot[f], pts[k] - c[f]),
-                        np.einsum("pji,pj->pi", rot[f], pts[k + 1] - c[f]),
+                        (rot_t @ (pts[k] - c[f])[:, :, None])[:, :, 0],
+                        (rot_t @ (pts[k + 1] - c[f])[:, :, None])[:, :, 0],
                     )
                 )
             rel = np.maximum(
@@ -776,8 +791,8 @@ class CollisionChecker:
             )
             if self._link_blocks:
                 g = len(self._spheres) + k
-                ra = np.einsum("pji,pjk->pik", blocks_a[f, 1:], blocks_a[g, 1:])
-                rb = np.einsum("pji,pjk->pik", blocks_b[f, 1:], blocks_b[g, 1:])
+                ra = blocks_a[f, 1:].transpose(0, 2, 1) @ blocks_a[g, 1:]
+                rb = blocks_b[f, 1:].transpose(0, 2, 1) @ blocks_b[g, 1:]
                 rel = rel + self._link_radius * np.linalg.norm(rb - ra, axis=(1, 2)) / _SQRT2
             out[self._rel_link] = rel
         return out

@@ -459,12 +459,17 @@ class CollisionChecker:
                 return body - n_links  # spheres are the first blocks
             return len(spheres) + body if self._link_blocks else None
 
-        # Body pairs: (body, world) or (frame body with a block, other body).
+        # Body pairs: (body, world) or (frame body with a block, other body). The relative
+        # bound is |Δ(R_f^T (c_o - c_f))| + rho_o ||Δ(R_f^T R_o)||: the frame's radius does
+        # not enter, so the larger body (the satellite) is the frame.
         keyed = []
         for p in self._gmodel.collisionPairs:
             x, y = body_of(p.first), body_of(p.second)
             if x == world or (y != world and y >= n_links > x):
                 x, y = y, x  # the world second; a sphere (the satellite) frames a link
+            elif y != world and x >= n_links and y >= n_links:
+                if spheres[y - n_links].radius > spheres[x - n_links].radius:
+                    x, y = y, x  # the bigger body frames the pair: its radius drops out
             keyed.append((x, y))
         body_pairs = sorted(set(keyed))
         index = {bp: i for i, bp in enumerate(body_pairs)}

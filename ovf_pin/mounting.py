@@ -40,6 +40,7 @@ __all__ = [
 SATELLITE_FRAME = "satellite"
 SATELLITE_JOINT = "satellite_base"
 MOUNT_FRAME = "mount"
+# (an arm that already has frames of these names gets ``ovf_``-prefixed ones instead)
 
 
 @dataclass(frozen=True)
@@ -209,20 +210,43 @@ def _chain_to(model: pin.Model, joint: int) -> list[int]:
     return chain[::-1]
 
 
+def _free_name(name: str, taken: set[str]) -> str:
+    """``name``, or ``ovf_<name>``, ``ovf_<name>_2``... if the arm already uses it."""
+    if name not in taken:
+        return name
+    k, candidate = 1, f"ovf_{name}"
+    while candidate in taken:
+        k += 1
+        candidate = f"ovf_{name}_{k}"
+    return candidate
+
+
 def _satellite_model(
-    satellite: Satellite, base: BaseType, mount: pin.SE3
+    satellite: Satellite,
+    base: BaseType,
+    mount: pin.SE3,
+    names: tuple[str, str, str] = (SATELLITE_JOINT, SATELLITE_FRAME, MOUNT_FRAME),
 ) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel, int]:
-    """A one-body model: the floating satellite, its box geometry, and a mount frame."""
+    """A one-body model: the floating satellite, its box geometry, and a mount frame.
+
+    Args:
+        satellite: The satellite body.
+        base: Its floating joint type.
+        mount: Placement of the mount frame in the satellite frame.
+        names: Names of the base joint, the satellite body frame and the mount frame (the
+            defaults unless the arm already uses them).
+    """
     import coal
 
+    joint_name, body_name, mount_name = names
     model = pin.Model()
     model.name = "satellite"
     joint = pin.JointModelPlanar() if base is BaseType.PLANAR else pin.JointModelFreeFlyer()
-    jid = model.addJoint(0, joint, pin.SE3.Identity(), SATELLITE_JOINT)
+    jid = model.addJoint(0, joint, pin.SE3.Identity(), joint_name)
     inertia = pin.Inertia(satellite.mass, np.zeros(3), np.diag(satellite.principal_inertia))
     model.appendBodyToJoint(jid, inertia, pin.SE3.Identity())
-    body = model.addBodyFrame(SATELLITE_FRAME, jid, pin.SE3.Identity(), 0)
-    mount_id = model.addFrame(pin.Frame(MOUNT_FRAME, jid, body, mount, pin.FrameType.OP_FRAME))
+    body = model.addBodyFrame(body_name, jid, pin.SE3.Identity(), 0)
+    mount_id = model.addFrame(pin.Frame(mount_name, jid, body, mount, pin.FrameType.OP_FRAME))
     geoms = []
     for _ in range(2):
         g = pin.GeometryModel()
@@ -403,7 +427,9 @@ def mount_arm(
     mount = pin.SE3(
         pin.rpy.rpyToMatrix(*_triple(mount_rpy, "mount_rpy")), _triple(mount_xyz, "mount_xyz")
     )
-    sat_model, sat_col, sat_vis, mount_id = _satellite_model(satellite, base_type, mount)
+    taken = {f.name for f in arm_model.frames} | set(arm_model.names)
+    names = tuple(_free_name(n, taken) for n in (SATELLITE_JOINT, SATELLITE_FRAME, MOUNT_FRAME))
+    sat_model, sat_col, sat_vis, mount_id = _satellite_model(satellite, base_type, mount, names)
     model, col = pin.appendModel(
         sat_model, arm_model, sat_col, arm_col or pin.GeometryModel(), mount_id, pin.SE3.Identity()
     )

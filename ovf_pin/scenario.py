@@ -218,6 +218,17 @@ class Scenario:
                         path=self.path,
                         key=f"obstacles[{i}]",
                     )
+        if checker.mode.value != "segments":
+            contacts = checker.colliding_objects(q)
+            if contacts:
+                names = ", ".join(f"{a} with {b}" for a, b in contacts)
+                raise ScenarioError(
+                    f"initial state is in collision ({names}): the arm's collision geometry "
+                    "touches an enlarged obstacle, the satellite body or itself; move the "
+                    "obstacles, reduce safe_zone or change the initial joints",
+                    path=self.path,
+                    key="initial",
+                )
         object.__setattr__(self, "checker", checker)
         if self.default_target is not None:
             t = np.array(self.default_target, dtype=float)

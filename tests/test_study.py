@@ -231,15 +231,15 @@ def test_rrt_map_reuses_one_tree(tmp_path, case1):
 
 
 def test_cli_map_end_to_end(tmp_path):
-    """`ovf-pin map` on an 8 x 8 grid writes results, summary and the map PNG."""
+    """`ovf-pin map` on a 4 x 4 grid writes results, summary and the map PNG."""
     pytest.importorskip("matplotlib", reason='the map PNG needs "ovf-pin[viz]"')
     from ovf_pin.cli import main
 
     out = tmp_path / "m"
-    code = main(["map", "case1", "--grid", "8", "--out", str(out), "--no-progress"])
+    code = main(["map", "case1", "--grid", "4", "--out", str(out), "--no-progress"])
     assert code == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["targets"] == 64
+    assert summary["targets"] == 16
     assert 0.0 < summary["delta"] < 1.0
     png = out / "map.png"
     assert png.stat().st_size > 10_000

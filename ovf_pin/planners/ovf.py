@@ -30,6 +30,7 @@ import numpy as np
 
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners._field import Field, FieldOptions, FieldPlanner, StepContext
+from ovf_pin.planners._gamma import geometric_gamma_order
 from ovf_pin.planners._planar import Approach, pinv_apply
 from ovf_pin.planners.base import Attempt, PlanResult, Status
 
@@ -66,6 +67,9 @@ class OVFOptions(FieldOptions):
         gamma: Force one γ set (a tuple of ±1, one per obstacle) instead of trying all.
         try_all: Run every γ set even after one succeeds (their outcomes go in ``attempts``;
             the first success is returned).
+        gamma_order: Order in which the 2^m sets are tried: ``"paper"`` (eq. 29) or
+            ``"geometric"`` (see :func:`geometric_gamma_order`). Which targets are solved
+            does not depend on it, only how many sets are tried first.
     """
 
     d_a: float = 0.1
@@ -79,10 +83,15 @@ class OVFOptions(FieldOptions):
     g_R3: float = 1.0
     gamma: tuple[int, ...] | None = None
     try_all: bool = False
+    gamma_order: str = "paper"
 
     def validate(self) -> None:
-        """Check ranges and the forced γ set."""
+        """Check ranges, the forced γ set and the γ order."""
         super().validate()
+        if self.gamma_order not in ("paper", "geometric"):
+            raise PlanningInputError(
+                f"option gamma_order must be 'paper' or 'geometric', got {self.gamma_order!r}"
+            )
         self._positive("d_0", "g_P")
         self._nonnegative("d_a", "g_h", "g_w")
         if self.gamma is not None:
@@ -252,9 +261,14 @@ class OVFPlanner(FieldPlanner):
                 "obstacles"
             )
 
-    def _gamma_order(self) -> list[tuple[int, ...]]:
+    def _gamma_order(self, target: np.ndarray) -> list[tuple[int, ...]]:
         if self.options.gamma is not None:
             return [self.options.gamma]
+        if self.options.gamma_order == "geometric":
+            sc = self.scenario
+            start = sc.robot.ee_position(sc.initial.q)
+            centers = [b.center for b in sc.obstacles]
+            return geometric_gamma_order(gamma_sets(len(centers)), start, target, centers)
         return gamma_sets(len(self.scenario.obstacles))
 
     def _field(self, gammas: Sequence[int]) -> Field:
@@ -297,7 +311,7 @@ class OVFPlanner(FieldPlanner):
         best: Any = None
         best_gamma: tuple[int, ...] = ()
         success = None
-        for gammas in self._gamma_order():
+        for gammas in self._gamma_order(target):
             run = self._run(target, self._field(gammas))
             attempts.append(
                 Attempt(run.status, run.steps, run.final_distance, run.min_clearance, list(gammas))

@@ -35,9 +35,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
+from scipy.linalg.lapack import dgesv as _dgesv
 from scipy.spatial import cKDTree
 
 from ovf_pin.errors import PlanningInputError, TrajectoryError
+from ovf_pin.planners import _rrt_kernel
 from ovf_pin.planners.base import Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.trajectory import Trajectory
 
@@ -45,6 +48,9 @@ __all__ = ["RRTOptions", "RRTPlanner", "RRTTree"]
 
 #: Margin on the chord displacement for the arc travelled by a point in a short sub-step.
 _ARC_MARGIN = 1.05
+#: Samples drawn from the generator at once (the same stream as one draw per sample).
+_SAMPLE_BLOCK = 256
+_ARG1 = pin.ArgumentPosition.ARG1
 
 
 @dataclass(frozen=True)
@@ -177,7 +183,12 @@ class RRTTree:
 
 
 class _NearestIndex:
-    """Nearest neighbour in the joint space: a KD-tree rebuilt now and then plus a buffer."""
+    """Nearest neighbour in the joint space: a KD-tree rebuilt now and then plus a buffer.
+
+    Vertices [0, indexed) are in the KD-tree, [indexed, count) in a buffer searched by brute
+    force. Samples are queried against the KD-tree in blocks (:meth:`prefetch`): one
+    ``cKDTree.query`` for many samples instead of one call per sample, the answer unchanged.
+    """
 
     def __init__(self, points: np.ndarray, rebuild_every: int = 1000):
         self._points = points  # (capacity, n), rows [0, count) valid
@@ -185,6 +196,10 @@ class _NearestIndex:
         self._indexed = 0
         self._kd: cKDTree | None = None
         self._rebuild_every = rebuild_every
+        self._block: np.ndarray | None = None  # samples (B, n) prefetched against the KD-tree
+        self._block_d2: list[float] = []
+        self._block_i: list[int] = []
+        self._block_kd: cKDTree | None = None
 
     def add(self, count: int) -> None:
         self._count = count
@@ -192,19 +207,181 @@ class _NearestIndex:
             self._kd = cKDTree(self._points[:count])
             self._indexed = count
 
-    def nearest(self, x: np.ndarray) -> int:
+    def prefetch(self, block: np.ndarray) -> None:
+        """Remember the samples (B, n) that :meth:`nearest_in_block` will be asked about."""
+        self._block = block
+        self._block_kd = None
+
+    def nearest_in_block(self, j: int) -> int:
+        """Nearest vertex to row ``j`` of the prefetched block (same answer as a single query)."""
         best_i, best_d = -1, math.inf
         if self._kd is not None:
-            d, i = self._kd.query(x)
-            best_i, best_d = int(i), float(d) ** 2
+            if self._block_kd is not self._kd:  # KD-tree rebuilt: query the rest of the block
+                d, i = self._kd.query(self._block[j:])
+                self._block_d2 = [0.0] * j + [float(x) ** 2 for x in d]
+                self._block_i = [0] * j + i.tolist()
+                self._block_kd = self._kd
+            best_i, best_d = self._block_i[j], self._block_d2[j]
         lo, hi = self._indexed, self._count
         if hi > lo:
-            diff = self._points[lo:hi] - x
-            d2 = np.einsum("ij,ij->i", diff, diff)
-            j = int(np.argmin(d2))
-            if d2[j] < best_d:
-                best_i = lo + j
+            k = _rrt_kernel.nearest_row(self._points, lo, hi, self._block[j], best_d)
+            if k >= 0:
+                best_i = k
         return best_i
+
+
+class _EdgeKernel:
+    """Zero-momentum propagation and certification of straight joint-space edges, inlined.
+
+    The arithmetic of :meth:`~ovf_pin.model.FreeFloatingRobot.propagate` (one RKMK4 step per
+    sub-step, G = -M_bb^-1 M_bm by CRBA and LAPACK dgesv) and of
+    :meth:`~ovf_pin.geometry.CollisionChecker.clearance_and_points` (one
+    ``pin.computeDistances`` pass), operation for operation, with its own Pinocchio data and
+    the Coal distance results and joint placements fetched once as wrappers (Pinocchio's
+    containers hand out references, so the wrappers see every later pass) instead of per
+    call. What is left per sub-step is its Pinocchio and Coal calls and a few small numpy
+    operations.
+
+    Args:
+        robot: The robot (any base, any number of 1-DoF joints).
+        checker: Its collision checker; the geometry model and distance requests are copied.
+    """
+
+    def __init__(self, robot: Any, checker: Any):
+        model = robot.model
+        self.model = model
+        self.nb, self.nbq, self.nv, self.dim = robot.nb, robot.nbq, robot.nv, robot.dim
+        self._crba_data = model.createData()
+        self._scratch_q = pin.neutral(model)  # base pose of the CRBA calls (M ignores it)
+        self._omega = np.zeros(model.nv)
+        self._gmodel = checker.geometry_model
+        self._fk_data = model.createData()
+        self._gdata = pin.GeometryData(self._gmodel)
+        for mine, theirs in zip(
+            self._gdata.distanceRequests, checker._gdata.distanceRequests, strict=True
+        ):
+            mine.gjk_tolerance = theirs.gjk_tolerance
+            mine.enable_signed_distance = theirs.enable_signed_distance
+        self._results = list(self._gdata.distanceResults)
+        self._joint_placements = [
+            self._fk_data.oMi[robot.joint_id(k)] for k in range(robot.n_joints)
+        ]
+        frame = model.frames[model.getFrameId(robot.ee_frame)]
+        self._ee_placement = self._fk_data.oMi[frame.parentJoint]
+        self._ee_local = frame.placement.translation.copy()
+        self.n_points = robot.n_joints + 1
+
+    def reaction(self, joints: np.ndarray) -> np.ndarray:
+        """G (nb, n) = -M_bb^-1 M_bm at joint positions ``joints`` (n,)."""
+        q = self._scratch_q
+        q[self.nbq :] = joints
+        m = pin.crba(self.model, self._crba_data, q)
+        nb = self.nb
+        _, _, x, info = _dgesv(m[:nb, :nb], m[:nb, nb:])
+        if info != 0:
+            raise PlanningInputError(f"singular base inertia at joints {joints.tolist()}")
+        return -x
+
+    def clearance_and_points(self, q: np.ndarray) -> tuple[float, np.ndarray]:
+        """Smallest arm-obstacle distance [m] and the link end points (n+1, dim) at ``q``."""
+        pin.computeDistances(self.model, self._fk_data, self._gmodel, self._gdata, q)
+        clearance = min([r.min_distance for r in self._results], default=math.inf)
+        dim = self.dim
+        pts = np.empty((self.n_points, dim))
+        for k, placement in enumerate(self._joint_placements):
+            pts[k] = placement.translation[:dim]
+        pts[-1] = self._ee_placement.act(self._ee_local)[:dim]
+        return float(clearance), pts
+
+    def substep(
+        self,
+        q: np.ndarray,
+        g: np.ndarray,
+        clear_a: float,
+        pts_a: np.ndarray,
+        joints_to: np.ndarray,
+        depth: int,
+    ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
+        """Propagate q -> ``joints_to`` at zero momentum and certify it; None if rejected.
+
+        The end must be clear; the motion in between is certified when every link point
+        moves less than the clearances at both ends (see the module docstring), else the
+        sub-step is halved up to ``depth`` times.
+
+        Args:
+            q: Start configuration (nq,).
+            g: G (nb, n) at the start joints.
+            clear_a: Clearance at the start [m].
+            pts_a: Link end points (n+1, dim) at the start [m].
+            joints_to: Joint positions (n,) at the end.
+            depth: Bisections left.
+
+        Returns:
+            (q, G, clearance, link end points) at the end.
+        """
+        nbq, model = self.nbq, self.model
+        theta_a = q[nbq:]
+        delta = joints_to - theta_a
+        scratch, data = self._scratch_q, self._crba_data
+        scratch[nbq:] = theta_a + 0.5 * delta
+        mass_mid = pin.crba(model, data, scratch)
+        scratch[nbq:] = joints_to
+        mass_end = pin.crba(model, data, scratch)
+        step, g_b = _rrt_kernel.rkmk_step(g, mass_mid, mass_end, delta, _rrt_kernel._BERNOULLI)
+        q_b = pin.integrate(model, q, step)
+        q_b[nbq:] = joints_to  # exact joint end point, no round-off drift along a path
+        clear_b, pts_b = self.clearance_and_points(q_b)
+        if clear_b <= 0.0:
+            return None
+        if _rrt_kernel.certified(pts_a, pts_b, clear_a + clear_b, _ARC_MARGIN):
+            return q_b, g_b, clear_b, pts_b
+        if depth <= 0:
+            return None
+        mid = 0.5 * (theta_a + joints_to)
+        first = self.substep(q, g, clear_a, pts_a, mid, depth - 1)
+        if first is None:
+            return None
+        return self.substep(*first, joints_to, depth - 1)
+
+
+def _grow_edge(
+    kernel: _EdgeKernel,
+    q_from: np.ndarray,
+    g_from: np.ndarray,
+    clear_from: float,
+    pts_from: np.ndarray,
+    joints_to: np.ndarray,
+    length: float,
+    resolution: float,
+    max_bisections: int,
+) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
+    """Propagate and certify the edge q_from -> joints_to in sub-steps; None if rejected.
+
+    Args:
+        kernel: The edge kernel of the scenario.
+        q_from: Start configuration (nq,).
+        g_from: Zero-momentum map G (nb, n) at the start.
+        clear_from: Clearance at the start [m].
+        pts_from: Link end points (n+1, dim) at the start [m], world frame.
+        joints_to: Joint positions (n,) at the end.
+        length: Joint-space length of the edge [rad].
+        resolution: Largest sub-step length [rad].
+        max_bisections: How often a sub-step may be halved.
+
+    Returns:
+        (q (nq,), G (nb, n), clearance [m], link end points (n+1, dim)) at the end.
+    """
+    n_sub = max(1, math.ceil(length / resolution))
+    theta_a = q_from[kernel.nbq :]
+    q, g, clear, pts = q_from, g_from, clear_from, pts_from
+    substep = kernel.substep
+    for k in range(1, n_sub + 1):
+        target = theta_a + (joints_to - theta_a) * (k / n_sub)
+        out = substep(q, g, clear, pts, target, max_bisections)
+        if out is None:
+            return None
+        q, g, clear, pts = out
+    return q, g, clear, pts
 
 
 class RRTPlanner(Planner):
@@ -229,6 +406,7 @@ class RRTPlanner(Planner):
             )
         self._tree: RRTTree | None = None
         self._ee_index: tuple[RRTTree, cKDTree] | None = None
+        self._edge_kernel: _EdgeKernel | None = None
 
     @property
     def tree(self) -> RRTTree | None:
@@ -279,58 +457,73 @@ class RRTPlanner(Planner):
         start = time.perf_counter()
         o = self.options
         sc = self.scenario
-        robot, checker = sc.robot, sc.checker
+        robot = sc.robot
+        kernel = self._kernel()
         rng = np.random.default_rng(o.seed)
         cap = int(o.vertices)
-        n, nq, dim = robot.n_joints, robot.nq, robot.dim
+        n, nq, dim, nbq = robot.n_joints, robot.nq, robot.dim, robot.nbq
         joints = np.empty((cap, n))
         qs = np.empty((cap, nq))
         parent = np.empty(cap, dtype=np.int64)
         ees = np.empty((cap, dim))
         cost = np.empty(cap)
-        reactions = np.empty((cap, robot.nb, n))
-        # Clearance and link end points of each vertex: where its edges start.
-        clears = np.empty(cap)
-        points = np.empty((cap, n + 1, dim))
+        # Per vertex, what its edges start from: G, clearance and link end points.
+        reactions: list[np.ndarray] = [None] * cap  # type: ignore[list-item]
+        clears = [0.0] * cap
+        points: list[np.ndarray] = [None] * cap  # type: ignore[list-item]
         q0 = np.array(sc.initial.q, dtype=float)
         joints[0], qs[0], parent[0], cost[0] = robot.joints_of(q0), q0, -1, 0.0
+        reactions[0] = kernel.reaction(joints[0])
+        clears[0], points[0] = kernel.clearance_and_points(q0)
         ees[0] = robot.ee_position(q0)
-        reactions[0] = robot.reaction(joints[0])
+        if clears[0] <= 0.0:
+            raise PlanningInputError("the initial state touches an enlarged obstacle")
         index = _NearestIndex(joints)
         count = 1
         index.add(count)
         lo, hi = robot.lower_limits, robot.upper_limits
         max_samples = int(o.max_samples) or 50 * cap
         samples = rejected = 0
-        clears[0], points[0] = checker.clearance_and_points(q0)
-        if clears[0] <= 0.0:
-            raise PlanningInputError("the initial state touches an enlarged obstacle")
+        step, resolution, depth = float(o.step), float(o.resolution), int(o.max_bisections)
+        block, j = np.empty((0, n)), 0
         while count < cap and samples < max_samples:
+            if j == len(block):
+                block, j = rng.uniform(lo, hi, size=(_SAMPLE_BLOCK, n)), 0
+                index.prefetch(block)
             samples += 1
-            x = rng.uniform(lo, hi)
-            i = index.nearest(x)
-            delta = x - joints[i]
-            length = float(math.sqrt(delta @ delta))
+            i = index.nearest_in_block(j)
+            x = block[j]
+            j += 1
+            theta_i = joints[i]
+            delta = x - theta_i
+            length = math.sqrt(delta @ delta)
             if length < 1e-12:
                 rejected += 1
                 continue
-            if length > o.step:
-                delta *= o.step / length
-                length = o.step
-            edge = self._extend(
-                qs[i], reactions[i], joints[i] + delta, length, (clears[i], points[i])
+            if length > step:
+                delta *= step / length
+                length = step
+            edge = _grow_edge(
+                kernel,
+                qs[i],
+                reactions[i],
+                clears[i],
+                points[i],
+                theta_i + delta,
+                length,
+                resolution,
+                depth,
             )
             if edge is None:
                 rejected += 1
                 continue
-            q_new, g_new, clear_new, pts_new = edge
-            joints[count] = q_new[robot.nbq :]
+            q_new, reactions[count], clears[count], pts_new = edge
+            points[count] = pts_new
+            joints[count] = q_new[nbq:]
             qs[count] = q_new
             parent[count] = i
             ees[count] = pts_new[-1]
             cost[count] = cost[i] + length
-            reactions[count] = g_new
-            clears[count], points[count] = clear_new, pts_new
             count += 1
             index.add(count)
             if progress is not None and count % 1000 == 0:
@@ -350,65 +543,10 @@ class RRTPlanner(Planner):
         self._tree = tree
         return tree
 
-    def _extend(
-        self,
-        q_from: np.ndarray,
-        g_from: np.ndarray,
-        joints_to: np.ndarray,
-        length: float,
-        start: tuple[float, np.ndarray],
-    ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
-        """Propagate and certify the edge q_from -> joints_to; None if it is rejected.
-
-        Args:
-            q_from: Start configuration (nq,).
-            g_from: Zero-momentum map G at the start (nb, n).
-            joints_to: Joint positions (n,) at the end.
-            length: Joint-space length of the edge [rad].
-            start: (clearance [m], link end points (n+1, dim)) at ``q_from``, as returned by
-                ``CollisionChecker.clearance_and_points``.
-
-        Returns:
-            (q, G, clearance, link end points) at the end of the edge.
-        """
-        o = self.options
-        n_sub = max(1, math.ceil(length / o.resolution))
-        theta_a = q_from[self.scenario.robot.nbq :]
-        q, g = q_from, g_from
-        clear_a, pts_a = start
-        for k in range(1, n_sub + 1):
-            target = theta_a + (joints_to - theta_a) * (k / n_sub)
-            out = self._certified_substep(q, g, clear_a, pts_a, target, o.max_bisections)
-            if out is None:
-                return None
-            q, g, clear_a, pts_a = out
-        return q, g, clear_a, pts_a
-
-    def _certified_substep(
-        self,
-        q: np.ndarray,
-        g: np.ndarray,
-        clear_a: float,
-        pts_a: np.ndarray,
-        joints_to: np.ndarray,
-        depth: int,
-    ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
-        robot, checker = self.scenario.robot, self.scenario.checker
-        q_b, g_b = robot.propagate(q, joints_to, g)
-        clear_b, pts_b = checker.clearance_and_points(q_b)
-        if clear_b <= 0.0:
-            return None
-        disp = pts_b - pts_a
-        moved = _ARC_MARGIN * float(math.sqrt(np.max(np.einsum("ij,ij->i", disp, disp))))
-        if moved < clear_a + clear_b:
-            return q_b, g_b, clear_b, pts_b
-        if depth <= 0:
-            return None
-        mid = 0.5 * (q[robot.nbq :] + joints_to)
-        first = self._certified_substep(q, g, clear_a, pts_a, mid, depth - 1)
-        if first is None:
-            return None
-        return self._certified_substep(*first, joints_to, depth - 1)
+    def _kernel(self) -> _EdgeKernel:
+        if self._edge_kernel is None:
+            self._edge_kernel = _EdgeKernel(self.scenario.robot, self.scenario.checker)
+        return self._edge_kernel
 
     # ------------------------------------------------------------------ queries
     def _plan(self, target: np.ndarray) -> PlanResult:
@@ -496,8 +634,9 @@ class RRTPlanner(Planner):
         robot = self.scenario.robot
         o = self.options
         q = tree.q[index]
-        g = robot.reaction(tree.joints[index])
-        start = self.scenario.checker.clearance_and_points(q)
+        kernel = self._kernel()
+        g = kernel.reaction(tree.joints[index])
+        clear, pts = kernel.clearance_and_points(q)
         states: list[np.ndarray] = []
         for _ in range(iterations):
             kin = robot.kinematics(q)
@@ -512,11 +651,12 @@ class RRTPlanner(Planner):
             joints_to = q[robot.nbq :] + step
             if not robot.within_limits(joints_to) or length < 1e-12:
                 return None
-            edge = self._extend(q, g, joints_to, length, start)
+            edge = _grow_edge(
+                kernel, q, g, clear, pts, joints_to, length, o.resolution, o.max_bisections
+            )
             if edge is None:
                 return None
             q, g, clear, pts = edge
-            start = (clear, pts)
             states.append(q)
         error = target - robot.ee_position(q)
         return states if float(np.linalg.norm(error)) < o.tolerance else None

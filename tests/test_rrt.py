@@ -683,3 +683,55 @@ def test_use_tree_rejects_tree_of_other_obstacles(tmp_path):
     with pytest.raises(PlanningInputError, match="obstacle set"):
         make_planner("rrt", moved, vertices=200).use_tree(loaded)
     make_planner("rrt", sc, seed=1).use_tree(loaded)  # growth options do not matter
+
+
+# ---------------------------------------------------------------------- the compiled kernel
+@pytest.mark.parametrize(("name", "vertices"), [("case1", 1500), ("spatial_demo", 400)])
+def test_tree_equals_the_reference_growth(name, vertices):
+    """The compiled edge kernel grows the tree of the reference growth (tests/rrt_reference.py).
+
+    Same seed: the same samples, parents, joint positions and costs bitwise, base poses and
+    end effectors within 1e-12 (measured: 4e-16 in case 1 over 3 000 vertices, 4e-15 on the
+    free-flyer demo over 800: the compiled right-Jacobian series and LU solve round
+    differently from Pinocchio's closed form and LAPACK).
+    """
+    from rrt_reference import grow_reference
+
+    sc = load_scenario(name)
+    planner = make_planner("rrt", sc, vertices=vertices, seed=5)
+    tree = planner.build()
+    ref = grow_reference(sc, planner.options)
+    assert (ref["samples"], ref["rejected"]) == (tree.samples, tree.rejected)
+    assert tree.rejected > 0  # some edges were rejected: the certificate was exercised
+    assert np.array_equal(ref["parent"], tree.parent)
+    assert np.array_equal(ref["joints"], tree.joints)
+    assert np.array_equal(ref["cost"], tree.cost)
+    assert np.max(np.abs(ref["q"] - tree.q)) < 1e-12
+    assert np.max(np.abs(ref["ee"] - tree.ee)) < 1e-12
+
+
+@pytest.mark.parametrize("base", [pin.JointModelPlanar, pin.JointModelFreeFlyer])
+def test_right_jacobian_series_matches_pinocchio(base):
+    """Jr(Ω) by its series equals pin.dIntegrate (ARG1); the Bernoulli series inverts it.
+
+    Pinocchio's closed form is checked where it is accurate (|Ω| >= 0.1: 1e-12); near
+    |Ω| ~ 1e-3 it loses up to ~1e-9 on SE(3) (measured 1.6e-9) to cancellation, so there the
+    two series are checked against each other (Jr Jr^-1 v = v within 1e-13).
+    """
+    from ovf_pin.planners import _rrt_kernel as kernel
+
+    model = pin.Model()
+    model.addJoint(0, base(), pin.SE3.Identity(), "base")
+    nb = model.nv
+    rng = np.random.default_rng(4)
+    for scale in (1e-6, 1e-3, 0.1, 0.9, 2.5):
+        for _ in range(10):
+            omega = rng.normal(size=nb) * scale
+            vel = rng.normal(size=nb)
+            q = pin.integrate(model, pin.neutral(model), rng.normal(size=nb))
+            jr = kernel.right_jacobian(omega)
+            x = kernel.dexpinv(omega, vel, kernel._BERNOULLI)
+            assert np.max(np.abs(jr @ x - vel)) < 1e-13
+            if scale >= 0.1:
+                ref = pin.dIntegrate(model, q, omega, pin.ArgumentPosition.ARG1)
+                assert np.max(np.abs(jr - ref)) < 1e-12

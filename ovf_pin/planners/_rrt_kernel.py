@@ -40,51 +40,45 @@ _BERNOULLI = _bernoulli_over_factorial(_MAX_TERMS)
 
 
 @numba.njit(cache=True)
-def _ad(omega: np.ndarray) -> np.ndarray:
-    """ad_Ω (nb, nb) of a base twist: se(2) for nb = 3, se(3) for nb = 6."""
-    nb = omega.shape[0]
-    out = np.zeros((nb, nb))
-    if nb == 3:
+def _minus_ad(omega: np.ndarray, out: np.ndarray) -> None:
+    """out (nb, nb) = -ad_Ω of a base twist: se(2) for nb = 3, se(3) for nb = 6."""
+    out[:] = 0.0
+    if omega.shape[0] == 3:
         vx, vy, w = omega[0], omega[1], omega[2]
-        out[0, 1] = -w
-        out[1, 0] = w
-        out[0, 2] = vy
-        out[1, 2] = -vx
-        return out
+        out[0, 1] = w
+        out[1, 0] = -w
+        out[0, 2] = -vy
+        out[1, 2] = vx
+        return
     for blk in range(2):
         o = 3 * blk
-        out[o + 0, o + 1] = -omega[5]
-        out[o + 0, o + 2] = omega[4]
-        out[o + 1, o + 0] = omega[5]
-        out[o + 1, o + 2] = -omega[3]
-        out[o + 2, o + 0] = -omega[4]
-        out[o + 2, o + 1] = omega[3]
-    out[0, 4] = -omega[2]
-    out[0, 5] = omega[1]
-    out[1, 3] = omega[2]
-    out[1, 5] = -omega[0]
-    out[2, 3] = -omega[1]
-    out[2, 4] = omega[0]
-    return out
+        out[o + 0, o + 1] = omega[5]
+        out[o + 0, o + 2] = -omega[4]
+        out[o + 1, o + 0] = -omega[5]
+        out[o + 1, o + 2] = omega[3]
+        out[o + 2, o + 0] = omega[4]
+        out[o + 2, o + 1] = -omega[3]
+    out[0, 4] = omega[2]
+    out[0, 5] = -omega[1]
+    out[1, 3] = -omega[2]
+    out[1, 5] = omega[0]
+    out[2, 3] = omega[1]
+    out[2, 4] = -omega[0]
 
 
 @numba.njit(cache=True)
-def _matvec(a: np.ndarray, x: np.ndarray) -> np.ndarray:
+def _matvec_into(a: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
     rows, cols = a.shape
-    out = np.zeros(rows)
     for i in range(rows):
         s = 0.0
         for j in range(cols):
             s += a[i, j] * x[j]
         out[i] = s
-    return out
 
 
 @numba.njit(cache=True)
-def _lu_solve(a_in: np.ndarray, b_in: np.ndarray) -> np.ndarray:
-    """x (r, c) with a x = b: Gaussian elimination with partial pivoting on copies."""
-    a = a_in.copy()
-    x = b_in.copy()
+def _lu_solve_into(a: np.ndarray, x: np.ndarray) -> None:
+    """Overwrite x (r, c) with a^-1 x and a (r, r) with its LU factors (partial pivoting)."""
     r = a.shape[0]
     c = x.shape[1]
     for k in range(r):
@@ -112,14 +106,14 @@ def _lu_solve(a_in: np.ndarray, b_in: np.ndarray) -> np.ndarray:
             for i in range(k + 1, r):
                 s -= a[k, i] * x[i, j]
             x[k, j] = s / a[k, k]
-    return x
 
 
 @numba.njit(cache=True)
 def right_jacobian(omega: np.ndarray) -> np.ndarray:
     """Jr(Ω) (nb, nb) = Σ_k (-ad_Ω)^k / (k+1)!: d(q ⊕ Ω)/dΩ of the base joint."""
     nb = omega.shape[0]
-    minus_ad = -_ad(omega)
+    minus_ad = np.empty((nb, nb))
+    _minus_ad(omega, minus_ad)
     out = np.eye(nb)
     term = np.eye(nb)
     for k in range(1, _MAX_TERMS):
@@ -131,27 +125,50 @@ def right_jacobian(omega: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def dexpinv(omega: np.ndarray, vel: np.ndarray, coeffs: np.ndarray) -> np.ndarray:
-    """Jr(Ω)^-1 vel (nb,): the Bernoulli series for small Ω, else a solve against Jr(Ω)."""
-    minus_ad = -_ad(omega)
-    size = 0.0
-    for i in range(minus_ad.shape[0]):
+def _dexpinv_into(
+    omega: np.ndarray,
+    vel: np.ndarray,
+    coeffs: np.ndarray,
+    minus_ad: np.ndarray,
+    term: np.ndarray,
+    tmp: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """out = Jr(Ω)^-1 vel: the Bernoulli series for small Ω, else a solve against Jr(Ω)."""
+    nb = omega.shape[0]
+    _minus_ad(omega, minus_ad)
+    size = 0.0  # infinity norm of ad_Ω
+    for i in range(nb):
         row = 0.0
-        for j in range(minus_ad.shape[1]):
+        for j in range(nb):
             row += abs(minus_ad[i, j])
         size = max(size, row)
-    scale = 0.0
-    for i in range(vel.shape[0]):
-        scale = max(scale, abs(vel[i]))
-    if size > 1.0 or scale == 0.0:
-        return _lu_solve(right_jacobian(omega), vel.reshape(-1, 1))[:, 0]
-    out = vel.copy()
-    term = vel.copy()
+    if size > 1.0:
+        jr = right_jacobian(omega)
+        x = vel.copy().reshape(-1, 1)
+        _lu_solve_into(jr, x)
+        out[:] = x[:, 0]
+        return
+    out[:] = vel
+    term[:] = vel
+    bound = 1.0
     for k in range(1, coeffs.shape[0]):
-        term = _matvec(minus_ad, term)
-        out += coeffs[k] * term
-        if size**k < 1e-18:  # |(-ad)^k v| <= size^k |v|; B_k / k! < 1 for k >= 1
+        _matvec_into(minus_ad, term, tmp)
+        term[:] = tmp
+        if coeffs[k] != 0.0:
+            for i in range(nb):
+                out[i] += coeffs[k] * term[i]
+        bound *= size
+        if bound < 1e-18:  # |(-ad)^k v| <= size^k |v| and |B_k / k!| < 1 for k >= 1
             break
+
+
+@numba.njit(cache=True)
+def dexpinv(omega: np.ndarray, vel: np.ndarray, coeffs: np.ndarray) -> np.ndarray:
+    """Jr(Ω)^-1 vel (nb,) [base twist]: the RKMK correction of a base-frame velocity."""
+    nb = omega.shape[0]
+    out = np.empty(nb)
+    _dexpinv_into(omega, vel, coeffs, np.empty((nb, nb)), np.empty(nb), np.empty(nb), out)
     return out
 
 
@@ -167,8 +184,8 @@ def rkmk_step(
 
     Args:
         g_a: G (nb, n) at the start joints.
-        mass_mid: Mass matrix (nv, nv) at the middle joints θ_a + Δθ / 2.
-        mass_end: Mass matrix (nv, nv) at the end joints.
+        mass_mid: Mass matrix (nv, nv) at the middle joints θ_a + Δθ / 2 (overwritten).
+        mass_end: Mass matrix (nv, nv) at the end joints (overwritten).
         delta: Δθ (n,) [rad].
         coeffs: :data:`_BERNOULLI`.
 
@@ -178,13 +195,30 @@ def rkmk_step(
     """
     nb = g_a.shape[0]
     n = delta.shape[0]
-    g_m = -_lu_solve(mass_mid[:nb, :nb], mass_mid[:nb, nb:])
-    g_b = -_lu_solve(mass_end[:nb, :nb], mass_end[:nb, nb:])
-    k1 = _matvec(g_a, delta)
-    xi_m = _matvec(g_m, delta)
-    k2 = dexpinv(0.5 * k1, xi_m, coeffs)
-    k3 = dexpinv(0.5 * k2, xi_m, coeffs)
-    k4 = dexpinv(k3, _matvec(g_b, delta), coeffs)
+    g_m = -mass_mid[:nb, nb:]
+    _lu_solve_into(mass_mid[:nb, :nb], g_m)
+    g_b = -mass_end[:nb, nb:]
+    _lu_solve_into(mass_end[:nb, :nb], g_b)
+    k1 = np.empty(nb)
+    xi_m = np.empty(nb)
+    xi_b = np.empty(nb)
+    _matvec_into(g_a, delta, k1)
+    _matvec_into(g_m, delta, xi_m)
+    _matvec_into(g_b, delta, xi_b)
+    minus_ad = np.empty((nb, nb))
+    term = np.empty(nb)
+    tmp = np.empty(nb)
+    omega = np.empty(nb)
+    k2 = np.empty(nb)
+    k3 = np.empty(nb)
+    k4 = np.empty(nb)
+    for i in range(nb):
+        omega[i] = 0.5 * k1[i]
+    _dexpinv_into(omega, xi_m, coeffs, minus_ad, term, tmp, k2)
+    for i in range(nb):
+        omega[i] = 0.5 * k2[i]
+    _dexpinv_into(omega, xi_m, coeffs, minus_ad, term, tmp, k3)
+    _dexpinv_into(k3, xi_b, coeffs, minus_ad, term, tmp, k4)
     step = np.empty(nb + n)
     for i in range(nb):
         step[i] = (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0

@@ -16,13 +16,14 @@ from __future__ import annotations
 import itertools
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from oracles import momentum_independent
+from oracles import links_clear, momentum_independent
 
 from ovf_pin import Box, FreeFloatingRobot, Scenario
 from ovf_pin.errors import PlanningInputError, TrajectoryError
@@ -587,6 +588,9 @@ def test_one_tree_answers_several_targets(case1):
         ({"t_f": 0.0}, "t_f"),
         ({"seed": 1.5}, "seed"),
         ({"nosuch": 3}, "unknown option"),
+        ({"goal_bias": 1.5}, "goal_bias"),
+        ({"goal_bias": -0.1}, "goal_bias"),
+        ({"goal_step": 0.0}, "goal_step"),
     ],
 )
 def test_bad_options_raise(case1, overrides, match):
@@ -735,3 +739,86 @@ def test_right_jacobian_series_matches_pinocchio(base):
             if scale >= 0.1:
                 ref = pin.dIntegrate(model, q, omega, pin.ArgumentPosition.ARG1)
                 assert np.max(np.abs(jr - ref)) < 1e-12
+
+
+# ---------------------------------------------------------------------- goal-biased RRT
+SIX_DOF_URDF = Path(__file__).parent / "data" / "spatial_6dof.urdf"
+
+
+def assert_path_clear_at_zero_momentum(scenario: Scenario, traj) -> None:
+    """Every state: links clear of the enlarged boxes, joints in limits, zero momentum.
+
+    Slab test for the links, per-body momentum sum for the velocity.
+    """
+    robot = scenario.robot
+    boxes = enlarged_boxes(scenario)
+    for q, v in zip(traj.q, traj.v, strict=True):
+        assert links_clear(robot, boxes, q)
+        assert robot.within_limits(robot.joints_of(q))
+        lin, ang = momentum_independent(robot, q, v)
+        assert np.max(np.abs(np.concatenate([lin, ang]))) < 1e-10
+
+
+def test_goal_biased_rrt_reaches_the_spatial_target_with_few_vertices():
+    """Goal bias reaches spatial_demo's default target in far fewer vertices than plain RRT.
+
+    The paper's RRT has no vertex within 2 mm of it among 2000 (measured: goal-biased 11
+    vertices vs. none; with 20 000 vertices the nearest is still 33 mm away).
+
+    Both with connect_radius = 0 (pure lookup). The goal-biased path ends within the
+    tolerance and is clear and at zero momentum at every state.
+    """
+    sc = load_scenario("spatial_demo")
+    target = sc.default_target
+    goal = make_planner("rrt", sc, vertices=2000, goal_bias=0.1, connect_radius=0.0)
+    r = goal.plan(target)
+    assert r.status is Status.SUCCESS
+    assert len(goal.tree) < 100
+    assert np.linalg.norm(r.final_ee - target) <= goal.options.tolerance
+    assert_path_clear_at_zero_momentum(sc, r.trajectory)
+    plain = make_planner("rrt", sc, vertices=2000, connect_radius=0.0)
+    assert plain.plan(target).status is Status.NO_VERTEX
+    assert np.min(np.linalg.norm(plain.tree.ee - target, axis=1)) > 0.01
+
+
+def test_goal_biased_tree_is_grown_per_target(tmp_path):
+    """A goal-biased tree belongs to its target: regrown for another, reused for the same.
+
+    Its fingerprint differs from the plain tree's, and a plain planner refuses it.
+    """
+    sc = load_scenario("spatial_demo")
+    target = sc.default_target
+    p = make_planner("rrt", sc, vertices=2000, goal_bias=0.1)
+    p.plan(target)
+    first = p.tree
+    assert first.fingerprint != p.fingerprint()
+    assert first.fingerprint == p.fingerprint(target)
+    p.plan(target)
+    assert p.tree is first
+    other = target + np.array([0.0, -0.1, 0.05])
+    assert p.plan(other).status is Status.SUCCESS
+    assert p.tree is not first
+    loaded = RRTTree.load(first.save(tmp_path / "goal.npz"))
+    with pytest.raises(PlanningInputError):
+        make_planner("rrt", sc).use_tree(loaded)
+
+
+def test_goal_biased_rrt_on_a_six_joint_free_flyer():
+    """Goal-biased RRT on a 6-joint arm on a free-flying base (nq = 13 != nv = 12).
+
+    tests/data/spatial_6dof.urdf: a target 0.18 m away is reached in a few dozen vertices
+    with a clear, zero-momentum path (measured: 14 vertices); the base moves.
+    """
+    sc0 = load_scenario("spatial_demo")
+    robot = FreeFloatingRobot(SIX_DOF_URDF, base="free_flyer", ee_frame="tool")
+    assert (robot.nq, robot.nv, robot.n_joints) == (13, 12, 6)
+    initial = robot.state([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], [0.0, 0.4, -1.2, 0.0, 0.3, 0.0])
+    sc = Scenario(robot=robot, initial=initial, obstacles=sc0.obstacles, safe_zone=0.04)
+    target = robot.ee_position(initial.q) + np.array([-0.1, -0.15, 0.0])
+    p = make_planner("rrt", sc, vertices=2000, goal_bias=0.1, connect_radius=0.0)
+    r = p.plan(target)
+    assert r.status is Status.SUCCESS
+    assert len(p.tree) < 200
+    assert np.linalg.norm(r.final_ee - target) <= p.options.tolerance
+    assert_path_clear_at_zero_momentum(sc, r.trajectory)
+    assert np.linalg.norm(r.trajectory.q[-1, :3] - initial.q[:3]) > 1e-4

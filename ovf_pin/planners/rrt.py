@@ -50,6 +50,8 @@ __all__ = ["RRTOptions", "RRTPlanner", "RRTTree"]
 _ARC_MARGIN = 1.05
 #: Samples drawn from the generator at once (the same stream as one draw per sample).
 _SAMPLE_BLOCK = 256
+#: Largest number of resolved-rate steps of one goal-biased extension.
+_GOAL_STEPS = 10
 _ARG1 = pin.ArgumentPosition.ARG1
 
 
@@ -73,6 +75,16 @@ class RRTOptions(PlannerOptions):
         seed: Seed of the ``numpy.random.Generator`` that samples the joint space.
         max_samples: Give up growing after this many samples (0: 50 x vertices).
         t_f: Time of motion the returned path is retimed to for output [s].
+        goal_bias: Probability per iteration of a goal-biased extension instead of a random
+            one (beyond the paper, for 6-7-DoF arms; 0: the paper's RRT). The vertex whose
+            end effector is nearest the target is extended toward it by certified
+            resolved-rate steps θ += J_D^# e (up to 10 per extension, each one edge with
+            the same certificate and zero-momentum propagation). The tree then depends on
+            the target: it is grown per query, stops at the first vertex within
+            ``tolerance`` of the target (``vertices`` is the cap) and carries the target in
+            its fingerprint.
+        goal_step: Task-space length of one resolved-rate step, |e| <= goal_step [m]; the
+            joint step is also kept within ``step``.
     """
 
     vertices: int = 100_000
@@ -84,6 +96,8 @@ class RRTOptions(PlannerOptions):
     seed: int = 0
     max_samples: int = 0
     t_f: float = 20.0
+    goal_bias: float = 0.0
+    goal_step: float = 0.02
 
     def validate(self) -> None:
         """At least one vertex besides the root; positive lengths; tolerance >= 0."""
@@ -91,7 +105,11 @@ class RRTOptions(PlannerOptions):
             raise PlanningInputError(
                 f"option vertices must be at least 2 (the root and one more), got {self.vertices}"
             )
-        self._positive("step", "resolution", "t_f")
+        self._positive("step", "resolution", "t_f", "goal_step")
+        if not 0.0 <= self.goal_bias <= 1.0:
+            raise PlanningInputError(
+                f"option goal_bias is a probability in [0, 1], got {self.goal_bias!r}"
+            )
         self._nonnegative("tolerance", "connect_radius", "max_bisections", "max_samples")
 
 
@@ -384,6 +402,75 @@ def _grow_edge(
     return q, g, clear, pts
 
 
+class _Growth:
+    """The arrays of a growing tree, and what each vertex's edges start from.
+
+    Args:
+        kernel: The scenario's edge kernel.
+        robot: The robot.
+        q0: Root configuration (nq,).
+        capacity: Largest number of vertices.
+
+    Raises:
+        PlanningInputError: If the root touches an enlarged obstacle.
+    """
+
+    def __init__(self, kernel: _EdgeKernel, robot: Any, q0: np.ndarray, capacity: int):
+        self.kernel = kernel
+        self.capacity = capacity
+        n, nbq = robot.n_joints, robot.nbq
+        self._nbq = nbq
+        self.joints = np.empty((capacity, n))
+        self.q = np.empty((capacity, robot.nq))
+        self.parent = np.empty(capacity, dtype=np.int64)
+        self.ee = np.empty((capacity, robot.dim))
+        self.cost = np.empty(capacity)
+        self.blocked = np.zeros(capacity, dtype=bool)  # goal extension from it failed
+        # G (nb, n), clearance [m] and link end points (n+1, dim) of each vertex.
+        self._reactions: list[Any] = [None] * capacity
+        self._clears = [0.0] * capacity
+        self._points: list[Any] = [None] * capacity
+        self.joints[0], self.q[0], self.parent[0], self.cost[0] = q0[nbq:], q0, -1, 0.0
+        self._reactions[0] = kernel.reaction(self.joints[0])
+        self._clears[0], self._points[0] = kernel.clearance_and_points(q0)
+        self.ee[0] = robot.ee_position(q0)
+        if self._clears[0] <= 0.0:
+            raise PlanningInputError("the initial state touches an enlarged obstacle")
+        self.count = 1
+
+    def start_of(self, i: int) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+        """(q, G, clearance, link end points) of vertex i: where its edges start."""
+        return self.q[i], self._reactions[i], self._clears[i], self._points[i]
+
+    def add(
+        self, edge: tuple[np.ndarray, np.ndarray, float, np.ndarray], i: int, length: float
+    ) -> int:
+        """Append the end of a certified edge from vertex i; returns the new vertex count."""
+        k = self.count
+        q_new, self._reactions[k], self._clears[k], pts = edge
+        self._points[k] = pts
+        self.joints[k] = q_new[self._nbq :]
+        self.q[k] = q_new
+        self.parent[k] = i
+        self.ee[k] = pts[-1]
+        self.cost[k] = self.cost[i] + length
+        self.count = k + 1
+        return self.count
+
+    def reached(self, goal: np.ndarray, tolerance: float) -> bool:
+        """Whether the newest vertex's end effector lies within ``tolerance`` [m] of goal."""
+        diff = self.ee[self.count - 1] - goal
+        return math.sqrt(diff @ diff) <= tolerance
+
+    def nearest_open(self, goal: np.ndarray) -> int:
+        """The vertex whose end effector is nearest goal, not blocked; -1 if all are."""
+        diff = self.ee[: self.count] - goal
+        d2 = np.einsum("ij,ij->i", diff, diff)
+        d2[self.blocked[: self.count]] = np.inf
+        i = int(np.argmin(d2))
+        return i if np.isfinite(d2[i]) else -1
+
+
 class RRTPlanner(Planner):
     """One-directional RRT over the joint space with the free-floating base propagated.
 
@@ -429,11 +516,13 @@ class RRTPlanner(Planner):
             )
         self._tree = tree
 
-    def fingerprint(self) -> str:
+    def fingerprint(self, goal: np.ndarray | None = None) -> str:
         """Hash of the problem a tree is valid for: robot, initial state, enlarged obstacles.
 
         Growth options (size, step, seed) change which tree grows, not whether it is a valid
-        collision-free tree of this problem, so they are not part of it.
+        collision-free tree of this problem, so they are not part of it. A goal-biased tree
+        (``goal`` given) was grown for one target: its target, ``goal_bias`` and
+        ``goal_step`` are part of its fingerprint.
         """
         sc = self.scenario
         parts = [
@@ -447,54 +536,61 @@ class RRTPlanner(Planner):
                 ]
             ),
         ]
+        if goal is not None:
+            o = self.options
+            parts.append(f"goal {np.asarray(goal).tolist()!r} {o.goal_bias!r} {o.goal_step!r}")
         return hashlib.sha256("\n".join(parts).encode("utf-8")).hexdigest()
 
     # ------------------------------------------------------------------ growth
-    def build(self, progress: Callable[[int], None] | None = None) -> RRTTree:
-        """Grow the tree (once); ``progress(n_vertices)`` is called every 1000 vertices."""
-        if self._tree is not None:
+    def build(self, progress: Callable[[int], None] | None = None, target: Any = None) -> RRTTree:
+        """Grow the tree (once); ``progress(n_vertices)`` is called every 1000 vertices.
+
+        Args:
+            progress: Called with the vertex count every 1000 vertices.
+            target: P_T (dim,) [m] for a goal-biased tree (``goal_bias > 0``): the tree is
+                grown toward it and stops at the first vertex within ``tolerance`` of it.
+                Ignored (the paper's target-free tree) when ``goal_bias == 0``.
+        """
+        o = self.options
+        goal = None if o.goal_bias <= 0.0 or target is None else np.asarray(target, float)
+        if self._tree is not None and (
+            goal is None or self._tree.fingerprint == self.fingerprint(goal)
+        ):
             return self._tree
         start = time.perf_counter()
-        o = self.options
         sc = self.scenario
         robot = sc.robot
         kernel = self._kernel()
         rng = np.random.default_rng(o.seed)
         cap = int(o.vertices)
-        n, nq, dim, nbq = robot.n_joints, robot.nq, robot.dim, robot.nbq
-        joints = np.empty((cap, n))
-        qs = np.empty((cap, nq))
-        parent = np.empty(cap, dtype=np.int64)
-        ees = np.empty((cap, dim))
-        cost = np.empty(cap)
-        # Per vertex, what its edges start from: G, clearance and link end points.
-        reactions: list[np.ndarray] = [None] * cap  # type: ignore[list-item]
-        clears = [0.0] * cap
-        points: list[np.ndarray] = [None] * cap  # type: ignore[list-item]
-        q0 = np.array(sc.initial.q, dtype=float)
-        joints[0], qs[0], parent[0], cost[0] = robot.joints_of(q0), q0, -1, 0.0
-        reactions[0] = kernel.reaction(joints[0])
-        clears[0], points[0] = kernel.clearance_and_points(q0)
-        ees[0] = robot.ee_position(q0)
-        if clears[0] <= 0.0:
-            raise PlanningInputError("the initial state touches an enlarged obstacle")
-        index = _NearestIndex(joints)
-        count = 1
-        index.add(count)
+        n = robot.n_joints
+        grown = _Growth(kernel, robot, np.array(sc.initial.q, dtype=float), cap)
+        index = _NearestIndex(grown.joints)
+        index.add(grown.count)
         lo, hi = robot.lower_limits, robot.upper_limits
         max_samples = int(o.max_samples) or 50 * cap
         samples = rejected = 0
         step, resolution, depth = float(o.step), float(o.resolution), int(o.max_bisections)
+        # The coin of the goal bias has its own stream: the joint-space samples stay those
+        # of the plain tree.
+        coin = np.random.default_rng([int(o.seed), 1]) if goal is not None else None
         block, j = np.empty((0, n)), 0
-        while count < cap and samples < max_samples:
+        while grown.count < cap and samples < max_samples:
+            samples += 1
+            if coin is not None and coin.random() < o.goal_bias:
+                added = self._toward_goal(grown, index, goal)
+                if added < 0:
+                    rejected += 1
+                elif grown.reached(goal, o.tolerance):
+                    break
+                continue
             if j == len(block):
                 block, j = rng.uniform(lo, hi, size=(_SAMPLE_BLOCK, n)), 0
                 index.prefetch(block)
-            samples += 1
             i = index.nearest_in_block(j)
             x = block[j]
             j += 1
-            theta_i = joints[i]
+            theta_i = grown.joints[i]
             delta = x - theta_i
             length = math.sqrt(delta @ delta)
             if length < 1e-12:
@@ -504,44 +600,86 @@ class RRTPlanner(Planner):
                 delta *= step / length
                 length = step
             edge = _grow_edge(
-                kernel,
-                qs[i],
-                reactions[i],
-                clears[i],
-                points[i],
-                theta_i + delta,
-                length,
-                resolution,
-                depth,
+                kernel, *grown.start_of(i), theta_i + delta, length, resolution, depth
             )
             if edge is None:
                 rejected += 1
                 continue
-            q_new, reactions[count], clears[count], pts_new = edge
-            points[count] = pts_new
-            joints[count] = q_new[nbq:]
-            qs[count] = q_new
-            parent[count] = i
-            ees[count] = pts_new[-1]
-            cost[count] = cost[i] + length
-            count += 1
+            count = grown.add(edge, i, length)
             index.add(count)
             if progress is not None and count % 1000 == 0:
                 progress(count)
+            if goal is not None and grown.reached(goal, o.tolerance):
+                break
+        count = grown.count
         tree = RRTTree(
-            joints[:count].copy(),
-            qs[:count].copy(),
-            parent[:count].copy(),
-            ees[:count].copy(),
-            cost[:count].copy(),
+            grown.joints[:count].copy(),
+            grown.q[:count].copy(),
+            grown.parent[:count].copy(),
+            grown.ee[:count].copy(),
+            grown.cost[:count].copy(),
             samples,
             rejected,
             time.perf_counter() - start,
             int(o.seed),
-            self.fingerprint(),
+            self.fingerprint(goal),
         )
         self._tree = tree
         return tree
+
+    def _toward_goal(self, grown: _Growth, index: _NearestIndex, goal: np.ndarray) -> int:
+        """Goal-biased extension: resolved-rate steps from the vertex nearest P_T in task space.
+
+        From the vertex whose end effector is nearest the target (among those whose goal
+        extension has not failed before), up to :data:`_GOAL_STEPS` steps
+        θ += J_D^# e, e = P_T - P_ee shortened to ``goal_step``, the joint step shortened to
+        ``step`` and clipped to the limits; each step is propagated at zero momentum and
+        certified like any edge, and becomes a vertex.
+
+        Returns:
+            The number of vertices added; -1 if the first step was rejected.
+        """
+        o = self.options
+        robot = self.scenario.robot
+        i = grown.nearest_open(goal)
+        if i < 0:
+            return -1
+        lo, hi = robot.lower_limits, robot.upper_limits
+        added = 0
+        for _ in range(_GOAL_STEPS):
+            if grown.count >= grown.capacity:
+                break
+            kin = robot.kinematics(grown.q[i])
+            error = goal - kin.points[-1]
+            distance = float(np.linalg.norm(error))
+            if distance <= o.tolerance:
+                break
+            if distance > o.goal_step:
+                error *= o.goal_step / distance
+            dtheta = np.linalg.pinv(kin.generalized_jacobian(None)) @ error
+            length = float(np.linalg.norm(dtheta))
+            if length > o.step:
+                dtheta *= o.step / length
+            theta_to = np.clip(grown.joints[i] + dtheta, lo, hi)
+            delta = theta_to - grown.joints[i]
+            length = math.sqrt(delta @ delta)
+            edge = None
+            if length >= 1e-12:
+                edge = _grow_edge(
+                    grown.kernel,
+                    *grown.start_of(i),
+                    theta_to,
+                    length,
+                    o.resolution,
+                    o.max_bisections,
+                )
+            if edge is None:
+                grown.blocked[i] = True
+                break
+            i = grown.add(edge, i, length) - 1
+            index.add(grown.count)
+            added += 1
+        return added if added or grown.count >= grown.capacity else -1
 
     def _kernel(self) -> _EdgeKernel:
         if self._edge_kernel is None:
@@ -550,7 +688,7 @@ class RRTPlanner(Planner):
 
     # ------------------------------------------------------------------ queries
     def _plan(self, target: np.ndarray) -> PlanResult:
-        tree = self.build()
+        tree = self.build(target=target)
         o = self.options
         nearest, err = tree.nearest_ee(target)
         extras: dict[str, Any] = {

@@ -19,7 +19,15 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["certified", "dexpinv", "right_jacobian", "rkmk_step"]
+__all__ = [
+    "certified",
+    "chain_of",
+    "dexpinv",
+    "link_points",
+    "nearest_row",
+    "right_jacobian",
+    "rkmk_step",
+]
 
 _MAX_TERMS = 60
 
@@ -254,3 +262,125 @@ def nearest_row(points: np.ndarray, lo: int, hi: int, x: np.ndarray, best_d2: fl
             best_d2 = s
             best = i
     return best
+
+
+def chain_of(model, joint_ids: list[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The serial arm as arrays for :func:`link_points`.
+
+    Args:
+        model: The Pinocchio model (base joint 1, then 1-DoF joints ``joint_ids``).
+        joint_ids: Pinocchio indices of the arm joints, in chain order.
+
+    Returns:
+        (rotations (n, 3, 3) and translations (n, 3) of each arm joint's placement in its
+        parent; axes (n, 3): unit axis of each joint in its own frame; kinds (n,): 0
+        revolute, 1 prismatic).
+
+    Raises:
+        ValueError: For a joint that is neither revolute nor prismatic.
+    """
+    n = len(joint_ids)
+    rotations = np.empty((n, 3, 3))
+    translations = np.empty((n, 3))
+    axes = np.zeros((n, 3))
+    kinds = np.zeros(n, dtype=np.int64)
+    for k, j in enumerate(joint_ids):
+        m = model.jointPlacements[j]
+        rotations[k] = m.rotation
+        translations[k] = m.translation
+        joint = model.joints[j]
+        name = joint.shortname()
+        kind = name.removeprefix("JointModel")
+        if kind in ("RX", "RY", "RZ", "PX", "PY", "PZ"):
+            axes[k, "XYZ".index(kind[1])] = 1.0
+            kinds[k] = 0 if kind[0] == "R" else 1
+        elif kind in ("RevoluteUnaligned", "PrismaticUnaligned"):
+            axes[k] = np.asarray(joint.axis, dtype=float)
+            kinds[k] = 0 if kind[0] == "R" else 1
+        else:
+            raise ValueError(f"joint {model.names[j]!r} is a {name}: not revolute or prismatic")
+    return rotations, translations, axes, kinds
+
+
+@numba.njit(cache=True)
+def link_points(
+    q: np.ndarray,
+    nbq: int,
+    rotations: np.ndarray,
+    translations: np.ndarray,
+    axes: np.ndarray,
+    kinds: np.ndarray,
+    ee_local: np.ndarray,
+    dim: int,
+) -> np.ndarray:
+    """World positions (n+1, dim) of the arm joints P_1..P_n and the end effector [m].
+
+    Forward kinematics of the serial chain from the base pose in q: planar (x, y, cos ψ,
+    sin ψ) for nbq = 4, free flyer (x, y, z, quaternion x, y, z, w) for nbq = 7; then per
+    joint the placement from its parent and its motion about (revolute, Rodrigues) or along
+    (prismatic) its axis. ``ee_local`` is the end-effector point in the last joint's frame.
+    """
+    rot = np.zeros((3, 3))
+    pos = np.zeros(3)
+    if nbq == 4:
+        c, s = q[2], q[3]
+        rot[0, 0], rot[0, 1], rot[1, 0], rot[1, 1], rot[2, 2] = c, -s, s, c, 1.0
+        pos[0], pos[1] = q[0], q[1]
+    else:
+        x, y, z, w = q[3], q[4], q[5], q[6]
+        rot[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+        rot[0, 1] = 2.0 * (x * y - z * w)
+        rot[0, 2] = 2.0 * (x * z + y * w)
+        rot[1, 0] = 2.0 * (x * y + z * w)
+        rot[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+        rot[1, 2] = 2.0 * (y * z - x * w)
+        rot[2, 0] = 2.0 * (x * z - y * w)
+        rot[2, 1] = 2.0 * (y * z + x * w)
+        rot[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+        pos[0], pos[1], pos[2] = q[0], q[1], q[2]
+    n = rotations.shape[0]
+    out = np.empty((n + 1, dim))
+    motion = np.empty((3, 3))
+    tmp = np.empty((3, 3))
+    for k in range(n):
+        # Joint frame = parent frame * placement.
+        tr = translations[k]
+        pl = rotations[k]
+        for i in range(3):
+            pos[i] += rot[i, 0] * tr[0] + rot[i, 1] * tr[1] + rot[i, 2] * tr[2]
+        for i in range(3):
+            for j in range(3):
+                tmp[i, j] = rot[i, 0] * pl[0, j] + rot[i, 1] * pl[1, j] + rot[i, 2] * pl[2, j]
+        rot[:, :] = tmp
+        for i in range(dim):
+            out[k, i] = pos[i]
+        theta = q[nbq + k]
+        a = axes[k]
+        if kinds[k] == 0:
+            c, s = np.cos(theta), np.sin(theta)
+            t = 1.0 - c
+            motion[0, 0] = c + a[0] * a[0] * t
+            motion[0, 1] = a[0] * a[1] * t - a[2] * s
+            motion[0, 2] = a[0] * a[2] * t + a[1] * s
+            motion[1, 0] = a[1] * a[0] * t + a[2] * s
+            motion[1, 1] = c + a[1] * a[1] * t
+            motion[1, 2] = a[1] * a[2] * t - a[0] * s
+            motion[2, 0] = a[2] * a[0] * t - a[1] * s
+            motion[2, 1] = a[2] * a[1] * t + a[0] * s
+            motion[2, 2] = c + a[2] * a[2] * t
+            for i in range(3):
+                for j in range(3):
+                    tmp[i, j] = (
+                        rot[i, 0] * motion[0, j]
+                        + rot[i, 1] * motion[1, j]
+                        + rot[i, 2] * motion[2, j]
+                    )
+            rot[:, :] = tmp
+        else:
+            for i in range(3):
+                pos[i] += theta * (rot[i, 0] * a[0] + rot[i, 1] * a[1] + rot[i, 2] * a[2])
+    for i in range(dim):
+        out[n, i] = (
+            pos[i] + rot[i, 0] * ee_local[0] + rot[i, 1] * ee_local[1] + rot[i, 2] * ee_local[2]
+        )
+    return out

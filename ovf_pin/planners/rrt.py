@@ -288,6 +288,13 @@ class _EdgeKernel:
         self._ee_placement = self._fk_data.oMi[frame.parentJoint]
         self._ee_local = frame.placement.translation.copy()
         self.n_points = robot.n_joints + 1
+        joint_ids = [robot.joint_id(k) for k in range(robot.n_joints)]
+        # Link end points by the compiled forward kinematics of the chain when the end
+        # effector hangs on the last joint (it does for every FreeFloatingRobot); else read
+        # them from Pinocchio's placements after the distance pass.
+        self._chain = None
+        if frame.parentJoint == joint_ids[-1]:
+            self._chain = _rrt_kernel.chain_of(model, joint_ids)
 
     def reaction(self, joints: np.ndarray) -> np.ndarray:
         """G (nb, n) = -M_bb^-1 M_bm at joint positions ``joints`` (n,)."""
@@ -305,6 +312,9 @@ class _EdgeKernel:
         pin.computeDistances(self.model, self._fk_data, self._gmodel, self._gdata, q)
         clearance = min([r.min_distance for r in self._results], default=math.inf)
         dim = self.dim
+        if self._chain is not None:
+            pts = _rrt_kernel.link_points(q, self.nbq, *self._chain, self._ee_local, dim)
+            return float(clearance), pts
         pts = np.empty((self.n_points, dim))
         for k, placement in enumerate(self._joint_placements):
             pts[k] = placement.translation[:dim]

@@ -21,6 +21,17 @@ paper's lookup). Beyond the paper, vertices within ``connect_radius`` are then j
 target by a few resolved-rate steps θ += J_D^# (P_T - P_ee), each propagated and certified like
 a tree edge, so that a successful RRT plan ends within ε of the target like OVF's. The answer
 is the joint path from the root, with that final connection.
+
+Goal bias (beyond the paper, option ``goal_bias``): with that probability per iteration the
+vertex whose end effector is nearest the target is extended toward it by certified
+resolved-rate steps instead of toward a random sample; the tree then belongs to one target
+and is grown per query (see :class:`RRTOptions`).
+
+Speed: the sub-step algebra (G at the middle and end, the RKMK4 stages with the base's
+right Jacobian, the certificate, the link end points and the nearest-neighbour buffer) runs
+compiled (:mod:`ovf_pin.planners._rrt_kernel`, numba) around the Pinocchio CRBA, integrate and
+Coal distance calls; the tree is the one of the plain NumPy formulation kept in
+``tests/rrt_reference.py`` (same parents and joints, base poses within 1e-15).
 """
 
 from __future__ import annotations
@@ -290,11 +301,15 @@ class _EdgeKernel:
         self.n_points = robot.n_joints + 1
         joint_ids = [robot.joint_id(k) for k in range(robot.n_joints)]
         # Link end points by the compiled forward kinematics of the chain when the end
-        # effector hangs on the last joint (it does for every FreeFloatingRobot); else read
-        # them from Pinocchio's placements after the distance pass.
+        # effector hangs on the last joint and the base is planar (nq 4) or a free flyer
+        # (nq 7), as for every FreeFloatingRobot; else read them from Pinocchio's
+        # placements after the distance pass.
         self._chain = None
-        if frame.parentJoint == joint_ids[-1]:
-            self._chain = _rrt_kernel.chain_of(model, joint_ids)
+        if frame.parentJoint == joint_ids[-1] and robot.nbq in (4, 7):
+            try:
+                self._chain = _rrt_kernel.chain_of(model, joint_ids)
+            except ValueError:  # a joint type the compiled kinematics does not know
+                self._chain = None
 
     def reaction(self, joints: np.ndarray) -> np.ndarray:
         """G (nb, n) = -M_bb^-1 M_bm at joint positions ``joints`` (n,)."""
@@ -355,7 +370,13 @@ class _EdgeKernel:
         mass_mid = pin.crba(model, data, scratch)
         scratch[nbq:] = joints_to
         mass_end = pin.crba(model, data, scratch)
-        step, g_b = _rrt_kernel.rkmk_step(g, mass_mid, mass_end, delta, _rrt_kernel._BERNOULLI)
+        try:
+            step, g_b = _rrt_kernel.rkmk_step(g, mass_mid, mass_end, delta, _rrt_kernel._BERNOULLI)
+        except ZeroDivisionError:
+            raise PlanningInputError(
+                f"singular base inertia or RKMK Jacobian between joints {theta_a.tolist()} and "
+                f"{joints_to.tolist()}; check the URDF's satellite <inertial>"
+            ) from None
         q_b = pin.integrate(model, q, step)
         q_b[nbq:] = joints_to  # exact joint end point, no round-off drift along a path
         clear_b, pts_b = self.clearance_and_points(q_b)

@@ -260,19 +260,21 @@ class _NearestIndex:
 
 
 class _EdgeKernel:
-    """Zero-momentum propagation and certification of straight joint-space edges, inlined.
+    """Zero-momentum propagation and certification of straight joint-space edges.
 
     The arithmetic of :meth:`~ovf_pin.model.FreeFloatingRobot.propagate` (one RKMK4 step per
-    sub-step, G = -M_bb^-1 M_bm by CRBA and LAPACK dgesv) and of
+    sub-step, G = -M_bb^-1 M_bm from CRBA) and of
     :meth:`~ovf_pin.geometry.CollisionChecker.clearance_and_points` (one
-    ``pin.computeDistances`` pass), operation for operation, with its own Pinocchio data and
-    the Coal distance results and joint placements fetched once as wrappers (Pinocchio's
-    containers hand out references, so the wrappers see every later pass) instead of per
-    call. What is left per sub-step is its Pinocchio and Coal calls and a few small numpy
-    operations.
+    ``pin.computeDistances`` pass and the link end points), with its own Pinocchio and Coal
+    data: per sub-step two ``pin.crba``, one ``pin.integrate`` and one
+    ``pin.computeDistances``; the small dense algebra between them (the solves, the RKMK
+    stages with the base's right Jacobian, the certificate, the forward kinematics of the link
+    end points) is compiled in :mod:`ovf_pin.planners._rrt_kernel`. The Coal distance results
+    are fetched once as wrappers (Pinocchio's containers hand out references, so they see
+    every later pass).
 
     Args:
-        robot: The robot (any base, any number of 1-DoF joints).
+        robot: The robot (planar or free-flyer base, any number of 1-DoF joints).
         checker: Its collision checker; the geometry model and distance requests are copied.
     """
 
@@ -282,7 +284,6 @@ class _EdgeKernel:
         self.nb, self.nbq, self.nv, self.dim = robot.nb, robot.nbq, robot.nv, robot.dim
         self._crba_data = model.createData()
         self._scratch_q = pin.neutral(model)  # base pose of the CRBA calls (M ignores it)
-        self._omega = np.zeros(model.nv)
         self._gmodel = checker.geometry_model
         self._fk_data = model.createData()
         self._gdata = pin.GeometryData(self._gmodel)

@@ -21,6 +21,17 @@ paper's lookup). Beyond the paper, vertices within ``connect_radius`` are then j
 target by a few resolved-rate steps θ += J_D^# (P_T - P_ee), each propagated and certified like
 a tree edge, so that a successful RRT plan ends within ε of the target like OVF's. The answer
 is the joint path from the root, with that final connection.
+
+Goal bias (beyond the paper, option ``goal_bias``): with that probability per iteration the
+vertex whose end effector is nearest the target is extended toward it by certified
+resolved-rate steps instead of toward a random sample; the tree then belongs to one target
+and is grown per query (see :class:`RRTOptions`).
+
+Speed: the sub-step algebra (G at the middle and end, the RKMK4 stages with the base's
+right Jacobian, the certificate, the link end points and the nearest-neighbour buffer) runs
+compiled (:mod:`ovf_pin.planners._rrt_kernel`, numba) around the Pinocchio CRBA, integrate and
+Coal distance calls; the tree is the one of the plain NumPy formulation kept in
+``tests/rrt_reference.py`` (same parents and joints, base poses within 1e-15).
 """
 
 from __future__ import annotations
@@ -35,9 +46,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
+from scipy.linalg.lapack import dgesv as _dgesv
 from scipy.spatial import cKDTree
 
 from ovf_pin.errors import PlanningInputError, TrajectoryError
+from ovf_pin.model import CollisionMode
+from ovf_pin.planners import _rrt_kernel
 from ovf_pin.planners.base import Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.trajectory import Trajectory
 
@@ -45,6 +60,11 @@ __all__ = ["RRTOptions", "RRTPlanner", "RRTTree"]
 
 #: Margin on the chord displacement for the arc travelled by a point in a short sub-step.
 _ARC_MARGIN = 1.05
+#: Samples drawn from the generator at once (the same stream as one draw per sample).
+_SAMPLE_BLOCK = 256
+#: Largest number of resolved-rate steps of one goal-biased extension.
+_GOAL_STEPS = 10
+_ARG1 = pin.ArgumentPosition.ARG1
 
 
 @dataclass(frozen=True)
@@ -67,6 +87,16 @@ class RRTOptions(PlannerOptions):
         seed: Seed of the ``numpy.random.Generator`` that samples the joint space.
         max_samples: Give up growing after this many samples (0: 50 x vertices).
         t_f: Time of motion the returned path is retimed to for output [s].
+        goal_bias: Probability per iteration of a goal-biased extension instead of a random
+            one (beyond the paper, for 6-7-DoF arms; 0: the paper's RRT). The vertex whose
+            end effector is nearest the target is extended toward it by certified
+            resolved-rate steps θ += J_D^# e (up to 10 per extension, each one edge with
+            the same certificate and zero-momentum propagation). The tree then depends on
+            the target: it is grown per query, stops at the first vertex within
+            ``tolerance`` of the target (``vertices`` is the cap) and carries the target in
+            its fingerprint.
+        goal_step: Task-space length of one resolved-rate step, |e| <= goal_step [m]; the
+            joint step is also kept within ``step``.
     """
 
     vertices: int = 100_000
@@ -78,6 +108,8 @@ class RRTOptions(PlannerOptions):
     seed: int = 0
     max_samples: int = 0
     t_f: float = 20.0
+    goal_bias: float = 0.0
+    goal_step: float = 0.02
 
     def validate(self) -> None:
         """At least one vertex besides the root; positive lengths; tolerance >= 0."""
@@ -85,7 +117,11 @@ class RRTOptions(PlannerOptions):
             raise PlanningInputError(
                 f"option vertices must be at least 2 (the root and one more), got {self.vertices}"
             )
-        self._positive("step", "resolution", "t_f")
+        self._positive("step", "resolution", "t_f", "goal_step")
+        if not 0.0 <= self.goal_bias <= 1.0:
+            raise PlanningInputError(
+                f"option goal_bias is a probability in [0, 1], got {self.goal_bias!r}"
+            )
         self._nonnegative("tolerance", "connect_radius", "max_bisections", "max_samples", "seed")
 
 
@@ -177,7 +213,12 @@ class RRTTree:
 
 
 class _NearestIndex:
-    """Nearest neighbour in the joint space: a KD-tree rebuilt now and then plus a buffer."""
+    """Nearest neighbour in the joint space: a KD-tree rebuilt now and then plus a buffer.
+
+    Vertices [0, indexed) are in the KD-tree, [indexed, count) in a buffer searched by brute
+    force. Samples are queried against the KD-tree in blocks (:meth:`prefetch`): one
+    ``cKDTree.query`` for many samples instead of one call per sample, the answer unchanged.
+    """
 
     def __init__(self, points: np.ndarray, rebuild_every: int = 1000):
         self._points = points  # (capacity, n), rows [0, count) valid
@@ -185,6 +226,10 @@ class _NearestIndex:
         self._indexed = 0
         self._kd: cKDTree | None = None
         self._rebuild_every = rebuild_every
+        self._block: np.ndarray | None = None  # samples (B, n) prefetched against the KD-tree
+        self._block_d2: list[float] = []
+        self._block_i: list[int] = []
+        self._block_kd: cKDTree | None = None
 
     def add(self, count: int) -> None:
         self._count = count
@@ -192,19 +237,287 @@ class _NearestIndex:
             self._kd = cKDTree(self._points[:count])
             self._indexed = count
 
-    def nearest(self, x: np.ndarray) -> int:
+    def prefetch(self, block: np.ndarray) -> None:
+        """Remember the samples (B, n) that :meth:`nearest_in_block` will be asked about."""
+        self._block = block
+        self._block_kd = None
+
+    def nearest_in_block(self, j: int) -> int:
+        """Nearest vertex to row ``j`` of the prefetched block (same answer as a single query)."""
         best_i, best_d = -1, math.inf
         if self._kd is not None:
-            d, i = self._kd.query(x)
-            best_i, best_d = int(i), float(d) ** 2
+            if self._block_kd is not self._kd:  # KD-tree rebuilt: query the rest of the block
+                d, i = self._kd.query(self._block[j:])
+                self._block_d2 = [0.0] * j + [float(x) ** 2 for x in d]
+                self._block_i = [0] * j + i.tolist()
+                self._block_kd = self._kd
+            best_i, best_d = self._block_i[j], self._block_d2[j]
         lo, hi = self._indexed, self._count
         if hi > lo:
-            diff = self._points[lo:hi] - x
-            d2 = np.einsum("ij,ij->i", diff, diff)
-            j = int(np.argmin(d2))
-            if d2[j] < best_d:
-                best_i = lo + j
+            k = _rrt_kernel.nearest_row(self._points, lo, hi, self._block[j], best_d)
+            if k >= 0:
+                best_i = k
         return best_i
+
+
+class _EdgeKernel:
+    """Zero-momentum propagation and certification of straight joint-space edges.
+
+    The arithmetic of :meth:`~ovf_pin.model.FreeFloatingRobot.propagate` (one RKMK4 step per
+    sub-step, G = -M_bb^-1 M_bm from CRBA) and of
+    :meth:`~ovf_pin.geometry.CollisionChecker.clearance_and_points` (one
+    ``pin.computeDistances`` pass and the link end points), with its own Pinocchio and Coal
+    data: per sub-step two ``pin.crba``, one ``pin.integrate`` and one
+    ``pin.computeDistances``; the small dense algebra between them (the solves, the RKMK
+    stages with the base's right Jacobian, the certificate, the forward kinematics of the link
+    end points) is compiled in :mod:`ovf_pin.planners._rrt_kernel`. The Coal distance results
+    are fetched once as wrappers (Pinocchio's containers hand out references, so they see
+    every later pass).
+
+    Args:
+        robot: The robot (planar or free-flyer base, any number of 1-DoF joints).
+        checker: Its collision checker; the geometry model and distance requests are copied.
+    """
+
+    def __init__(self, robot: Any, checker: Any):
+        model = robot.model
+        self.model = model
+        self.nb, self.nbq, self.nv, self.dim = robot.nb, robot.nbq, robot.nv, robot.dim
+        self._crba_data = model.createData()
+        self._scratch_q = pin.neutral(model)  # base pose of the CRBA calls (M ignores it)
+        self._gmodel = checker.geometry_model
+        self._fk_data = model.createData()
+        self._gdata = pin.GeometryData(self._gmodel)
+        for mine, theirs in zip(
+            self._gdata.distanceRequests, checker._gdata.distanceRequests, strict=True
+        ):
+            mine.gjk_tolerance = theirs.gjk_tolerance
+            mine.enable_signed_distance = theirs.enable_signed_distance
+        self._results = list(self._gdata.distanceResults)
+        # Real geometry (capsules, meshes), or a satellite body that moves with the base: the
+        # checker's witnesses and per-pair motion bounds certify every point of every body.
+        # The paper's segments keep the compiled link-point certificate (the same float).
+        self._checker = checker
+        self._generic = checker.mode is not CollisionMode.SEGMENTS or robot.satellite is not None
+        self._joint_placements = [
+            self._fk_data.oMi[robot.joint_id(k)] for k in range(robot.n_joints)
+        ]
+        frame = model.frames[model.getFrameId(robot.ee_frame)]
+        self._ee_placement = self._fk_data.oMi[frame.parentJoint]
+        self._ee_local = frame.placement.translation.copy()
+        self.n_points = robot.n_joints + 1
+        joint_ids = [robot.joint_id(k) for k in range(robot.n_joints)]
+        # Link end points by the compiled forward kinematics of the chain when the end
+        # effector hangs on the last joint and the base is planar (nq 4) or a free flyer
+        # (nq 7), as for every FreeFloatingRobot; else read them from Pinocchio's
+        # placements after the distance pass.
+        self._chain = None
+        if frame.parentJoint == joint_ids[-1] and robot.nbq in (4, 7):
+            try:
+                self._chain = _rrt_kernel.chain_of(model, joint_ids)
+            except ValueError:  # a joint type the compiled kinematics does not know
+                self._chain = None
+
+    def reaction(self, joints: np.ndarray) -> np.ndarray:
+        """G (nb, n) = -M_bb^-1 M_bm at joint positions ``joints`` (n,)."""
+        q = self._scratch_q
+        q[self.nbq :] = joints
+        m = pin.crba(self.model, self._crba_data, q)
+        nb = self.nb
+        _, _, x, info = _dgesv(m[:nb, :nb], m[:nb, nb:])
+        if info != 0:
+            raise PlanningInputError(f"singular base inertia at joints {joints.tolist()}")
+        return -x
+
+    def clearance_and_points(self, q: np.ndarray) -> tuple[float, np.ndarray]:
+        """Smallest arm-obstacle distance [m] and the link end points (n+1, dim) at ``q``.
+
+        With real geometry: the smallest distance over every checked pair and the checker's
+        witnesses (:meth:`~ovf_pin.geometry.CollisionChecker.clearance_and_witness`; the last
+        row is the end effector).
+        """
+        if self._generic:
+            return self._checker.clearance_and_witness(q)
+        pin.computeDistances(self.model, self._fk_data, self._gmodel, self._gdata, q)
+        clearance = min([r.min_distance for r in self._results], default=math.inf)
+        dim = self.dim
+        if self._chain is not None:
+            pts = _rrt_kernel.link_points(q, self.nbq, *self._chain, self._ee_local, dim)
+            return float(clearance), pts
+        pts = np.empty((self.n_points, dim))
+        for k, placement in enumerate(self._joint_placements):
+            pts[k] = placement.translation[:dim]
+        pts[-1] = self._ee_placement.act(self._ee_local)[:dim]
+        return float(clearance), pts
+
+    def substep(
+        self,
+        q: np.ndarray,
+        g: np.ndarray,
+        clear_a: float,
+        pts_a: np.ndarray,
+        joints_to: np.ndarray,
+        depth: int,
+    ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
+        """Propagate q -> ``joints_to`` at zero momentum and certify it; None if rejected.
+
+        The end must be clear; the motion in between is certified when every link point
+        moves less than the clearances at both ends (see the module docstring), else the
+        sub-step is halved up to ``depth`` times.
+
+        Args:
+            q: Start configuration (nq,).
+            g: G (nb, n) at the start joints.
+            clear_a: Clearance at the start [m].
+            pts_a: Link end points (n+1, dim) at the start [m].
+            joints_to: Joint positions (n,) at the end.
+            depth: Bisections left.
+
+        Returns:
+            (q, G, clearance, link end points) at the end.
+        """
+        nbq, model = self.nbq, self.model
+        theta_a = q[nbq:]
+        delta = joints_to - theta_a
+        scratch, data = self._scratch_q, self._crba_data
+        scratch[nbq:] = theta_a + 0.5 * delta
+        mass_mid = pin.crba(model, data, scratch)
+        scratch[nbq:] = joints_to
+        mass_end = pin.crba(model, data, scratch)
+        try:
+            step, g_b = _rrt_kernel.rkmk_step(g, mass_mid, mass_end, delta, _rrt_kernel._BERNOULLI)
+        except ZeroDivisionError:
+            raise PlanningInputError(
+                f"singular base inertia or RKMK Jacobian between joints {theta_a.tolist()} and "
+                f"{joints_to.tolist()}; check the URDF's satellite <inertial>"
+            ) from None
+        q_b = pin.integrate(model, q, step)
+        q_b[nbq:] = joints_to  # exact joint end point, no round-off drift along a path
+        clear_b, pts_b = self.clearance_and_points(q_b)
+        if clear_b <= 0.0:
+            return None
+        if self._generic:
+            ok = self._checker.certifies(clear_a, pts_a, clear_b, pts_b, _ARC_MARGIN)
+        else:
+            ok = _rrt_kernel.certified(pts_a, pts_b, clear_a + clear_b, _ARC_MARGIN)
+        if ok:
+            return q_b, g_b, clear_b, pts_b
+        if depth <= 0:
+            return None
+        mid = 0.5 * (theta_a + joints_to)
+        first = self.substep(q, g, clear_a, pts_a, mid, depth - 1)
+        if first is None:
+            return None
+        return self.substep(*first, joints_to, depth - 1)
+
+
+def _grow_edge(
+    kernel: _EdgeKernel,
+    q_from: np.ndarray,
+    g_from: np.ndarray,
+    clear_from: float,
+    pts_from: np.ndarray,
+    joints_to: np.ndarray,
+    length: float,
+    resolution: float,
+    max_bisections: int,
+) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
+    """Propagate and certify the edge q_from -> joints_to in sub-steps; None if rejected.
+
+    Args:
+        kernel: The edge kernel of the scenario.
+        q_from: Start configuration (nq,).
+        g_from: Zero-momentum map G (nb, n) at the start.
+        clear_from: Clearance at the start [m].
+        pts_from: Link end points (n+1, dim) at the start [m], world frame.
+        joints_to: Joint positions (n,) at the end.
+        length: Joint-space length of the edge [rad].
+        resolution: Largest sub-step length [rad].
+        max_bisections: How often a sub-step may be halved.
+
+    Returns:
+        (q (nq,), G (nb, n), clearance [m], link end points (n+1, dim)) at the end.
+    """
+    n_sub = max(1, math.ceil(length / resolution))
+    theta_a = q_from[kernel.nbq :]
+    q, g, clear, pts = q_from, g_from, clear_from, pts_from
+    substep = kernel.substep
+    for k in range(1, n_sub + 1):
+        target = theta_a + (joints_to - theta_a) * (k / n_sub)
+        out = substep(q, g, clear, pts, target, max_bisections)
+        if out is None:
+            return None
+        q, g, clear, pts = out
+    return q, g, clear, pts
+
+
+class _Growth:
+    """The arrays of a growing tree, and what each vertex's edges start from.
+
+    Args:
+        kernel: The scenario's edge kernel.
+        robot: The robot.
+        q0: Root configuration (nq,).
+        capacity: Largest number of vertices.
+
+    Raises:
+        PlanningInputError: If the root touches an enlarged obstacle.
+    """
+
+    def __init__(self, kernel: _EdgeKernel, robot: Any, q0: np.ndarray, capacity: int):
+        self.kernel = kernel
+        self.capacity = capacity
+        n, nbq = robot.n_joints, robot.nbq
+        self._nbq = nbq
+        self.joints = np.empty((capacity, n))
+        self.q = np.empty((capacity, robot.nq))
+        self.parent = np.empty(capacity, dtype=np.int64)
+        self.ee = np.empty((capacity, robot.dim))
+        self.cost = np.empty(capacity)
+        self.blocked = np.zeros(capacity, dtype=bool)  # goal extension from it failed
+        # G (nb, n), clearance [m] and link end points (n+1, dim) of each vertex.
+        self._reactions: list[Any] = [None] * capacity
+        self._clears = [0.0] * capacity
+        self._points: list[Any] = [None] * capacity
+        self.joints[0], self.q[0], self.parent[0], self.cost[0] = q0[nbq:], q0, -1, 0.0
+        self._reactions[0] = kernel.reaction(self.joints[0])
+        self._clears[0], self._points[0] = kernel.clearance_and_points(q0)
+        self.ee[0] = robot.ee_position(q0)
+        if self._clears[0] <= 0.0:
+            raise PlanningInputError("the initial state touches an enlarged obstacle")
+        self.count = 1
+
+    def start_of(self, i: int) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+        """(q, G, clearance, link end points) of vertex i: where its edges start."""
+        return self.q[i], self._reactions[i], self._clears[i], self._points[i]
+
+    def add(
+        self, edge: tuple[np.ndarray, np.ndarray, float, np.ndarray], i: int, length: float
+    ) -> int:
+        """Append the end of a certified edge from vertex i; returns the new vertex count."""
+        k = self.count
+        q_new, self._reactions[k], self._clears[k], pts = edge
+        self._points[k] = pts
+        self.joints[k] = q_new[self._nbq :]
+        self.q[k] = q_new
+        self.parent[k] = i
+        self.ee[k] = pts[-1]
+        self.cost[k] = self.cost[i] + length
+        self.count = k + 1
+        return self.count
+
+    def reached(self, goal: np.ndarray, tolerance: float) -> bool:
+        """Whether the newest vertex's end effector lies within ``tolerance`` [m] of goal."""
+        diff = self.ee[self.count - 1] - goal
+        return math.sqrt(diff @ diff) <= tolerance
+
+    def nearest_open(self, goal: np.ndarray) -> int:
+        """The vertex whose end effector is nearest goal, not blocked; -1 if all are."""
+        diff = self.ee[: self.count] - goal
+        d2 = np.einsum("ij,ij->i", diff, diff)
+        d2[self.blocked[: self.count]] = np.inf
+        i = int(np.argmin(d2))
+        return i if np.isfinite(d2[i]) else -1
 
 
 class RRTPlanner(Planner):
@@ -221,14 +534,23 @@ class RRTPlanner(Planner):
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
         super().__init__(scenario, options, **overrides)
         robot = self.scenario.robot
-        limits = np.concatenate([robot.lower_limits, robot.upper_limits])
-        if not np.all(np.isfinite(limits)):
+        lo, hi = robot.lower_limits, robot.upper_limits
+        half = ~(np.isfinite(lo) & np.isfinite(hi)) & ~(np.isneginf(lo) & np.isposinf(hi))
+        if np.any(half):
+            names = [robot.joint_names[k] for k in np.flatnonzero(half)]
             raise PlanningInputError(
-                "RRT samples the joint space within the joint limits; every joint of "
-                f"{robot.urdf_path.name} needs finite limits"
+                f"RRT samples the joint space within the joint limits; joint(s) {names} of "
+                f"{robot.urdf_path.name} have one infinite limit: give both or neither"
             )
+        # Unbounded (continuous) joints are sampled within ±π of their initial angle: every
+        # orientation of such a joint is covered once.
+        theta0 = robot.joints_of(self.scenario.initial.q)
+        free = np.isneginf(lo) & np.isposinf(hi)
+        self._sample_lo = np.where(free, theta0 - math.pi, lo)
+        self._sample_hi = np.where(free, theta0 + math.pi, hi)
         self._tree: RRTTree | None = None
         self._ee_index: tuple[RRTTree, cKDTree] | None = None
+        self._edge_kernel: _EdgeKernel | None = None
 
     @property
     def tree(self) -> RRTTree | None:
@@ -251,16 +573,19 @@ class RRTPlanner(Planner):
             )
         self._tree = tree
 
-    def fingerprint(self) -> str:
+    def fingerprint(self, goal: np.ndarray | None = None) -> str:
         """Hash of the problem a tree is valid for: robot, initial state, enlarged obstacles.
 
         Growth options (size, step, seed) change which tree grows, not whether it is a valid
-        collision-free tree of this problem, so they are not part of it.
+        collision-free tree of this problem, so they are not part of it. A goal-biased tree
+        (``goal`` given) was grown for one target: its target, ``goal_bias`` and
+        ``goal_step`` are part of its fingerprint.
         """
         sc = self.scenario
+        robot = sc.robot
         parts = [
-            sc.robot.urdf_path.read_text(encoding="utf-8"),
-            sc.robot.base_type.value,
+            robot.urdf_path.read_text(encoding="utf-8") if robot.urdf_path.is_file() else "",
+            robot.base_type.value,
             repr(np.asarray(sc.initial.q).tolist()),
             repr(
                 [
@@ -269,150 +594,161 @@ class RRTPlanner(Planner):
                 ]
             ),
         ]
+        if robot.satellite is not None:  # mounted: the satellite and the mount matter too
+            parts.append(repr(sorted(robot.description.items())))
+        if goal is not None:
+            o = self.options
+            parts.append(f"goal {np.asarray(goal).tolist()!r} {o.goal_bias!r} {o.goal_step!r}")
         return hashlib.sha256("\n".join(parts).encode("utf-8")).hexdigest()
 
     # ------------------------------------------------------------------ growth
-    def build(self, progress: Callable[[int], None] | None = None) -> RRTTree:
-        """Grow the tree (once); ``progress(n_vertices)`` is called every 1000 vertices."""
-        if self._tree is not None:
+    def build(self, progress: Callable[[int], None] | None = None, target: Any = None) -> RRTTree:
+        """Grow the tree (once); ``progress(n_vertices)`` is called every 1000 vertices.
+
+        Args:
+            progress: Called with the vertex count every 1000 vertices.
+            target: P_T (dim,) [m] for a goal-biased tree (``goal_bias > 0``): the tree is
+                grown toward it and stops at the first vertex within ``tolerance`` of it.
+                Ignored (the paper's target-free tree) when ``goal_bias == 0``.
+        """
+        o = self.options
+        goal = None if o.goal_bias <= 0.0 or target is None else np.asarray(target, float)
+        if self._tree is not None and (
+            goal is None or self._tree.fingerprint == self.fingerprint(goal)
+        ):
             return self._tree
         start = time.perf_counter()
-        o = self.options
         sc = self.scenario
-        robot, checker = sc.robot, sc.checker
+        robot = sc.robot
+        kernel = self._kernel()
         rng = np.random.default_rng(o.seed)
         cap = int(o.vertices)
-        n, nq, dim = robot.n_joints, robot.nq, robot.dim
-        joints = np.empty((cap, n))
-        qs = np.empty((cap, nq))
-        parent = np.empty(cap, dtype=np.int64)
-        ees = np.empty((cap, dim))
-        cost = np.empty(cap)
-        reactions = np.empty((cap, robot.nb, n))
-        # Clearance and link end points of each vertex: where its edges start.
-        clears = np.empty(cap)
-        points = np.empty((cap, n + 1, dim))
-        q0 = np.array(sc.initial.q, dtype=float)
-        joints[0], qs[0], parent[0], cost[0] = robot.joints_of(q0), q0, -1, 0.0
-        ees[0] = robot.ee_position(q0)
-        reactions[0] = robot.reaction(joints[0])
-        index = _NearestIndex(joints)
-        count = 1
-        index.add(count)
-        lo, hi = robot.lower_limits, robot.upper_limits
+        n = robot.n_joints
+        grown = _Growth(kernel, robot, np.array(sc.initial.q, dtype=float), cap)
+        index = _NearestIndex(grown.joints)
+        index.add(grown.count)
+        lo, hi = self._sample_lo, self._sample_hi
         max_samples = int(o.max_samples) or 50 * cap
         samples = rejected = 0
-        clears[0], points[0] = checker.clearance_and_points(q0)
-        if clears[0] <= 0.0:
-            raise PlanningInputError("the initial state touches an enlarged obstacle")
-        while count < cap and samples < max_samples:
+        step, resolution, depth = float(o.step), float(o.resolution), int(o.max_bisections)
+        # The coin of the goal bias has its own stream: the joint-space samples stay those
+        # of the plain tree.
+        coin = np.random.default_rng([int(o.seed), 1]) if goal is not None else None
+        block, j = np.empty((0, n)), 0
+        while grown.count < cap and samples < max_samples:
             samples += 1
-            x = rng.uniform(lo, hi)
-            i = index.nearest(x)
-            delta = x - joints[i]
-            length = float(math.sqrt(delta @ delta))
+            if coin is not None and coin.random() < o.goal_bias:
+                added = self._toward_goal(grown, index, goal)
+                if added < 0:
+                    rejected += 1
+                elif grown.reached(goal, o.tolerance):
+                    break
+                continue
+            if j == len(block):
+                block, j = rng.uniform(lo, hi, size=(_SAMPLE_BLOCK, n)), 0
+                index.prefetch(block)
+            i = index.nearest_in_block(j)
+            x = block[j]
+            j += 1
+            theta_i = grown.joints[i]
+            delta = x - theta_i
+            length = math.sqrt(delta @ delta)
             if length < 1e-12:
                 rejected += 1
                 continue
-            if length > o.step:
-                delta *= o.step / length
-                length = o.step
-            edge = self._extend(
-                qs[i], reactions[i], joints[i] + delta, length, (clears[i], points[i])
+            if length > step:
+                delta *= step / length
+                length = step
+            edge = _grow_edge(
+                kernel, *grown.start_of(i), theta_i + delta, length, resolution, depth
             )
             if edge is None:
                 rejected += 1
                 continue
-            q_new, g_new, clear_new, pts_new = edge
-            joints[count] = q_new[robot.nbq :]
-            qs[count] = q_new
-            parent[count] = i
-            ees[count] = pts_new[-1]
-            cost[count] = cost[i] + length
-            reactions[count] = g_new
-            clears[count], points[count] = clear_new, pts_new
-            count += 1
+            count = grown.add(edge, i, length)
             index.add(count)
             if progress is not None and count % 1000 == 0:
                 progress(count)
+            if goal is not None and grown.reached(goal, o.tolerance):
+                break
+        count = grown.count
         tree = RRTTree(
-            joints[:count].copy(),
-            qs[:count].copy(),
-            parent[:count].copy(),
-            ees[:count].copy(),
-            cost[:count].copy(),
+            grown.joints[:count].copy(),
+            grown.q[:count].copy(),
+            grown.parent[:count].copy(),
+            grown.ee[:count].copy(),
+            grown.cost[:count].copy(),
             samples,
             rejected,
             time.perf_counter() - start,
             int(o.seed),
-            self.fingerprint(),
+            self.fingerprint(goal),
         )
         self._tree = tree
         return tree
 
-    def _extend(
-        self,
-        q_from: np.ndarray,
-        g_from: np.ndarray,
-        joints_to: np.ndarray,
-        length: float,
-        start: tuple[float, np.ndarray],
-    ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
-        """Propagate and certify the edge q_from -> joints_to; None if it is rejected.
+    def _toward_goal(self, grown: _Growth, index: _NearestIndex, goal: np.ndarray) -> int:
+        """Goal-biased extension: resolved-rate steps from the vertex nearest P_T in task space.
 
-        Args:
-            q_from: Start configuration (nq,).
-            g_from: Zero-momentum map G at the start (nb, n).
-            joints_to: Joint positions (n,) at the end.
-            length: Joint-space length of the edge [rad].
-            start: (clearance [m], link end points (n+1, dim)) at ``q_from``, as returned by
-                ``CollisionChecker.clearance_and_points``.
+        From the vertex whose end effector is nearest the target (among those whose goal
+        extension has not failed before), up to :data:`_GOAL_STEPS` steps
+        θ += J_D^# e, e = P_T - P_ee shortened to ``goal_step``, the joint step shortened to
+        ``step`` and clipped to the limits; each step is propagated at zero momentum and
+        certified like any edge, and becomes a vertex.
 
         Returns:
-            (q, G, clearance, link end points) at the end of the edge.
+            The number of vertices added; -1 if the first step was rejected.
         """
         o = self.options
-        n_sub = max(1, math.ceil(length / o.resolution))
-        theta_a = q_from[self.scenario.robot.nbq :]
-        q, g = q_from, g_from
-        clear_a, pts_a = start
-        for k in range(1, n_sub + 1):
-            target = theta_a + (joints_to - theta_a) * (k / n_sub)
-            out = self._certified_substep(q, g, clear_a, pts_a, target, o.max_bisections)
-            if out is None:
-                return None
-            q, g, clear_a, pts_a = out
-        return q, g, clear_a, pts_a
+        robot = self.scenario.robot
+        i = grown.nearest_open(goal)
+        if i < 0:
+            return -1
+        lo, hi = robot.lower_limits, robot.upper_limits
+        added = 0
+        for _ in range(_GOAL_STEPS):
+            if grown.count >= grown.capacity:
+                break
+            kin = robot.kinematics(grown.q[i])
+            error = goal - kin.points[-1]
+            distance = float(np.linalg.norm(error))
+            if distance <= o.tolerance:
+                break
+            if distance > o.goal_step:
+                error *= o.goal_step / distance
+            dtheta = np.linalg.pinv(kin.generalized_jacobian(None)) @ error
+            length = float(np.linalg.norm(dtheta))
+            if length > o.step:
+                dtheta *= o.step / length
+            theta_to = np.clip(grown.joints[i] + dtheta, lo, hi)
+            delta = theta_to - grown.joints[i]
+            length = math.sqrt(delta @ delta)
+            edge = None
+            if length >= 1e-12:
+                edge = _grow_edge(
+                    grown.kernel,
+                    *grown.start_of(i),
+                    theta_to,
+                    length,
+                    o.resolution,
+                    o.max_bisections,
+                )
+            if edge is None:
+                grown.blocked[i] = True
+                break
+            i = grown.add(edge, i, length) - 1
+            index.add(grown.count)
+            added += 1
+        return added if added or grown.count >= grown.capacity else -1
 
-    def _certified_substep(
-        self,
-        q: np.ndarray,
-        g: np.ndarray,
-        clear_a: float,
-        pts_a: np.ndarray,
-        joints_to: np.ndarray,
-        depth: int,
-    ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
-        robot, checker = self.scenario.robot, self.scenario.checker
-        q_b, g_b = robot.propagate(q, joints_to, g)
-        clear_b, pts_b = checker.clearance_and_points(q_b)
-        if clear_b <= 0.0:
-            return None
-        disp = pts_b - pts_a
-        moved = _ARC_MARGIN * float(math.sqrt(np.max(np.einsum("ij,ij->i", disp, disp))))
-        if moved < clear_a + clear_b:
-            return q_b, g_b, clear_b, pts_b
-        if depth <= 0:
-            return None
-        mid = 0.5 * (q[robot.nbq :] + joints_to)
-        first = self._certified_substep(q, g, clear_a, pts_a, mid, depth - 1)
-        if first is None:
-            return None
-        return self._certified_substep(*first, joints_to, depth - 1)
+    def _kernel(self) -> _EdgeKernel:
+        if self._edge_kernel is None:
+            self._edge_kernel = _EdgeKernel(self.scenario.robot, self.scenario.checker)
+        return self._edge_kernel
 
     # ------------------------------------------------------------------ queries
     def _plan(self, target: np.ndarray) -> PlanResult:
-        tree = self.build()
+        tree = self.build(target=target)
         o = self.options
         nearest, err = tree.nearest_ee(target)
         extras: dict[str, Any] = {
@@ -472,7 +808,7 @@ class RRTPlanner(Planner):
         )
 
     def _clearance(self, traj: Trajectory) -> float:
-        return min(self.scenario.checker.clearance_and_points(q)[0] for q in traj.q)
+        return min(self.scenario.checker.all_clearance(q) for q in traj.q)
 
     def _candidates(self, target: np.ndarray, limit: int = 8) -> list[int]:
         """Vertices whose end effector lies within the connect radius, nearest first."""
@@ -496,8 +832,9 @@ class RRTPlanner(Planner):
         robot = self.scenario.robot
         o = self.options
         q = tree.q[index]
-        g = robot.reaction(tree.joints[index])
-        start = self.scenario.checker.clearance_and_points(q)
+        kernel = self._kernel()
+        g = kernel.reaction(tree.joints[index])
+        clear, pts = kernel.clearance_and_points(q)
         states: list[np.ndarray] = []
         for _ in range(iterations):
             kin = robot.kinematics(q)
@@ -512,11 +849,12 @@ class RRTPlanner(Planner):
             joints_to = q[robot.nbq :] + step
             if not robot.within_limits(joints_to) or length < 1e-12:
                 return None
-            edge = self._extend(q, g, joints_to, length, start)
+            edge = _grow_edge(
+                kernel, q, g, clear, pts, joints_to, length, o.resolution, o.max_bisections
+            )
             if edge is None:
                 return None
             q, g, clear, pts = edge
-            start = (clear, pts)
             states.append(q)
         error = target - robot.ee_position(q)
         return states if float(np.linalg.norm(error)) < o.tolerance else None

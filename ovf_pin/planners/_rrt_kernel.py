@@ -1,0 +1,386 @@
+"""Compiled (numba) pieces of the RRT edge propagation and certification.
+
+The RKMK4 sub-step of :meth:`ovf_pin.model.FreeFloatingRobot.propagate` needs, besides the
+mass matrices from Pinocchio's CRBA, a handful of small dense operations: the zero-momentum
+maps G = -M_bb^-1 M_bm at the middle and end of the sub-step, the stages k1..k4 and three
+right Jacobians Jr(Ω) of the base's exponential map, solved against base velocities. Done
+with numpy and Pinocchio calls one by one, their Python overhead was most of the cost of a
+sub-step; here they are one compiled call. The arithmetic is the same; Jr(Ω) is summed from
+its series Σ_k (-ad_Ω)^k / (k+1)! (an entire function: it converges for every Ω, and is
+summed until the terms fall below 1e-18 of the first), instead of Pinocchio's closed form,
+which agrees with it to round-off (~1e-16, tested).
+
+Base velocity layout is Pinocchio's: (v_x, v_y, ω_z) for a planar base, (v, ω) for a free
+flyer, both in the base frame.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = [
+    "certified",
+    "chain_of",
+    "dexpinv",
+    "link_points",
+    "nearest_row",
+    "right_jacobian",
+    "rkmk_step",
+]
+
+_MAX_TERMS = 60
+
+
+def _bernoulli_over_factorial(count: int) -> np.ndarray:
+    """B_k / k! for k < count (B_1 = -1/2): the series of x / (e^x - 1)."""
+    from fractions import Fraction
+    from math import comb, factorial
+
+    b = [Fraction(1)]
+    for m in range(1, count):
+        b.append(-sum(comb(m + 1, k) * b[k] for k in range(m)) / (m + 1))
+    return np.array([float(b[k] / factorial(k)) for k in range(count)])
+
+
+#: Coefficients of Jr(Ω)^-1 = Σ_k B_k / k! (-ad_Ω)^k, convergent for |ad_Ω| < 2π.
+_BERNOULLI = _bernoulli_over_factorial(_MAX_TERMS)
+
+
+@numba.njit(cache=True)
+def _minus_ad(omega: np.ndarray, out: np.ndarray) -> None:
+    """out (nb, nb) = -ad_Ω of a base twist: se(2) for nb = 3, se(3) for nb = 6."""
+    out[:] = 0.0
+    if omega.shape[0] == 3:
+        vx, vy, w = omega[0], omega[1], omega[2]
+        out[0, 1] = w
+        out[1, 0] = -w
+        out[0, 2] = -vy
+        out[1, 2] = vx
+        return
+    for blk in range(2):
+        o = 3 * blk
+        out[o + 0, o + 1] = omega[5]
+        out[o + 0, o + 2] = -omega[4]
+        out[o + 1, o + 0] = -omega[5]
+        out[o + 1, o + 2] = omega[3]
+        out[o + 2, o + 0] = omega[4]
+        out[o + 2, o + 1] = -omega[3]
+    out[0, 4] = omega[2]
+    out[0, 5] = -omega[1]
+    out[1, 3] = -omega[2]
+    out[1, 5] = omega[0]
+    out[2, 3] = omega[1]
+    out[2, 4] = -omega[0]
+
+
+@numba.njit(cache=True)
+def _matvec_into(a: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+    rows, cols = a.shape
+    for i in range(rows):
+        s = 0.0
+        for j in range(cols):
+            s += a[i, j] * x[j]
+        out[i] = s
+
+
+@numba.njit(cache=True)
+def _lu_solve_into(a: np.ndarray, x: np.ndarray) -> None:
+    """Overwrite x (r, c) with a^-1 x and a (r, r) with its LU factors (partial pivoting)."""
+    r = a.shape[0]
+    c = x.shape[1]
+    for k in range(r):
+        p = k
+        for i in range(k + 1, r):
+            if abs(a[i, k]) > abs(a[p, k]):
+                p = i
+        if a[p, k] == 0.0:
+            raise ZeroDivisionError("singular matrix in the RRT kernel")
+        if p != k:
+            for j in range(r):
+                a[k, j], a[p, j] = a[p, j], a[k, j]
+            for j in range(c):
+                x[k, j], x[p, j] = x[p, j], x[k, j]
+        for i in range(k + 1, r):
+            f = a[i, k] / a[k, k]
+            if f != 0.0:
+                for j in range(k + 1, r):
+                    a[i, j] -= f * a[k, j]
+                for j in range(c):
+                    x[i, j] -= f * x[k, j]
+    for k in range(r - 1, -1, -1):
+        for j in range(c):
+            s = x[k, j]
+            for i in range(k + 1, r):
+                s -= a[k, i] * x[i, j]
+            x[k, j] = s / a[k, k]
+
+
+@numba.njit(cache=True)
+def right_jacobian(omega: np.ndarray) -> np.ndarray:
+    """Jr(Ω) (nb, nb) = Σ_k (-ad_Ω)^k / (k+1)!: d(q ⊕ Ω)/dΩ of the base joint."""
+    nb = omega.shape[0]
+    minus_ad = np.empty((nb, nb))
+    _minus_ad(omega, minus_ad)
+    out = np.eye(nb)
+    term = np.eye(nb)
+    for k in range(1, _MAX_TERMS):
+        term = (minus_ad @ term) / (k + 1)
+        out += term
+        if np.max(np.abs(term)) < 1e-18:
+            break
+    return out
+
+
+@numba.njit(cache=True)
+def _dexpinv_into(
+    omega: np.ndarray,
+    vel: np.ndarray,
+    coeffs: np.ndarray,
+    minus_ad: np.ndarray,
+    term: np.ndarray,
+    tmp: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """out = Jr(Ω)^-1 vel: the Bernoulli series for small Ω, else a solve against Jr(Ω)."""
+    nb = omega.shape[0]
+    _minus_ad(omega, minus_ad)
+    size = 0.0  # infinity norm of ad_Ω
+    for i in range(nb):
+        row = 0.0
+        for j in range(nb):
+            row += abs(minus_ad[i, j])
+        size = max(size, row)
+    if size > 1.0:
+        jr = right_jacobian(omega)
+        x = vel.copy().reshape(-1, 1)
+        _lu_solve_into(jr, x)
+        out[:] = x[:, 0]
+        return
+    out[:] = vel
+    term[:] = vel
+    bound = 1.0
+    for k in range(1, coeffs.shape[0]):
+        _matvec_into(minus_ad, term, tmp)
+        term[:] = tmp
+        if coeffs[k] != 0.0:
+            for i in range(nb):
+                out[i] += coeffs[k] * term[i]
+        bound *= size
+        if bound < 1e-18:  # |(-ad)^k v| <= size^k |v| and |B_k / k!| < 1 for k >= 1
+            break
+
+
+@numba.njit(cache=True)
+def dexpinv(omega: np.ndarray, vel: np.ndarray, coeffs: np.ndarray) -> np.ndarray:
+    """Jr(Ω)^-1 vel (nb,) [base twist]: the RKMK correction of a base-frame velocity."""
+    nb = omega.shape[0]
+    out = np.empty(nb)
+    _dexpinv_into(omega, vel, coeffs, np.empty((nb, nb)), np.empty(nb), np.empty(nb), out)
+    return out
+
+
+@numba.njit(cache=True)
+def rkmk_step(
+    g_a: np.ndarray,
+    mass_mid: np.ndarray,
+    mass_end: np.ndarray,
+    delta: np.ndarray,
+    coeffs: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The manifold increment of one zero-momentum RKMK4 sub-step, and G at its end.
+
+    Args:
+        g_a: G (nb, n) at the start joints.
+        mass_mid: Mass matrix (nv, nv) at the middle joints θ_a + Δθ / 2 (overwritten).
+        mass_end: Mass matrix (nv, nv) at the end joints (overwritten).
+        delta: Δθ (n,) [rad].
+        coeffs: :data:`_BERNOULLI`.
+
+    Returns:
+        (increment (nv,) for ``pin.integrate``: base part the RKMK4 average, joint part Δθ;
+        G (nb, n) at the end).
+    """
+    nb = g_a.shape[0]
+    n = delta.shape[0]
+    g_m = -mass_mid[:nb, nb:]
+    _lu_solve_into(mass_mid[:nb, :nb], g_m)
+    g_b = -mass_end[:nb, nb:]
+    _lu_solve_into(mass_end[:nb, :nb], g_b)
+    k1 = np.empty(nb)
+    xi_m = np.empty(nb)
+    xi_b = np.empty(nb)
+    _matvec_into(g_a, delta, k1)
+    _matvec_into(g_m, delta, xi_m)
+    _matvec_into(g_b, delta, xi_b)
+    minus_ad = np.empty((nb, nb))
+    term = np.empty(nb)
+    tmp = np.empty(nb)
+    omega = np.empty(nb)
+    k2 = np.empty(nb)
+    k3 = np.empty(nb)
+    k4 = np.empty(nb)
+    for i in range(nb):
+        omega[i] = 0.5 * k1[i]
+    _dexpinv_into(omega, xi_m, coeffs, minus_ad, term, tmp, k2)
+    for i in range(nb):
+        omega[i] = 0.5 * k2[i]
+    _dexpinv_into(omega, xi_m, coeffs, minus_ad, term, tmp, k3)
+    _dexpinv_into(k3, xi_b, coeffs, minus_ad, term, tmp, k4)
+    step = np.empty(nb + n)
+    for i in range(nb):
+        step[i] = (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0
+    step[nb:] = delta
+    return step, g_b
+
+
+@numba.njit(cache=True)
+def certified(pts_a: np.ndarray, pts_b: np.ndarray, clear_sum: float, margin: float) -> bool:
+    """Whether margin * (largest displacement of the link end points) < clear_sum."""
+    best = 0.0
+    for k in range(pts_a.shape[0]):
+        s = 0.0
+        for j in range(pts_a.shape[1]):
+            d = pts_b[k, j] - pts_a[k, j]
+            s += d * d
+        if s > best:
+            best = s
+    return margin * np.sqrt(best) < clear_sum
+
+
+@numba.njit(cache=True)
+def nearest_row(points: np.ndarray, lo: int, hi: int, x: np.ndarray, best_d2: float) -> int:
+    """First row of points[lo:hi] strictly nearer to x than ``best_d2`` (squared), else -1."""
+    best = -1
+    n = x.shape[0]
+    for i in range(lo, hi):
+        s = 0.0
+        for j in range(n):
+            d = points[i, j] - x[j]
+            s += d * d
+        if s < best_d2:
+            best_d2 = s
+            best = i
+    return best
+
+
+def chain_of(model, joint_ids: list[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The serial arm as arrays for :func:`link_points`.
+
+    Args:
+        model: The Pinocchio model (base joint 1, then 1-DoF joints ``joint_ids``).
+        joint_ids: Pinocchio indices of the arm joints, in chain order.
+
+    Returns:
+        (rotations (n, 3, 3) and translations (n, 3) of each arm joint's placement in its
+        parent; axes (n, 3): unit axis of each joint in its own frame; kinds (n,): 0
+        revolute, 1 prismatic).
+
+    Raises:
+        ValueError: For a joint that is neither revolute nor prismatic.
+    """
+    n = len(joint_ids)
+    rotations = np.empty((n, 3, 3))
+    translations = np.empty((n, 3))
+    axes = np.zeros((n, 3))
+    kinds = np.zeros(n, dtype=np.int64)
+    for k, j in enumerate(joint_ids):
+        m = model.jointPlacements[j]
+        rotations[k] = m.rotation
+        translations[k] = m.translation
+        joint = model.joints[j]
+        name = joint.shortname()
+        kind = name.removeprefix("JointModel")
+        if kind in ("RX", "RY", "RZ", "PX", "PY", "PZ"):
+            axes[k, "XYZ".index(kind[1])] = 1.0
+            kinds[k] = 0 if kind[0] == "R" else 1
+        elif kind in ("RevoluteUnaligned", "PrismaticUnaligned"):
+            axes[k] = np.asarray(joint.axis, dtype=float)
+            kinds[k] = 0 if kind[0] == "R" else 1
+        else:
+            raise ValueError(f"joint {model.names[j]!r} is a {name}: not revolute or prismatic")
+    return rotations, translations, axes, kinds
+
+
+@numba.njit(cache=True)
+def link_points(
+    q: np.ndarray,
+    nbq: int,
+    rotations: np.ndarray,
+    translations: np.ndarray,
+    axes: np.ndarray,
+    kinds: np.ndarray,
+    ee_local: np.ndarray,
+    dim: int,
+) -> np.ndarray:
+    """World positions (n+1, dim) of the arm joints P_1..P_n and the end effector [m].
+
+    Forward kinematics of the serial chain from the base pose in q: planar (x, y, cos ψ,
+    sin ψ) for nbq = 4, free flyer (x, y, z, quaternion x, y, z, w) for nbq = 7; then per
+    joint the placement from its parent and its motion about (revolute, Rodrigues) or along
+    (prismatic) its axis. ``ee_local`` is the end-effector point in the last joint's frame.
+    """
+    rot = np.zeros((3, 3))
+    pos = np.zeros(3)
+    if nbq == 4:
+        c, s = q[2], q[3]
+        rot[0, 0], rot[0, 1], rot[1, 0], rot[1, 1], rot[2, 2] = c, -s, s, c, 1.0
+        pos[0], pos[1] = q[0], q[1]
+    else:
+        x, y, z, w = q[3], q[4], q[5], q[6]
+        rot[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+        rot[0, 1] = 2.0 * (x * y - z * w)
+        rot[0, 2] = 2.0 * (x * z + y * w)
+        rot[1, 0] = 2.0 * (x * y + z * w)
+        rot[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+        rot[1, 2] = 2.0 * (y * z - x * w)
+        rot[2, 0] = 2.0 * (x * z - y * w)
+        rot[2, 1] = 2.0 * (y * z + x * w)
+        rot[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+        pos[0], pos[1], pos[2] = q[0], q[1], q[2]
+    n = rotations.shape[0]
+    out = np.empty((n + 1, dim))
+    motion = np.empty((3, 3))
+    tmp = np.empty((3, 3))
+    for k in range(n):
+        # Joint frame = parent frame * placement.
+        tr = translations[k]
+        pl = rotations[k]
+        for i in range(3):
+            pos[i] += rot[i, 0] * tr[0] + rot[i, 1] * tr[1] + rot[i, 2] * tr[2]
+        for i in range(3):
+            for j in range(3):
+                tmp[i, j] = rot[i, 0] * pl[0, j] + rot[i, 1] * pl[1, j] + rot[i, 2] * pl[2, j]
+        rot[:, :] = tmp
+        for i in range(dim):
+            out[k, i] = pos[i]
+        theta = q[nbq + k]
+        a = axes[k]
+        if kinds[k] == 0:
+            c, s = np.cos(theta), np.sin(theta)
+            t = 1.0 - c
+            motion[0, 0] = c + a[0] * a[0] * t
+            motion[0, 1] = a[0] * a[1] * t - a[2] * s
+            motion[0, 2] = a[0] * a[2] * t + a[1] * s
+            motion[1, 0] = a[1] * a[0] * t + a[2] * s
+            motion[1, 1] = c + a[1] * a[1] * t
+            motion[1, 2] = a[1] * a[2] * t - a[0] * s
+            motion[2, 0] = a[2] * a[0] * t - a[1] * s
+            motion[2, 1] = a[2] * a[1] * t + a[0] * s
+            motion[2, 2] = c + a[2] * a[2] * t
+            for i in range(3):
+                for j in range(3):
+                    tmp[i, j] = (
+                        rot[i, 0] * motion[0, j]
+                        + rot[i, 1] * motion[1, j]
+                        + rot[i, 2] * motion[2, j]
+                    )
+            rot[:, :] = tmp
+        else:
+            for i in range(3):
+                pos[i] += theta * (rot[i, 0] * a[0] + rot[i, 1] * a[1] + rot[i, 2] * a[2])
+    for i in range(dim):
+        out[n, i] = (
+            pos[i] + rot[i, 0] * ee_local[0] + rot[i, 1] * ee_local[1] + rot[i, 2] * ee_local[2]
+        )
+    return out

@@ -141,6 +141,11 @@ def build_parser() -> argparse.ArgumentParser:
     sh.add_argument("--traj", type=Path, help="trajectory file (.npz or .csv) to animate")
     sh.add_argument("--html", type=Path, help="write a self-contained HTML file")
     sh.add_argument("--tf", type=float, help="animation length t_f [s] (default: 10)")
+    sh.add_argument(
+        "--segments",
+        action="store_true",
+        help="draw the arm as segments between its joints, not its URDF visual meshes",
+    )
     sh.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
 
     fg = sub.add_parser(
@@ -274,11 +279,12 @@ def _cmd_show(args: argparse.Namespace) -> int:
             trajectory = result.trajectory.retimed(t_f)
     if target is None:
         target = scenario.default_target
+    style = "segments" if args.segments else "auto"
     if args.html is not None:
-        path = export_html(scenario, args.html, trajectory, target)
+        path = export_html(scenario, args.html, trajectory, target, robot_style=style)
         print(f"wrote {path} (self-contained; open it in any browser)")
         return 0
-    _, url = show(scenario, trajectory, target)
+    _, url = show(scenario, trajectory, target, robot_style=style)
     print(f"meshcat: {url}  (Ctrl-C to quit)")
     try:
         import time

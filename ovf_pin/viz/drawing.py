@@ -24,10 +24,13 @@ SATELLITE_SIDE = 0.433
 
 
 def satellite_size(robot: FreeFloatingRobot) -> np.ndarray:
-    """Full side lengths (3,) [m] of the satellite's visual box in its URDF, if it has one.
+    """Full side lengths (3,) [m] of the satellite's box.
 
-    Falls back to a SATELLITE_SIDE square plate 0.1 m thick (e.g. for mesh visuals).
+    A mounted robot's box is its ``[satellite]`` size; a URDF-root robot's is the visual box
+    in its URDF, if it has one, else a SATELLITE_SIDE square plate 0.1 m thick.
     """
+    if getattr(robot, "satellite", None) is not None:
+        return np.asarray(robot.satellite.size, dtype=float)
     try:
         import pinocchio as pin
 

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ovf_pin.errors import MissingDependencyError
+from ovf_pin.errors import ConfigurationError, MissingDependencyError, ModelError
 from ovf_pin.scenario import Scenario
 from ovf_pin.trajectory import Trajectory
 from ovf_pin.viz.drawing import satellite_size
@@ -32,6 +32,8 @@ ROOT = "ovf_pin"
 #: Visual sizes [m].
 PLANAR_THICKNESS = 0.05
 LINK_RADIUS = 0.012
+#: Group of the robot's visual meshes in the scene.
+VISUALS = "visuals"
 
 
 def _meshcat() -> tuple[Any, Any, Any, Any]:
@@ -177,6 +179,7 @@ def build_scene(
     trajectory: Trajectory | None = None,
     target: np.ndarray | None = None,
     fps: int = 30,
+    robot_style: str = "auto",
 ) -> SceneCommands:
     """The meshcat scene of a scenario, animated along ``trajectory`` if given.
 
@@ -187,6 +190,13 @@ def build_scene(
             second per trajectory second).
         target: P_T (dim,) [m] drawn as a red sphere.
         fps: Animation frame rate [1/s].
+        robot_style: ``"meshes"`` (the URDF's visual geometry, embedded), ``"segments"``
+            (links as cylinders between the joints) or ``"auto"`` (meshes when the robot
+            has a visual model, e.g. a mounted arm, else segments).
+
+    Raises:
+        ModelError: ``robot_style="meshes"`` for a robot without a visual model, or a mesh
+            file that cannot be read.
     """
     _, geom, _, anim_mod = _meshcat()
     robot = scenario.robot
@@ -208,7 +218,11 @@ def build_scene(
         sc.set_object(f"/{ROOT}/safe_zones/{i}", g, zone)
         sc.set_transform(f"/{ROOT}/safe_zones/{i}", t)
     sc.set_object(f"/{ROOT}/satellite", geom.Box(satellite_size(robot).tolist()), grey)
-    for k, length in enumerate(robot.link_lengths):
+    parts = _visual_parts(robot, robot_style)
+    if parts is not None:
+        for part in parts:
+            sc.set_object(f"/{ROOT}/{VISUALS}/{part.name}", part.obj)
+    for k, length in enumerate(robot.link_lengths if parts is None else ()):
         sc.set_object(
             f"/{ROOT}/links/{k}", geom.Cylinder(max(float(length), 1e-3), LINK_RADIUS), arm
         )
@@ -227,6 +241,8 @@ def build_scene(
 
     states = [scenario.initial.q] if trajectory is None else list(trajectory.q)
     place = _placements(scenario, states)
+    if parts is not None:
+        place = _mesh_placements(robot, parts, states, place)
     if trajectory is not None:
         ee = np.array([_to3(p) for p in trajectory.ee]).T
         sat = np.array([_to3(robot.split(q)[0][: robot.dim]) for q in trajectory.q]).T
@@ -249,6 +265,43 @@ def build_scene(
         sc.set_animation(animation, play=True, repetitions=1)
     _camera(sc, scenario, place)
     return sc
+
+
+def _visual_parts(robot: Any, robot_style: str) -> list[Any] | None:
+    """The robot's visual parts for ``robot_style``, or None to draw segments."""
+    styles = ("auto", "meshes", "segments")
+    if robot_style not in styles:
+        raise ConfigurationError(f"robot_style must be one of {styles}, got {robot_style!r}")
+    if robot_style == "segments":
+        return None
+    visual_model = robot.visual_model
+    if visual_model is None:
+        if robot_style == "meshes":
+            raise ModelError(
+                f"{robot.urdf_path}: this robot has no visual model to draw as meshes "
+                "(a URDF-root robot); use robot_style='segments' (or 'auto')"
+            )
+        return None
+    from ovf_pin.viz.meshcat_meshes import visual_parts
+
+    return visual_parts(visual_model)
+
+
+def _mesh_placements(
+    robot: Any, parts: list[Any], states: list[np.ndarray], place: dict[str, list[np.ndarray]]
+) -> dict[str, list[np.ndarray]]:
+    """``place`` with the link segments replaced by the visual parts' world poses."""
+    from ovf_pin.viz.meshcat_meshes import visual_placements
+
+    out = {
+        path: mats
+        for path, mats in place.items()
+        if not path.startswith((f"/{ROOT}/links/", f"/{ROOT}/joints/"))
+    }
+    poses = visual_placements(robot.model, robot.visual_model, parts, states)
+    for part, mats in zip(parts, poses, strict=True):
+        out[f"/{ROOT}/{VISUALS}/{part.name}"] = mats
+    return out
 
 
 def _placements(scenario: Scenario, states: list[np.ndarray]) -> dict[str, list[np.ndarray]]:
@@ -304,10 +357,14 @@ def export_html(
     trajectory: Trajectory | None = None,
     target: np.ndarray | None = None,
     fps: int = 30,
+    robot_style: str = "auto",
 ) -> Path:
-    """Write the scene as one self-contained HTML file that plays the animation offline."""
+    """Write the scene as one self-contained HTML file that plays the animation offline.
+
+    Arguments as :func:`build_scene`; mesh files are embedded in the page.
+    """
     path = Path(path)
-    scene = build_scene(scenario, trajectory, target, fps)
+    scene = build_scene(scenario, trajectory, target, fps, robot_style)
     path.write_text(scene.to_html(title=f"ovf_pin: {scenario.name}"), encoding="utf-8")
     return path
 
@@ -318,10 +375,15 @@ def show(
     target: np.ndarray | None = None,
     fps: int = 30,
     zmq_url: str | None = None,
+    robot_style: str = "auto",
 ) -> tuple[Any, str]:
-    """Send the scene to a meshcat server (started here unless ``zmq_url``); return its URL."""
+    """Send the scene to a meshcat server (started here unless ``zmq_url``); return its URL.
+
+    Arguments as :func:`build_scene`.
+    """
     meshcat, _, _, _ = _meshcat()
+    scene = build_scene(scenario, trajectory, target, fps, robot_style)  # errors before a server
     vis = meshcat.Visualizer(zmq_url=zmq_url)
     vis.delete()
-    build_scene(scenario, trajectory, target, fps).send(vis)
+    scene.send(vis)
     return vis, vis.url()

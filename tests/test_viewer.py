@@ -9,6 +9,7 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from ovf_pin import FreeFloatingRobot, load_scenario, make_planner
@@ -34,11 +35,22 @@ def _browser() -> str:
 def _render(html: Path, png: Path, tmp: Path, size=(800, 600)) -> np.ndarray:
     """Screenshot of ``html`` in headless Chromium (software WebGL, no network)."""
     cmd = [
-        _browser(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-        "--no-first-run", "--disable-background-networking", "--disable-component-update",
-        "--disable-sync", "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
-        f"--user-data-dir={tmp / 'chromium-profile'}", f"--window-size={size[0]},{size[1]}",
-        "--virtual-time-budget=4000", "--hide-scrollbars", f"--screenshot={png}",
+        _browser(),
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--enable-unsafe-swiftshader",
+        "--use-angle=swiftshader",
+        f"--user-data-dir={tmp / 'chromium-profile'}",
+        f"--window-size={size[0]},{size[1]}",
+        "--virtual-time-budget=4000",
+        "--hide-scrollbars",
+        f"--screenshot={png}",
         html.resolve().as_uri(),
     ]
     subprocess.run(cmd, capture_output=True, timeout=120, check=False)
@@ -60,8 +72,9 @@ def case1_plan(case1):
 
 def test_html_is_self_contained(tmp_path, case1, case1_plan):
     """The exported HTML loads no script, style or data from the network."""
-    path = export_html(case1, tmp_path / "a.html", case1_plan.trajectory.retimed(5.0),
-                       case1_plan.target)
+    path = export_html(
+        case1, tmp_path / "a.html", case1_plan.trajectory.retimed(5.0), case1_plan.target
+    )
     text = path.read_text()
     assert len(text) > 500_000  # meshcat's JavaScript is inlined
     assert not re.search(r"""<script[^>]+src\s*=""", text)
@@ -94,12 +107,16 @@ def test_scene_animates_every_moving_part(case1, case1_plan):
 def test_trajectory_of_other_robot_rejected(case1, tmp_path):
     """A trajectory of another robot is rejected with a clear error (API and CLI)."""
     other = FreeFloatingRobot(
-        Path(__file__).resolve().parents[1] / "urdf" / "spatial_3dof.urdf", "free_flyer",
+        Path(__file__).resolve().parents[1] / "urdf" / "spatial_3dof.urdf",
+        "free_flyer",
         ee_frame="tool",
     )
     q = other.configuration([0, 0, 0, 0, 0, 0, 1], [0.0, 0.2, -0.4])
     traj = Trajectory.from_states(
-        other, np.array([0.0, 1.0]), np.stack([q, q]), np.zeros((2, other.nv)),
+        other,
+        np.array([0.0, 1.0]),
+        np.stack([q, q]),
+        np.zeros((2, other.nv)),
         np.stack([other.ee_position(q)] * 2),
     )
     with pytest.raises(TrajectoryError, match="does not match"):
@@ -158,8 +175,9 @@ def test_render_in_headless_chromium(tmp_path, case1, case1_plan):
 
 def test_animated_plan_renders(tmp_path, case1, case1_plan):
     """The exported case-1 plan (with its animation) renders a non-blank scene."""
-    html = export_html(case1, tmp_path / "plan.html", case1_plan.trajectory.retimed(2.0),
-                       case1_plan.target)
+    html = export_html(
+        case1, tmp_path / "plan.html", case1_plan.trajectory.retimed(2.0), case1_plan.target
+    )
     img = _render(html, tmp_path / "plan.png", tmp_path)
     assert img.std() > 0.02
 
@@ -184,3 +202,256 @@ def test_live_meshcat_server_receives_the_scene(case1, case1_plan):
     finally:
         vis.window.server_proc.kill()
         vis.window.server_proc.wait(timeout=20)
+
+
+# ---------------------------------------------------------------------- meshes (mounted arms)
+DATA = Path(__file__).resolve().parent / "data"
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    """A UR5 from example-robot-data on a 150 kg, 0.8 m satellite (visual meshes loaded)."""
+    from ovf_pin.errors import MissingDependencyError
+    from ovf_pin.mounting import example_robot_data_dir
+
+    try:
+        example_robot_data_dir()
+    except MissingDependencyError:
+        pytest.skip("example-robot-data is not installed: pip install 'ovf-pin[all]'")
+    scenario = load_scenario(DATA / "ur5_satellite.toml")
+    assert scenario.robot.visual_model is not None
+    return scenario
+
+
+def _ur5_motion(scenario, n_steps=8):
+    """A zero-momentum joint motion of the UR5 (its base turns and moves)."""
+    robot = scenario.robot
+    q = scenario.initial.q.copy()
+    start = robot.joints_of(q)
+    goal = start + np.array([0.8, -0.4, 0.6, 0.5, -0.7, 0.9])
+    qs = [q]
+    for s in np.linspace(0.0, 1.0, n_steps + 1)[1:]:
+        q, _ = robot.propagate(q, start + s * (goal - start))
+        qs.append(q)
+    qs = np.array(qs)
+    ee = np.array([robot.ee_position(q) for q in qs])
+    t = np.linspace(0.0, 2.0, len(qs))
+    return Trajectory.from_states(robot, t, qs, np.zeros((len(qs), robot.nv)), ee)
+
+
+def _lowered_objects(scene):
+    """{path: lowered SetObject command} of a scene."""
+    return {c.path.lower(): c.lower() for c in scene.commands if type(c).__name__ == "SetObject"}
+
+
+def test_mesh_scene_embeds_every_visual_and_the_satellite_box(ur5):
+    """Every UR5 visual is embedded with its mesh data, and the satellite is the [satellite] box.
+
+    Each visual is an object holding its mesh file's data (DAE text), no mesh refers to a
+    file or URL, the link segments are gone; robot_style="segments" brings them back.
+    """
+    from ovf_pin.viz.meshcat_view import VISUALS
+
+    scene = build_scene(ur5, None, ur5.default_target)
+    objects = _lowered_objects(scene)
+    visuals = [o for o in ur5.robot.visual_model.geometryObjects if o.name != "satellite_body"]
+    assert len(visuals) == 7
+    for vis in visuals:
+        node = f"/{ROOT}/{VISUALS}/{vis.name}"
+        mine = [lo for path, lo in objects.items() if path == node or path.startswith(node + "/")]
+        assert mine, f"no object for {vis.name}"
+        data = [lo["object"]["object"].get("data") for lo in mine]
+        assert all(d for d in data), f"{vis.name}: a mesh without embedded data"
+        text = Path(vis.meshPath).read_text()
+        # The file's geometry (its largest float array) is in the embedded DAE pieces.
+        arrays = re.findall(r"<float_array[^>]*>([^<]*)</float_array>", text)
+        assert max(arrays, key=len)[:2000] in "".join(data)
+        for lo in mine:
+            obj = lo["object"]["object"]
+            assert all(v.startswith("data:") for v in obj.get("resources", {}).values())
+    blob = b"".join(scene.packed())
+    assert b"package://" not in blob and b"file://" not in blob
+    assert not any(p.startswith((f"/{ROOT}/links", f"/{ROOT}/joints")) for p in objects)
+    sat = objects[f"/{ROOT}/satellite"]["object"]["geometries"][0]
+    np.testing.assert_allclose(
+        [sat["width"], sat["height"], sat["depth"]], ur5.robot.satellite.size, atol=1e-12
+    )
+    # The segment drawing stays available.
+    segments = _lowered_objects(build_scene(ur5, None, robot_style="segments"))
+    assert f"/{ROOT}/links/0" in segments
+    assert not any(p.startswith(f"/{ROOT}/{VISUALS}") for p in segments)
+
+
+def test_stl_meshes_are_embedded_with_normals(ur5):
+    """STL visuals are embedded as binary STL with the file's triangles and unit normals.
+
+    The UR5's collision STL files (used here as visuals) carry zero normals, which three.js
+    would light black.
+    """
+    import struct
+
+    from ovf_pin.viz.meshcat_meshes import visual_parts
+
+    parts = [p for p in visual_parts(ur5.robot.collision_model) if p.source.endswith(".stl")]
+    assert len(parts) == 7
+    for part in parts:
+        (obj,) = part.objects
+        stl = obj.lower()["geometries"][0]["data"].data
+        raw = Path(part.source).read_bytes()
+        count = struct.unpack("<I", stl[80:84])[0]
+        assert count == struct.unpack("<I", raw[80:84])[0] and len(stl) == 84 + 50 * count
+        rec = np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
+        ours = np.frombuffer(stl, rec, offset=84)
+        theirs = np.frombuffer(raw, rec, offset=84)
+        np.testing.assert_array_equal(ours["v"], theirs["v"])
+        norms = np.linalg.norm(ours["n"], axis=1)
+        assert np.mean(np.abs(norms - 1.0) < 1e-5) > 0.99  # degenerate slivers may be 0
+
+
+def test_mesh_animation_follows_the_link_poses(ur5):
+    """Each visual's animated pose is oMi[parent joint] * placement at every frame.
+
+    The poses are composed here from Pinocchio's forward kinematics; the mesh fixed to the
+    satellite keeps its pose in the satellite frame while the satellite moves.
+    """
+    from ovf_pin.viz.meshcat_view import VISUALS
+
+    robot = ur5.robot
+    traj = _ur5_motion(ur5)
+    scene = build_scene(ur5, traj, ur5.default_target, fps=4)
+    (anim,) = [c for c in scene.commands if type(c).__name__ == "SetAnimation"]
+    tracks = {a["path"]: a["clip"]["tracks"] for a in anim.animation.lower()}
+    visuals = [
+        (gid, o)
+        for gid, o in enumerate(robot.visual_model.geometryObjects)
+        if o.name != "satellite_body"
+    ]
+    assert set(tracks) == {f"/{ROOT}/satellite", f"/{ROOT}/end_effector"} | {
+        f"/{ROOT}/{VISUALS}/{o.name}" for _, o in visuals
+    }
+    data = robot.model.createData()
+    for frame, i in enumerate(_frames_of(traj, 4)):
+        pin.forwardKinematics(robot.model, data, traj.q[i])
+        for _, obj in visuals:
+            expected = data.oMi[obj.parentJoint] * obj.placement
+            keys = {t["name"]: t["keys"] for t in tracks[f"/{ROOT}/{VISUALS}/{obj.name}"]}
+            pos = keys[".position"][frame]["value"]
+            x, y, z, w = keys[".quaternion"][frame]["value"]
+            np.testing.assert_allclose(pos, expected.translation, atol=1e-9)
+            rot = pin.Quaternion(w, x, y, z).toRotationMatrix()
+            np.testing.assert_allclose(rot, expected.rotation, atol=1e-9)
+    # base_link is fixed to the satellite: its pose in the satellite frame never changes,
+    # while the satellite itself moves.
+    base = next(o for _, o in visuals if o.parentJoint == 1)
+    poses = {}
+    for path in (f"/{ROOT}/satellite", f"/{ROOT}/{VISUALS}/{base.name}"):
+        keys = {t["name"]: t["keys"] for t in tracks[path]}
+        poses[path] = [
+            pin.SE3(pin.Quaternion(q[3], q[0], q[1], q[2]).toRotationMatrix(), np.array(p))
+            for p, q in zip(
+                (k["value"] for k in keys[".position"]),
+                (k["value"] for k in keys[".quaternion"]),
+                strict=True,
+            )
+        ]
+    sat, mesh = poses.values()
+    relative = [(s.inverse() * m).homogeneous for s, m in zip(sat, mesh, strict=True)]
+    np.testing.assert_allclose(relative, [relative[0]] * len(relative), atol=1e-9)
+    assert np.linalg.norm(sat[-1].translation - sat[0].translation) > 1e-4
+
+
+def _frames_of(traj, fps):
+    from ovf_pin.viz.meshcat_view import _frames
+
+    return _frames(traj, fps)
+
+
+def test_meshes_requested_for_a_robot_without_visual_model(case1):
+    """Meshes for a robot without visual model, or an unknown style, are clear errors.
+
+    The planar URDF-root robot keeps its segments with robot_style="auto".
+    """
+    from ovf_pin.errors import ConfigurationError, ModelError
+
+    with pytest.raises(ModelError, match="no visual model"):
+        build_scene(case1, None, robot_style="meshes")
+    with pytest.raises(ConfigurationError, match="robot_style"):
+        build_scene(case1, None, robot_style="wireframe")
+    assert f"/{ROOT}/links/0" in _lowered_objects(build_scene(case1, None))
+
+
+def test_show_html_of_a_mounted_arm(tmp_path, ur5, capsys):
+    """`ovf-pin show <ur5 scenario> --html` embeds the meshes; --segments does not.
+
+    The mesh page is several MB larger and still loads no script from the network.
+    """
+    meshes, segments = tmp_path / "m.html", tmp_path / "s.html"
+    assert main(["show", str(DATA / "ur5_satellite.toml"), "--html", str(meshes)]) == 0
+    assert (
+        main(["show", str(DATA / "ur5_satellite.toml"), "--segments", "--html", str(segments)]) == 0
+    )
+    text = meshes.read_text()
+    assert meshes.stat().st_size > segments.stat().st_size + 5_000_000
+    assert not re.search(r"""<script[^>]+src\s*=""", text)
+    assert not re.search(r"""fetch\(\s*["']https?:""", text)
+
+
+def test_arm_meshes_render_in_headless_chromium(tmp_path, ur5):
+    """Rendered in Chromium, the UR5's meshes are drawn where the arm is.
+
+    Hiding the meshes changes thousands of pixels, and those pixels lie where the arm's
+    joint-to-joint segments (drawn alone with the same camera) project, covering most of
+    them.
+
+    Four static renders share one camera: the mesh scene, the same scene with the meshes
+    hidden, the segment drawing of the same state with everything else hidden, and that
+    drawing with the segments hidden too.
+    """
+    from ovf_pin.viz.meshcat_view import VISUALS, SceneCommands
+
+    meshes = build_scene(ur5, None, ur5.default_target)
+    no_arm = SceneCommands(list(meshes.commands))
+    no_arm.set_property(f"/{ROOT}/{VISUALS}", "visible", False)
+    segments = build_scene(ur5, None, ur5.default_target, robot_style="segments")
+    for part in ("obstacles", "safe_zones", "satellite", "end_effector", "target", "system_com"):
+        segments.set_property(f"/{ROOT}/{part}", "visible", False)
+    camera = [
+        c
+        for c in meshes.commands
+        if c.path.lower() in (f"/{ROOT}", "/Cameras/default/rotated/<object>")
+        and type(c).__name__ in ("SetTransform", "SetProperty")
+    ]
+    assert len(camera) == 2
+    segments.commands += camera  # the mesh scene's camera (its centre differs a little)
+    empty = SceneCommands(list(segments.commands))
+    for part in ("links", "joints"):
+        empty.set_property(f"/{ROOT}/{part}", "visible", False)
+    shots = {}
+    for name, scene in (
+        ("meshes", meshes),
+        ("no_arm", no_arm),
+        ("segments", segments),
+        ("empty", empty),
+    ):
+        html = tmp_path / f"{name}.html"
+        html.write_text(scene.to_html())
+        shots[name] = _render(html, tmp_path / f"{name}.png", tmp_path)
+    arm = _mask(shots["meshes"], shots["no_arm"])
+    seg = _mask(shots["segments"], shots["empty"])
+    assert seg.sum() > 300, "the segment drawing is not visible"
+    assert arm.sum() > 3000, f"the arm's meshes changed only {arm.sum()} pixels"
+    rows, cols = np.nonzero(seg)
+    margin = 40  # [px]: the meshes are wider than the segments
+    box = np.zeros_like(seg)
+    box[
+        max(rows.min() - margin, 0) : rows.max() + margin,
+        max(cols.min() - margin, 0) : cols.max() + margin,
+    ] = True
+    inside = (arm & box).sum() / arm.sum()
+    covered = (seg & arm).sum() / seg.sum()
+    print(
+        f"arm pixels {arm.sum()}, segment pixels {seg.sum()}, "
+        f"arm inside the segments' box {inside:.3f}, segments covered {covered:.3f}"
+    )
+    assert inside > 0.95
+    assert covered > 0.5

@@ -49,13 +49,15 @@ class VisualPart:
         name: Its name below the viewer's ``visuals`` group (the geometry object's name,
             '/' replaced by '_').
         geometry_id: Index of the object in the ``GeometryModel``.
-        obj: The meshcat object (for ``SetObject``), its scale in its own matrix.
+        objects: Its meshcat objects (for ``SetObject``), each with the scale in its own
+            matrix: one, or one per piece of a DAE file that had to be split (see
+            :func:`_dae_pieces`), drawn at ``<name>/<i>`` below the part's node.
         source: The mesh file embedded, or the primitive's kind (e.g. ``"box"``).
     """
 
     name: str
     geometry_id: int
-    obj: Any
+    objects: tuple[Any, ...]
     source: str
 
 
@@ -232,8 +234,122 @@ def _obj_material_library(text: str, folder: Path) -> tuple[str | None, dict[str
     return mtl, resources
 
 
-def _mesh_file_object(obj: pin.GeometryObject) -> Any | None:
-    """The meshcat object of a visual given by a mesh file, or None for other formats."""
+_PRIMITIVES = ("triangles", "polylist", "polygons", "trifans", "tristrips", "lines", "linestrips")
+_INSTANCES = ("instance_geometry", "instance_node", "instance_camera", "instance_light")
+
+
+def _local(tag: str) -> str:
+    return tag.rsplit("}", 1)[-1]
+
+
+def _dae_pieces(text: str) -> list[str]:
+    """The DAE file as DAE texts that meshcat draws with all their materials.
+
+    meshcat merges all meshes of a DAE into one geometry with one material per mesh; a mesh
+    with several materials (one geometry, several ``<triangles material=...>``) then loses
+    its faces. Such a file is split into one file per ``<instance_geometry>`` (each keeping
+    the nodes above it and their transforms, and only its own geometry), which meshcat draws
+    with its material groups intact. Files that need no split (or that use
+    ``<instance_node>``) come back whole.
+    """
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError:
+        return [text]
+    ns = root.tag[1:].split("}")[0] if root.tag.startswith("{") else ""
+    for elem in root.iter():
+        elem.tag = _local(elem.tag)
+    geometries = {g.get("id"): g for g in root.iter("geometry")}
+    multi = {
+        gid
+        for gid, g in geometries.items()
+        if sum(_local(c.tag) in _PRIMITIVES for m in g.iter("mesh") for c in m) > 1
+    }
+    scene_ref = root.find("scene/instance_visual_scene")
+    scenes = {v.get("id"): v for v in root.iter("visual_scene")}
+    scene = scenes.get((scene_ref.get("url") or "#")[1:]) if scene_ref is not None else None
+    if scene is None or not multi or any(True for _ in root.iter("instance_node")):
+        return [text]
+    # Paths (child indices from the visual scene) to every instance_geometry.
+    paths: list[tuple[int, ...]] = []
+
+    def walk(elem: ET.Element, path: tuple[int, ...]) -> None:
+        for i, child in enumerate(elem):
+            if child.tag == "instance_geometry":
+                paths.append((*path, i))
+            elif child.tag == "node":
+                walk(child, (*path, i))
+
+    walk(scene, ())
+    if len(paths) < 2:
+        return [text]
+    libraries = root.find("library_geometries")
+    pieces = []
+    for path in paths:
+        keep = _follow(scene, path).get("url", "#")[1:]
+        piece = _dae_piece(root, scene, libraries, path, keep)
+        if ns:
+            piece.set("xmlns", ns)
+        pieces.append(ET.tostring(piece, encoding="unicode"))
+    return pieces
+
+
+def _follow(elem: ET.Element, path: tuple[int, ...]) -> ET.Element:
+    for i in path:
+        elem = elem[i]
+    return elem
+
+
+def _dae_piece(
+    root: ET.Element,
+    scene: ET.Element,
+    libraries: ET.Element | None,
+    path: tuple[int, ...],
+    geometry_id: str,
+) -> ET.Element:
+    """A copy of ``root`` with only the geometry at ``path`` in ``scene`` and its nodes."""
+    import copy
+
+    # Copy everything but the geometry library and the scene, then add back only what
+    # this piece needs (deep-copying every geometry for every piece would be slow).
+    saved_geometries = list(libraries) if libraries is not None else []
+    saved_scene = list(scene)
+    if libraries is not None:
+        for g in saved_geometries:
+            libraries.remove(g)
+    for c in saved_scene:
+        scene.remove(c)
+    try:
+        piece = copy.deepcopy(root)
+    finally:
+        if libraries is not None:
+            libraries.extend(saved_geometries)
+        scene.extend(saved_scene)
+    if libraries is not None:
+        target = piece.find("library_geometries")
+        target.extend(g for g in saved_geometries if g.get("id") == geometry_id)
+    piece_scene = next(v for v in piece.iter("visual_scene") if v.get("id") == scene.get("id"))
+    src, dst = scene, piece_scene
+    for depth, index in enumerate(path):
+        leaf = depth == len(path) - 1
+        for i, child in enumerate(src):
+            if child.tag in _INSTANCES or child.tag == "node":
+                if i == index:
+                    if leaf:
+                        dst.append(child)  # shared, not copied: serialized once
+                    else:
+                        node = ET.SubElement(dst, "node", child.attrib)
+                        next_src, next_dst = child, node
+                continue
+            if src is not scene:
+                dst.append(child)  # transforms (<matrix>, <translate>, ...) of this node
+        if not leaf:
+            src, dst = next_src, next_dst
+    return piece
+
+
+def _mesh_file_objects(obj: pin.GeometryObject) -> tuple[Any, ...] | None:
+    """The meshcat objects of a visual given by a mesh file, or None for other formats."""
     path = Path(obj.meshPath)
     suffix = path.suffix.lower()
     if suffix not in MESH_FORMATS:
@@ -253,15 +369,16 @@ def _mesh_file_object(obj: pin.GeometryObject) -> Any | None:
 
         stl = _stl_with_normals(_stl_triangles(raw, obj.name, path))
         contents = umsgpack.Ext(0x12, stl)  # a Uint8Array in the browser
-        return placed(file_geometry(contents, "stl"), _material(obj.meshColor), scale)
+        return (placed(file_geometry(contents, "stl"), _material(obj.meshColor), scale),)
     text = _read_text(path, obj.name)
     if suffix == ".dae" and own_materials:
-        return file_object(text, "dae", scale, _dae_textures(text, path.parent))
+        textures = _dae_textures(text, path.parent)
+        return tuple(file_object(t, "dae", scale, textures) for t in _dae_pieces(text))
     if suffix == ".obj" and own_materials:
         mtl, resources = _obj_material_library(text, path.parent)
         if mtl is not None:
-            return file_object(text, "obj", scale, resources, mtl_library=mtl)
-    return placed(file_geometry(text, suffix[1:]), _material(obj.meshColor), scale)
+            return (file_object(text, "obj", scale, resources, mtl_library=mtl),)
+    return (placed(file_geometry(text, suffix[1:]), _material(obj.meshColor), scale),)
 
 
 # ---------------------------------------------------------------------- primitives
@@ -350,15 +467,17 @@ def visual_parts(
         if obj.name in skip:
             continue
         name = obj.name.replace("/", "_")
-        mesh = _mesh_file_object(obj) if obj.meshPath else None
-        if mesh is not None:
-            parts.append(VisualPart(name, gid, mesh, str(obj.meshPath)))
+        meshes = _mesh_file_objects(obj) if obj.meshPath else None
+        if meshes is not None:
+            parts.append(VisualPart(name, gid, meshes, str(obj.meshPath)))
             continue
         prim = _primitive(obj)
         if prim is not None:
             geometry, intrinsic, kind = prim
             parts.append(
-                VisualPart(name, gid, placed(geometry, _material(obj.meshColor), intrinsic), kind)
+                VisualPart(
+                    name, gid, (placed(geometry, _material(obj.meshColor), intrinsic),), kind
+                )
             )
             continue
         tris = _triangles(obj)
@@ -372,7 +491,7 @@ def visual_parts(
             VisualPart(
                 name,
                 gid,
-                placed(tris, _material(obj.meshColor), np.eye(4)),
+                (placed(tris, _material(obj.meshColor), np.eye(4)),),
                 f"triangles of {obj.meshPath or type(obj.geometry).__name__}",
             )
         )

@@ -221,7 +221,9 @@ def build_scene(
     parts = _visual_parts(robot, robot_style)
     if parts is not None:
         for part in parts:
-            sc.set_object(f"/{ROOT}/{VISUALS}/{part.name}", part.obj)
+            node = f"/{ROOT}/{VISUALS}/{part.name}"
+            for i, obj in enumerate(part.objects):
+                sc.set_object(node if len(part.objects) == 1 else f"{node}/{i}", obj)
     for k, length in enumerate(robot.link_lengths if parts is None else ()):
         sc.set_object(
             f"/{ROOT}/links/{k}", geom.Cylinder(max(float(length), 1e-3), LINK_RADIUS), arm

@@ -455,3 +455,137 @@ def test_arm_meshes_render_in_headless_chromium(tmp_path, ur5):
     )
     assert inside > 0.95
     assert covered > 0.5
+
+
+def _geometry_model(*objects):
+    model = pin.GeometryModel()
+    for obj in objects:
+        model.addGeometryObject(obj)
+    return model
+
+
+def _visual(name, geometry, mesh_path="", scale=(1.0, 1.0, 1.0)):
+    obj = pin.GeometryObject(name, 0, 0, pin.SE3.Identity(), geometry)
+    obj.meshPath = str(mesh_path)
+    obj.meshScale = np.array(scale, dtype=float)
+    obj.meshColor = np.array([0.2, 0.4, 0.6, 1.0])
+    return obj
+
+
+def test_primitives_keep_their_sizes_and_axes():
+    """Boxes, spheres, cylinders and capsules become meshcat shapes of the same size.
+
+    The cylinder is turned from three.js's y axis onto Coal's z axis; the capsule's extent
+    is its radius across and half-length + radius along z.
+    """
+    import coal
+
+    from ovf_pin.viz.meshcat_meshes import visual_parts
+
+    model = _geometry_model(
+        _visual("box", coal.Box(0.1, 0.2, 0.3)),
+        _visual("sphere", coal.Sphere(0.05)),
+        _visual("cylinder", coal.Cylinder(0.04, 0.5)),
+        _visual("capsule", coal.Capsule(0.03, 0.4)),
+    )
+    parts = {p.name: p.objects[0].lower() for p in visual_parts(model)}
+    box = parts["box"]["geometries"][0]
+    assert [box["width"], box["height"], box["depth"]] == pytest.approx([0.1, 0.2, 0.3])
+    assert parts["sphere"]["geometries"][0]["radius"] == pytest.approx(0.05)
+    cyl = parts["cylinder"]
+    assert cyl["geometries"][0]["height"] == pytest.approx(0.5)
+    matrix = np.array(cyl["object"]["matrix"]).reshape(4, 4).T  # three.js: column-major
+    np.testing.assert_allclose(matrix[:3, :3] @ [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], atol=1e-12)
+    verts = np.frombuffer(
+        parts["capsule"]["geometries"][0]["data"]["attributes"]["position"]["array"].data,
+        dtype=np.float32,
+    ).reshape(-1, 3)
+    np.testing.assert_allclose(np.abs(verts[:, 2]).max(), 0.2 + 0.03, rtol=1e-6)
+    np.testing.assert_allclose(np.linalg.norm(verts[:, :2], axis=1).max(), 0.03, rtol=1e-6)
+
+
+def test_obj_meshes_keep_their_material_library_and_scale(tmp_path):
+    """An OBJ with an mtllib keeps that library; others get the URDF colour.
+
+    The library's texture travels as a data URL; an OBJ without a library, or one the URDF
+    colours, is drawn in the URDF colour; meshScale is in the object's own matrix.
+    """
+    import coal
+
+    from ovf_pin.viz.meshcat_meshes import visual_parts
+
+    obj_text = "mtllib part.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl red\nf 1 2 3\n"
+    (tmp_path / "part.obj").write_text(obj_text)
+    (tmp_path / "part.mtl").write_text("newmtl red\nKd 1 0 0\nmap_Kd skin.png\n")
+    (tmp_path / "skin.png").write_bytes(b"\x89PNG fake")
+    (tmp_path / "plain.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    tri = coal.Box(1.0, 1.0, 1.0)  # the geometry Coal loaded does not matter here
+    coloured = _visual("coloured", tri, tmp_path / "part.obj")
+    coloured.overrideMaterial = True
+    model = _geometry_model(
+        _visual("own", tri, tmp_path / "part.obj", scale=(0.001, 0.002, 0.003)),
+        _visual("plain", tri, tmp_path / "plain.obj"),
+        coloured,
+    )
+    parts = {p.name: p.objects[0].lower() for p in visual_parts(model)}
+    own = parts["own"]["object"]
+    assert own["type"] == "_meshfile_object" and own["data"] == obj_text
+    assert "Kd 1 0 0" in own["mtl_library"]
+    assert own["resources"]["skin.png"].startswith("data:image/png;base64,")
+    np.testing.assert_allclose(
+        np.array(own["matrix"]).reshape(4, 4).T, np.diag([0.001, 0.002, 0.003, 1.0])
+    )
+    for name in ("plain", "coloured"):
+        lowered = parts[name]
+        assert lowered["geometries"][0]["type"] == "_meshfile_geometry"
+        assert lowered["materials"][0]["color"] == 0x336699
+
+
+def test_missing_mesh_file_is_a_clear_error(tmp_path):
+    """A visual whose mesh file is missing raises ModelError naming the visual and file."""
+    import coal
+
+    from ovf_pin.errors import ModelError
+    from ovf_pin.viz.meshcat_meshes import visual_parts
+
+    for suffix in (".stl", ".dae"):
+        model = _geometry_model(_visual("arm_link", coal.Box(1, 1, 1), tmp_path / f"x{suffix}"))
+        with pytest.raises(ModelError, match=r"visual 'arm_link'.*x\.(stl|dae)"):
+            visual_parts(model)
+
+
+def test_multi_material_dae_is_split_per_instance(ur5):
+    """A DAE whose meshes have several materials is split into one DAE per instance.
+
+    Each piece keeps its node transforms, one instance_geometry and only that geometry;
+    together they hold every instance once. A DAE without such meshes comes back whole.
+    """
+    import xml.etree.ElementTree as ET
+
+    from ovf_pin.viz.meshcat_meshes import _dae_pieces
+
+    folder = Path(ur5.robot.visual_model.geometryObjects[1].meshPath).parent
+    text = (folder / "shoulder.dae").read_text()
+    ns = "{http://www.collada.org/2005/11/COLLADASchema}"
+    root = ET.fromstring(text)
+    instances = [
+        (node.find(f"{ns}matrix").text, inst.get("url"))
+        for node in root.iter(f"{ns}node")
+        for inst in node.findall(f"{ns}instance_geometry")
+    ]
+    pieces = _dae_pieces(text)
+    assert len(pieces) == len(instances) == 2
+    found = []
+    for piece in pieces:
+        proot = ET.fromstring(piece)
+        assert proot.tag == f"{ns}COLLADA"  # the default namespace is kept
+        (inst,) = list(proot.iter(f"{ns}instance_geometry"))
+        (node,) = [
+            n for n in proot.iter(f"{ns}node") if n.find(f"{ns}instance_geometry") is not None
+        ]
+        (geom,) = list(proot.iter(f"{ns}geometry"))
+        assert geom.get("id") == inst.get("url")[1:]
+        found.append((node.find(f"{ns}matrix").text, inst.get("url")))
+    assert sorted(found) == sorted(instances)
+    whole = (folder / "base.dae").read_text()
+    assert _dae_pieces(whole) == [whole]

@@ -218,7 +218,7 @@ class Scenario:
                         path=self.path,
                         key=f"obstacles[{i}]",
                     )
-        if checker.mode.value != "segments":
+        if checker.mode.value != "segments" or robot.satellite is not None:
             contacts = checker.colliding_objects(q)
             if contacts:
                 names = ", ".join(f"{a} with {b}" for a, b in contacts)

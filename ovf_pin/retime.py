@@ -41,6 +41,7 @@ that quantity; it is reported in :attr:`RetimeResult.unlimited`.
 
 from __future__ import annotations
 
+import itertools
 import logging
 import math
 from dataclasses import dataclass, field
@@ -398,6 +399,32 @@ class TimeLaw:
             return piece.path(s_end, 0), zero, zero
         i = int(np.clip(np.searchsorted(piece.t, t, side="right") - 1, 0, len(piece.sdd) - 1))
         return _sample_in(piece, i, t)
+
+    def sample_many(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`sample` at many times (K,) at once: θ, θ̇, θ̈ as (K, n) arrays."""
+        times = np.asarray(times, dtype=float)
+        n = self.pieces[0].path.dof
+        th = np.empty((len(times), n))
+        rate = np.zeros((len(times), n))
+        acc = np.zeros((len(times), n))
+        th[:] = self.pieces[0].path(self.pieces[0].s[0], 0)
+        for piece in self.pieces:
+            inside = (times > piece.t[0]) & (times < piece.t[-1])
+            after = times >= piece.t[-1]
+            th[after] = piece.path(piece.s[-1], 0)
+            if not inside.any():
+                continue
+            t_in = times[inside]
+            i = np.clip(np.searchsorted(piece.t, t_in, side="right") - 1, 0, len(piece.sdd) - 1)
+            tau = t_in - piece.t[i]
+            u = piece.sdd[i]
+            s_in = piece.s[i] + piece.sd[i] * tau + 0.5 * u * tau * tau
+            sd = piece.sd[i] + u * tau
+            d1 = piece.path(s_in, 1)
+            th[inside] = piece.path(s_in, 0)
+            rate[inside] = d1 * sd[:, None]
+            acc[inside] = piece.path(s_in, 2) * (sd * sd)[:, None] + d1 * u[:, None]
+        return th, rate, acc
 
 
 class _TorqueCoefficients:
@@ -801,7 +828,7 @@ def _paths_and_grids(
     if kind == "polyline":
         verts = _polyline_vertices(th, o.corner_tolerance)
         out = []
-        for a, b in zip(verts[:-1], verts[1:], strict=True):
+        for a, b in itertools.pairwise(verts):
             length = float(np.linalg.norm(b - a))
             k = max(o.min_segment_points, math.ceil(length / o.max_grid_step))
             out.append((_LinePath(a, b), np.linspace(0.0, 1.0, k + 1)))
@@ -816,7 +843,7 @@ def _paths_and_grids(
     edges = np.flatnonzero(np.diff(slow.astype(np.int8)) != 0)
     stops = np.unique(np.concatenate([[0, len(t) - 1], edges, edges + 1]))
     out = []
-    for a, b in zip(stops[:-1], stops[1:], strict=True):
+    for a, b in itertools.pairwise(stops):
         seg = slice(a, b + 1)
         if np.all(np.abs(th[b] - th[a : b + 1]) < 1e-14):
             continue  # no motion between two stops

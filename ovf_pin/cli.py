@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ovf_pin import __version__
+from ovf_pin import __version__, cli_extra
 from ovf_pin.errors import OvfPinError
 from ovf_pin.planners import available_planners, make_planner
 from ovf_pin.planners.base import PlanResult
@@ -101,6 +101,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="write the trajectory retimed to t_f (.csv or .npz by suffix)",
     )
     plan.add_argument("--tf", type=float, help="time of motion t_f [s] of the written trajectory")
+    cli_extra.add_plan_arguments(plan)
+    cli_extra.add_verify_parser(sub)
     mp = sub.add_parser(
         "map",
         help="effectiveness map over a grid of targets (eq. 34)",
@@ -304,23 +306,35 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     overrides = _overrides(args)
     planner = make_planner(args.method, scenario, **overrides)
+    cli_extra.check_plan_arguments(args)
     result = planner.plan(_target(args))
-    written = None
-    if args.out is not None and result.trajectory is not None:
-        t_f = float(planner.options.to_dict().get("t_f", result.trajectory.duration or 1.0))
-        written = result.trajectory.retimed(t_f).write(args.out)
+    written = timing = shortcut_info = verification = None
+    if args.out or args.json or args.verify or args.time_optimal:  # rest to rest, limits
+        timing, shortcut_info = cli_extra.plan_timing(args, planner, result)
+    if args.out is not None and timing is not None and timing.trajectory is not None:
+        written = timing.trajectory.write(args.out)
+    if args.verify:
+        verification = cli_extra.plan_verification(args, scenario, planner, result, timing)
     if args.json:
         out = result.summary()
         out["scenario"] = scenario.name
         out["trajectory_file"] = None if written is None else str(written)
+        out["timing"] = None if timing is None else cli_extra.timing_dict(timing, shortcut_info)
+        if args.verify:
+            out["verify"] = verification
         print(json.dumps(out, indent=2, allow_nan=False))
     else:
         print(_human_summary(result, scenario.name))
+        for line in cli_extra.timing_lines(timing):
+            print(line)
+        for line in cli_extra.verify_lines(verification) if args.verify else []:
+            print(line)
         if written is not None:
             print(f"  trajectory   {written}")
         elif args.out is not None:
-            print("  trajectory   none (nothing was integrated)")
-    return 0 if result.success else 1
+            print("  trajectory   none (nothing was integrated or the timing failed)")
+    timed = args.out is None or (timing is not None and timing.ok)
+    return 0 if result.success and timed else 1
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -336,6 +350,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_show(args)
         if args.command == "figures":
             return _cmd_figures(args)
+        if args.command == "verify":
+            return cli_extra.cmd_verify(args)
     except OvfPinError as exc:
         print(f"ovf-pin: error: {exc}", file=sys.stderr)
         return 2

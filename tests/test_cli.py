@@ -150,8 +150,13 @@ def test_out_csv_retimed(capsys, tmp_path):
     data = np.loadtxt(path, delimiter=",", skiprows=1)
     assert data[0, 0] == 0.0
     assert data[-1, 0] == pytest.approx(20.0, abs=1e-12)
-    assert len(data) == doc["steps"] + 1  # every planning step, initial state included
-    np.testing.assert_allclose(data[-1, 6:8], doc["final_ee"], rtol=0, atol=0)
+    # The rest-to-rest retiming within the URDF limits (issue 12): TOPP-RA's grid holds every
+    # planned state plus refinements; the base is re-propagated along the joint path, so the
+    # end effector agrees with the planner's to the resolution of its 1 ms states.
+    assert len(data) >= doc["steps"] + 1
+    assert doc["timing"]["status"] == "ok" and doc["timing"]["rest_to_rest"]
+    np.testing.assert_allclose(data[[0, -1], -2:], 0.0, atol=0)  # joint rates at both ends
+    np.testing.assert_allclose(data[-1, 6:8], doc["final_ee"], rtol=0, atol=1e-5)
 
 
 def test_out_csv_other_tf(capsys, tmp_path):
@@ -170,8 +175,8 @@ def test_out_npz_readable(capsys, tmp_path):
     traj = Trajectory.from_npz(path)
     traj.check_robot(load_scenario("case1").robot)
     assert traj.duration == pytest.approx(20.0, abs=1e-12)  # the paper's default t_f
-    np.testing.assert_allclose(traj.ee[-1], doc["final_ee"], rtol=0, atol=0)
-    np.testing.assert_allclose(traj.base_pose[-1], doc["final_base"], rtol=0, atol=0)
+    np.testing.assert_allclose(traj.ee[-1], doc["final_ee"], rtol=0, atol=1e-5)  # re-propagated
+    np.testing.assert_allclose(traj.base_pose[-1], doc["final_base"], rtol=0, atol=1e-5)
 
 
 # ---------------------------------------------------------------------------- bad input

@@ -44,6 +44,7 @@ from ovf_pin.retime import ReducedDynamics, RetimeResult
 from ovf_pin.scenario import Scenario
 
 __all__ = [
+    "TrackingRun",
     "VerifyOptions",
     "VerifyResult",
     "perturbed_robot",
@@ -150,7 +151,17 @@ def perturbed_robot(
 
 
 @dataclass(frozen=True)
-class _Run:
+class TrackingRun:
+    """One closed-loop run.
+
+    Attributes:
+        miss: |P_ee - P_T| at the end of the settling [m].
+        clearance_enlarged: Minimum clearance to the enlarged obstacles along the run [m].
+        clearance_real: Minimum clearance to the real obstacles along the run [m].
+        peak_torque: Peak applied |τ| per joint (n,) [N m].
+        final_q: Configuration (nq,) at the end.
+    """
+
     miss: float
     clearance_enlarged: float
     clearance_real: float
@@ -166,7 +177,7 @@ def track(
     checkers: tuple[CollisionChecker, CollisionChecker],
     options: VerifyOptions,
     reference: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-) -> _Run:
+) -> TrackingRun:
     """Track ``plan`` on ``real`` with the law of the module docstring; one sample.
 
     Args:
@@ -215,7 +226,7 @@ def track(
                 f"the closed loop diverged at t = {k * dt:.4f} s; lower omega or dt"
             )
     miss = float(np.linalg.norm(real.ee_position(q) - target))
-    return _Run(miss, clear_e, clear_r, peak, q)
+    return TrackingRun(miss, clear_e, clear_r, peak, q)
 
 
 def _stats(x: np.ndarray) -> dict[str, float | None]:
@@ -257,7 +268,7 @@ class VerifyResult:
     options: VerifyOptions
     target: np.ndarray
     epsilon: float
-    nominal: _Run
+    nominal: TrackingRun
     miss: np.ndarray
     clearance_enlarged: np.ndarray
     clearance_real: np.ndarray

@@ -629,7 +629,8 @@ class RetimeResult:
             one-sided values at each grid point).
         torques: τ (N, n) [N m] at the output samples (the interval that starts there).
         accelerations: θ̈ (N, n) [rad/s^2] at the output samples, same convention.
-        stops: Number of rest-to-rest pieces (corners of a polyline + 1).
+        stops: Number of rest-to-rest pieces; the arm stops between them (corners of a
+            polyline, near-stops of a Hermite path).
         message: A human-readable reason.
         law: The time law (for tracking), or ``None``.
     """
@@ -760,7 +761,9 @@ def retime(
         vlim = np.where(np.isfinite(limits.velocity), keep * limits.velocity, _BIG)
         tlim = np.where(np.isfinite(limits.effort), keep * limits.effort, _BIG)
 
-    paths_grids = _paths_and_grids(trajectory, kind, o, float(np.min(vlim)))
+    finite_v = vlim[vlim < _BIG]
+    speed_scale = float(finite_v.min()) if finite_v.size else _UNIT_RATE
+    paths_grids = _paths_and_grids(trajectory, kind, o, speed_scale)
     if not paths_grids:  # no motion: one state at rest
         q0 = trajectory.q[0]
         out = Trajectory.from_states(

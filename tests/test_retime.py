@@ -259,6 +259,10 @@ def test_unlimited_joints():
     only_velocity = JointLimits(np.full(n, 2.0), np.zeros(n), sc.robot.joint_names)
     res = retime(sc.robot, traj, limits=only_velocity)
     assert res.ok and np.all(res.peak_rate <= 2.0) and res.to_dict()["unlimited"]["effort"]
+    only_effort = JointLimits(np.zeros(n), np.full(n, 5.0), sc.robot.joint_names)
+    res = retime(sc.robot, traj, limits=only_effort)
+    assert res.ok and np.all(res.peak_torque <= 5.0) and res.to_dict()["unlimited"]["velocity"]
+    assert np.all(np.abs(res.torques) <= 5.0)
 
 
 def test_time_law_sample_matches_output():

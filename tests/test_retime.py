@@ -80,7 +80,8 @@ def replay_base(robot, t: np.ndarray, theta, rates, y0: np.ndarray) -> np.ndarra
         robot: The robot.
         t: Times (N,) [s] at which the poses are returned.
         theta: Callable t -> θ (n,) [rad].
-        rates: Callable t -> θ̇ (n,) [rad/s].
+        rates: Callable (t, k) -> θ̇ (n,) [rad/s] on interval k of ``t`` (a polyline's
+            rate jumps at its vertices: the interval, not round-off, decides the side).
         y0: Start base pose: (x, y, yaw) planar, (x, y, z, qx, qy, qz, qw) free flyer.
 
     Returns:
@@ -89,8 +90,8 @@ def replay_base(robot, t: np.ndarray, theta, rates, y0: np.ndarray) -> np.ndarra
     reaction = _Reaction(robot)
     planar = robot.nb == 3
 
-    def f(tt: float, y: np.ndarray) -> np.ndarray:
-        vb = reaction(theta(tt)) @ rates(tt)
+    def f(tt: float, y: np.ndarray, k: int) -> np.ndarray:
+        vb = reaction(theta(tt)) @ rates(tt, k)
         if planar:
             c, s = np.cos(y[2]), np.sin(y[2])
             return np.array([c * vb[0] - s * vb[1], s * vb[0] + c * vb[1], vb[2]])
@@ -110,10 +111,10 @@ def replay_base(robot, t: np.ndarray, theta, rates, y0: np.ndarray) -> np.ndarra
         h = (t[k + 1] - t[k]) / m
         for i in range(m):
             s = t[k] + i * h
-            k1 = f(s, y)
-            k2 = f(s + 0.5 * h, y + 0.5 * h * k1)
-            k3 = f(s + 0.5 * h, y + 0.5 * h * k2)
-            k4 = f(s + h, y + h * k3)
+            k1 = f(s, y, k)
+            k2 = f(s + 0.5 * h, y + 0.5 * h * k1, k)
+            k3 = f(s + 0.5 * h, y + 0.5 * h * k2, k)
+            k4 = f(s + h, y + h * k3, k)
             y = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         if not planar:
             y[3:] /= np.linalg.norm(y[3:])
@@ -138,14 +139,13 @@ def joint_path_of(traj: Trajectory, kind: str):
         def theta(tt):
             return np.array([np.interp(tt, t, th[:, k]) for k in range(th.shape[1])])
 
-        def rate(tt):
-            i = int(np.clip(np.searchsorted(t, tt, side="right") - 1, 0, len(t) - 2))
-            return (th[i + 1] - th[i]) / (t[i + 1] - t[i])
+        def rate(tt, k):
+            return (th[k + 1] - th[k]) / (t[k + 1] - t[k])
 
         return theta, rate
     spline = CubicHermiteSpline(t, th, rates, axis=0)
     d1 = spline.derivative()
-    return spline, d1
+    return spline, lambda tt, k: d1(tt)
 
 
 def torques_independent(robot, q: np.ndarray, v: np.ndarray, acc: np.ndarray) -> np.ndarray:

@@ -404,11 +404,13 @@ def plot_verification(result: VerifyResult, path: str | Path) -> Path:
         ax.axvline(0.0, color="k", ls="--")
         ax.set_xlabel(f"minimum clearance to the {name} obstacles [mm]")
     ax = axes[1, 1]
+    top = float(result.peak_torque.max()) if result.peak_torque.size else 0.0
     for k, name in enumerate(result.joint_names):
-        ax.hist(result.peak_torque[:, k], bins=20, alpha=0.6, label=name)
-        if np.isfinite(result.effort_limit[k]):
-            ax.axvline(result.effort_limit[k], color=f"C{k}", ls="--")
-    ax.set_xlabel("peak |τ| [N m] (dashed: limit)")
+        limit = result.effort_limit[k]
+        ax.hist(result.peak_torque[:, k], bins=20, alpha=0.6, label=f"{name} (limit {limit:g})")
+        if np.isfinite(limit) and limit <= 2.0 * top:  # a far limit would squash the data
+            ax.axvline(limit, color=f"C{k}", ls="--")
+    ax.set_xlabel("peak |τ| [N m] (dashed: limit, when near)")
     ax.legend()
     o = result.options
     fig.suptitle(

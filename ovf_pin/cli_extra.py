@@ -16,13 +16,15 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ovf_pin.errors import OvfPinError
 from ovf_pin.planners import make_planner
 from ovf_pin.planners.base import Planner, PlanResult
-from ovf_pin.retime import RetimeResult, retime
 from ovf_pin.scenario import Scenario, load_scenario
+
+if TYPE_CHECKING:  # toppra imports matplotlib: load ovf_pin.retime only when it is used
+    from ovf_pin.retime import RetimeResult
 
 __all__ = [
     "add_plan_arguments",
@@ -111,6 +113,8 @@ def plan_timing(
     Time of motion: the planner's ``t_f`` option (``--tf``), or time-optimal with
     ``--time-optimal``. Returns the retiming and the shortcut summary (RRT) or ``None``.
     """
+    from ovf_pin.retime import retime
+
     if result.trajectory is None:
         return None, None
     traj, shortcut_info = result.trajectory, None

@@ -219,7 +219,7 @@ def test_replayed_end_effector_reaches_the_target(planned):
 
 #: Set to True once the planners check the real geometry (meshes and the satellite body):
 #: then a penetration fails the test instead of being an expected failure.
-PLANNERS_CHECK_REAL_GEOMETRY = False
+PLANNERS_CHECK_REAL_GEOMETRY = True
 
 
 def test_replayed_path_is_free_of_penetration(planned, request):

@@ -94,6 +94,19 @@ class CollisionChecker:
 
     Raises:
         GeometryError: Obstacles of the wrong dimension or a negative safe zone.
+
+    Contract read by the planners' field kernel (:mod:`ovf_pin.planners._kernel`); any
+    change of the arm geometry (e.g. meshes instead of segments) must keep it:
+
+    * :attr:`geometry_model`: a ``pin.GeometryModel`` holding the arm objects and the
+      enlarged obstacles, evaluated with ``pin.computeDistances`` (signed distances).
+    * :attr:`obstacle_pairs`: for each obstacle i, the indices into
+      ``geometry_model.collisionPairs`` of the pairs (arm object, enlarged obstacle i). The
+      FIRST object of each pair is the arm-side object; its ``parentJoint`` is the Pinocchio
+      joint of the body it is on (1 = the satellite base, >= 2 the arm joints), and its
+      nearest point (``getNearestPoint1``) is a world point on that body.
+    * :attr:`enlarged`: the enlarged :class:`~ovf_pin.obstacles.Box` obstacles, in obstacle
+      order, for the blocking test of the segment P_ee -> P_T.
     """
 
     def __init__(self, robot: FreeFloatingRobot, obstacles: Sequence[Box], safe_zone: float = 0.0):
@@ -150,6 +163,11 @@ class CollisionChecker:
     def geometry_model(self) -> pin.GeometryModel:
         """The Pinocchio geometry model: link capsules first, then enlarged obstacles."""
         return self._gmodel
+
+    @property
+    def obstacle_pairs(self) -> list[list[int]]:
+        """Per obstacle, the collision-pair indices (arm object first) that involve it."""
+        return [[row[i] for row in self._pairs] for i in range(self.n_obstacles)]
 
     @property
     def n_obstacles(self) -> int:

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from oracles import links_clear, momentum_drift
 
-from ovf_pin import Box, FreeFloatingRobot, Scenario
+from ovf_pin import Box, Scenario
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners import APFOptions, Status, make_planner
 from ovf_pin.planners.apf import (
@@ -428,13 +428,69 @@ def test_boundary_options_accepted(case1):
     assert p.options.stall_window == 1
 
 
-def test_apf_rejects_spatial_scenario():
-    """The superquadric field is planar: a free_flyer scenario raises a clear error."""
-    robot = FreeFloatingRobot(URDF_DIR / "spatial_3dof.urdf", "free_flyer", ee_frame="tool")
-    sc = Scenario(
-        robot=robot,
-        initial=robot.state([0, 0, 0, 0, 0, 0, 1], [0.0, 0.3, -0.5]),
-        obstacles=[Box.spatial([2.0, 0.0, 0.0], [0.1, 0.1, 0.1])],
-    )
-    with pytest.raises(PlanningInputError, match="planar"):
-        make_planner("apf", sc)
+# ---------------------------------------------------------------------- 3D
+@pytest.mark.parametrize("exponent", [2.0, 4.0, 8.0, 20.0])
+def test_3d_k_is_zero_at_the_eight_corners_and_negative_inside(exponent):
+    """The 3D superquadric is 0 at the eight corners, negative inside, homogeneous outside.
+
+    A, B, C are the half sizes times 3^(1/(2n)); K + 1 scales with the point.
+    """
+    half = np.array([0.05, 0.12, 0.2])
+    rng = np.random.default_rng(int(exponent))
+    for sx in (-1, 1):
+        for sy in (-1, 1):
+            for sz in (-1, 1):
+                corner = half * [sx, sy, sz]
+                assert superquadric_k(corner, half, exponent) == pytest.approx(0.0, abs=1e-12)
+                for scale in (0.5, 2.0):
+                    assert superquadric_k(scale * corner, half, exponent) == pytest.approx(
+                        scale - 1.0, abs=1e-12
+                    )
+    for p in rng.uniform(-half, half, (200, 3)):
+        assert superquadric_k(p, half, exponent) <= 1e-12
+    # On a face centre, outside the box, the envelope sits 3^(1/(2n)) half sizes out.
+    out = 3.0 ** (1.0 / exponent)
+    assert superquadric_k([out * half[0], 0.0, 0.0], half, exponent) == pytest.approx(0.0)
+
+
+def test_3d_k_on_planar_data_equals_the_planar_k():
+    """For a large exponent the planar and 3D K both tend to the Chebyshev ratio minus 1."""
+    half2, half3 = np.array([0.1, 0.2]), np.array([0.1, 0.2, 0.3])
+    p = np.array([0.3, -0.1])
+    k2 = superquadric_k(p, half2, 400.0)
+    k3 = superquadric_k([*p, 0.0], half3, 400.0)
+    chebyshev = max(abs(p[0]) / half2[0], abs(p[1]) / half2[1]) - 1.0
+    assert k2 == pytest.approx(chebyshev, abs=1e-2)
+    assert k3 == pytest.approx(chebyshev, abs=1e-2)
+
+
+@pytest.mark.parametrize("name", ["spatial_demo", "spatial_wall"])
+def test_apf_3d_ends_with_success_or_a_named_status(name):
+    """APF in 3D never raises: it reaches the target or ends with a named status.
+
+    A success is collision-free (exact slab test); a failure has a finite trajectory.
+    """
+    sc = load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / f"{name}.toml")
+    r = make_planner("apf", sc).plan()
+    assert r.status in set(Status)
+    assert np.all(np.isfinite(r.trajectory.q))
+    if r.success:
+        assert np.linalg.norm(r.final_ee - sc.default_target) < 0.002
+        for q in r.trajectory.q:
+            assert links_clear(sc.robot, sc.enlarged_obstacles, q)
+    else:
+        assert r.status in {
+            Status.COLLISION,
+            Status.LOCAL_MINIMUM,
+            Status.DIVERGED,
+            Status.JOINT_LIMIT,
+            Status.MAX_STEPS,
+        }
+        assert r.message
+
+
+def test_apf_3d_default_demo_target_is_reached():
+    """On spatial_demo (nothing between P_ee and P_T) APF reaches the default target."""
+    sc = load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "spatial_demo.toml")
+    r = make_planner("apf", sc).plan()
+    assert r.status is Status.SUCCESS, r.message

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,8 +22,11 @@ from ovf_pin.planners.ovf import (
     gamma_sets,
     perpendicular,
     repulsive_direction,
+    rotation_axes,
 )
 from ovf_pin.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
 
 PAPER_FINAL = {"theta1": 0.133, "theta2": -1.85, "psi": 0.268}  # Section 4.3 [rad]
 TARGET = np.array([1.0, -0.25])  # [m]
@@ -304,13 +308,122 @@ def test_exploding_gain_ends_as_diverged(case1):
     assert np.all(np.isfinite(r.trajectory.v))
 
 
-def test_ovf_rejects_spatial_scenario():
-    """OVF's field is planar: a free_flyer scenario raises a clear error."""
-    robot = FreeFloatingRobot("urdf/spatial_3dof.urdf", "free_flyer", ee_frame="tool")
+# ---------------------------------------------------------------------- 3D
+def _extruded(box: Box, height: float = 1.0) -> Box:
+    """A planar rectangle as a 3D box of the given height, centred on the plane z = 0."""
+    rot = np.eye(3)
+    rot[:2, :2] = box.rotation
+    return Box.spatial([*box.center, 0.0], [*box.size, height], rot, box.name)
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.7, 2.5, -1.9])
+def test_3d_tangent_on_planar_data_is_eq27(angle):
+    """γ (â × η̂) with â = ẑ and η̂ in the plane is eq. (27)'s ζ, bit for bit, and |â × η̂| = 1."""
+    eta = np.array([math.cos(angle), math.sin(angle)])
+    for gamma in (1, -1):
+        planar = perpendicular(eta, gamma)
+        spatial = perpendicular([*eta, 0.0], gamma, [0.0, 0.0, 1.0])
+        assert spatial.tolist() == [*planar.tolist(), 0.0]
+        assert np.linalg.norm(spatial) == pytest.approx(1.0, abs=1e-15)
+
+
+def test_3d_tangent_vanishes_along_the_axis():
+    """Where η̂ is parallel to â, g_h's term is zero: v̂ is η̂ (eq. 30 with ζ scaled away)."""
+    axis = np.array([0.0, 0.6, 0.8])
+    zeta = perpendicular(axis, 1, axis)
+    assert np.all(np.abs(zeta) < 1e-15)
+    v = repulsive_direction(axis, zeta, 0.05, False, 2.0, 1e4, 0.02)
+    np.testing.assert_allclose(v, axis, atol=1e-15)
+    tilted = np.array([0.6, 0.0, 0.8])  # |â × η̂| = sin of the angle between them
+    zeta = perpendicular(tilted, -1, axis)
+    cross = np.cross(axis, tilted)
+    np.testing.assert_allclose(zeta, -cross, atol=1e-15)
+    assert np.dot(zeta, tilted) == pytest.approx(0.0, abs=1e-15)
+
+
+def test_rotation_axes_plane_normal_and_collinear_fallback():
+    """â_i is the normal of the plane (P_ee(0), P_T, C_i); collinear points use the fallback.
+
+    The normal is oriented along the satellite z axis z_s; the fallback is the part of z_s
+    orthogonal to the line, or of the least aligned world axis when z_s is along the line.
+    """
+    ee0, target = np.array([1.0, 0.0, 0.0]), np.array([1.0, 1.0, 0.0])
+    centres = np.array([[2.0, 0.5, 0.0], [0.0, 0.5, 0.0], [1.0, 0.5, 1.0], [1.0, 3.0, 0.0]])
+    axes = rotation_axes(ee0, target, centres, np.eye(3))
+    np.testing.assert_allclose(axes[0], [0.0, 0.0, 1.0], atol=1e-15)  # sign set by z_s
+    np.testing.assert_allclose(axes[1], [0.0, 0.0, 1.0], atol=1e-15)
+    np.testing.assert_allclose(axes[2], [1.0, 0.0, 0.0], atol=1e-15)  # z_s ⟂ â: x_s decides
+    np.testing.assert_allclose(axes[3], [0.0, 0.0, 1.0], atol=1e-15)  # collinear: z_s
+    for a, c in zip(axes[:3], centres[:3], strict=True):
+        assert np.dot(a, target - ee0) == pytest.approx(0.0, abs=1e-15)
+        assert np.dot(a, c - ee0) == pytest.approx(0.0, abs=1e-15)
+    # A line along the satellite z axis: the least aligned world axis, made orthogonal.
+    along_z = np.array([0.0, 0.0, 1.0])
+    up = rotation_axes(ee0, ee0 + along_z, [ee0 + 2.0 * along_z], np.eye(3))[0]
+    np.testing.assert_allclose(up, [1.0, 0.0, 0.0], atol=1e-15)
+    line, centre = np.array([0.0, 0.1, 1.0]), np.array([0.0, 0.2, 2.0])
+    tilted = rotation_axes(ee0, ee0 + line, [ee0 + centre], np.eye(3))[0]
+    assert np.linalg.norm(tilted) == pytest.approx(1.0)
+    assert np.dot(tilted, [0.0, 0.1, 1.0]) == pytest.approx(0.0, abs=1e-12)
+    assert tilted[2] > 0.0
+
+
+def test_free_flyer_case1_stays_in_plane_and_matches_the_planar_plan(case1, case1_result):
+    """Case 1 with a free_flyer base stays in the plane and follows the planar plan.
+
+    The planar 2-DoF URDF on a free_flyer base, the rectangles extruded along z (1 m, centred
+    on z = 0): out-of-plane motion < 1e-9 m, the first 300 steps within 1e-6 of the planar one.
+    """
+    robot = FreeFloatingRobot(ROOT / "urdf" / "planar_2dof.urdf", "free_flyer")
+    theta0 = case1.robot.joints_of(case1.initial.q)
     sc = Scenario(
-        robot=robot,
-        initial=robot.state([0, 0, 0, 0, 0, 0, 1], [0.0, 0.3, -0.5]),
-        obstacles=[Box.spatial([2.0, 0.0, 0.0], [0.1, 0.1, 0.1])],
+        robot,
+        robot.state([0, 0, 0, 0, 0, 0, 1], theta0),
+        [_extruded(b) for b in case1.obstacles],
+        case1.safe_zone,
     )
-    with pytest.raises(PlanningInputError, match="planar"):
-        make_planner("ovf", sc)
+    planner = make_planner("ovf", sc, gamma=(-1, -1, -1), k_step=300)
+    np.testing.assert_allclose(planner.axes([*TARGET, 0.0]), np.tile([0.0, 0.0, 1.0], (3, 1)))
+    spatial = planner.plan([*TARGET, 0.0])
+    planar = case1_result.trajectory
+    traj = spatial.trajectory
+    k = 301
+    assert len(traj.q) >= k and len(planar.q) >= k
+    out_of_plane = max(
+        max(float(np.max(np.abs(robot.points(q)[:, 2]))) for q in traj.q),
+        float(np.max(np.abs(traj.base_pose[:, 2]))),  # base z
+    )
+    assert out_of_plane < 1e-9
+    # Roll and pitch stay zero: the quaternion keeps (0, 0, qz, qw).
+    assert float(np.max(np.abs(traj.base_pose[:, 3:5]))) < 1e-9
+    np.testing.assert_allclose(traj.joints[:k], planar.joints[:k], atol=1e-6)
+    np.testing.assert_allclose(traj.ee[:k, :2], planar.ee[:k], atol=1e-6)
+    yaw = 2.0 * np.arctan2(traj.base_pose[:k, 5], traj.base_pose[:k, 6])
+    np.testing.assert_allclose(yaw, planar.base_pose[:k, 2], atol=1e-6)
+    np.testing.assert_allclose(traj.base_pose[:k, :2], planar.base_pose[:k, :2], atol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["spatial_demo", "spatial_wall"])
+def test_ovf_3d_reaches_the_default_target_safely_at_zero_momentum(name):
+    """OVF in 3D reaches the default targets, collision-free, in limits, at zero momentum.
+
+    In spatial_wall the line P_ee -> P_T crosses the wall. Clearance by the exact slab test
+    (not Coal).
+    """
+    sc = load_scenario(ROOT / "scenarios" / f"{name}.toml")
+    robot = sc.robot
+    if name == "spatial_wall":
+        ee0 = robot.ee_position(sc.initial.q)
+        assert sc.checker.segment_hits(ee0, sc.default_target, enlarged=False) == [True]
+    r = make_planner("ovf", sc).plan()
+    assert r.status is Status.SUCCESS, r.message
+    assert np.linalg.norm(r.final_ee - sc.default_target) < 0.002
+    assert len(r.extras["axes"]) == len(sc.obstacles)
+    traj = r.trajectory
+    for q in traj.q:
+        assert links_clear(robot, sc.enlarged_obstacles, q)
+        assert robot.within_limits(robot.joints_of(q))
+    for q, ee in zip(traj.q[::10], traj.ee[::10], strict=True):
+        np.testing.assert_allclose(robot.ee_position(q), ee, atol=1e-12)
+    drift, scale = momentum_drift(robot, traj)
+    assert drift < 1e-4 * max(scale, 1.0)

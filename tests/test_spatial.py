@@ -9,7 +9,6 @@ import pytest
 from oracles import links_clear, momentum_independent
 
 from ovf_pin import load_scenario, make_planner
-from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners import Status
 from ovf_pin.viz.meshcat_view import build_scene
 
@@ -68,11 +67,11 @@ def test_rrt_path_carries_zero_momentum_and_moves_the_base(spatial, rrt_plan):
     assert np.max(np.abs(com - com[0])) < 1e-8
 
 
-def test_planar_fields_reject_3d(spatial):
-    """OVF and APF build their fields in the plane: a clear error for a 3D scenario."""
+def test_force_fields_plan_in_3d(spatial):
+    """OVF and APF (the 3D fields of issue 11) reach the spatial scenario's default target."""
     for method in ("ovf", "apf"):
-        with pytest.raises(PlanningInputError, match="planar"):
-            make_planner(method, spatial)
+        r = make_planner(method, spatial).plan()
+        assert r.status is Status.SUCCESS, (method, r.message)
 
 
 def test_viewer_scene_in_3d(spatial, rrt_plan):

@@ -4,7 +4,8 @@ At every step the planner's field gives the desired joint rates θ̇_des (eq. 32
 torques u = g_u (θ̇_des - θ̇) (eq. 33) are held over t_RK while RK4 advances the full
 free-floating dynamics (eq. 23). The loop stops on success (|P_ee - P_T| < ε), a link touching
 an enlarged obstacle, a joint out of its range, a non-finite or exploding state, a stall
-reported by the field, or after k_step steps.
+reported by the field, or after k_step steps. The same loop runs planar (dim = 2) and spatial
+(dim = 3) systems; :class:`~ovf_pin.planners._kernel.FieldKernel` gives it the geometry.
 """
 
 from __future__ import annotations
@@ -16,8 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ovf_pin.errors import PlanningInputError
-from ovf_pin.planners._planar import PlanarFrame, PlanarKernel
+from ovf_pin.planners._kernel import FieldKernel, Frame, norm, rk4_step
 from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.trajectory import Trajectory
 
@@ -40,6 +40,10 @@ class FieldOptions(PlannerOptions):
         t_f: Time of motion the planned path is retimed to for output [s].
         max_rate: A velocity norm |v| above this ends the attempt as ``diverged``
             [rad/s, m/s].
+        damping_sigma: σ_ε of the damped pseudo-inverse of J_D [m/rad]: below this smallest
+            singular value J_D^# is damped, above it J_D^# is exactly Moore-Penrose
+            (:func:`~ovf_pin.planners._kernel.pinv_add`).
+        damping_lambda: λ_max, the damping at a singularity [m/rad].
     """
 
     g_A1: float = 10.0
@@ -52,38 +56,40 @@ class FieldOptions(PlannerOptions):
     epsilon: float = 0.002
     t_f: float = 20.0
     max_rate: float = 1.0e3
+    damping_sigma: float = 1.0e-3
+    damping_lambda: float = 1.0e-3
 
     def validate(self) -> None:
         """Positive gains, steps and tolerances."""
         self._positive("g_u", "t_RK", "k_step", "epsilon", "t_f", "max_rate")
-        self._nonnegative("g_v")
+        self._nonnegative("g_v", "damping_sigma", "damping_lambda")
 
 
 @dataclass
 class StepContext:
-    """What a field sees at one step (read-only by convention), in floats (planar).
+    """What a field sees at one step (read-only by convention).
 
     Attributes:
         j: Step index (0 = initial state).
-        frame: Points, J_D and the closest approach to each enlarged obstacle.
-        blocks: Per obstacle, whether the segment P_ee -> P_T meets the enlarged obstacle.
-        ee: P_ee (x, y) [m].
-        error: P_T - P_ee (x, y) [m].
+        frame: P_ee, J_D data and the closest approach to each enlarged obstacle.
+        blocks: (m,) per obstacle, whether the segment P_ee -> P_T meets the enlarged obstacle.
+        ee: P_ee (dim,) [m], world frame.
+        error: P_T - P_ee (dim,) [m].
         distance: |P_T - P_ee| [m].
         v: Current velocity (nv,).
     """
 
     j: int
-    frame: PlanarFrame
-    blocks: list[bool]
-    ee: tuple[float, float]
-    error: tuple[float, float]
+    frame: Frame
+    blocks: np.ndarray
+    ee: np.ndarray
+    error: np.ndarray
     distance: float
     v: np.ndarray
 
 
 #: A field: desired joint rates (n,) [rad/s] for a step, or (Status, message[, extras]) to stop.
-Field = Callable[[StepContext], "list[float] | tuple"]
+Field = Callable[[StepContext], "np.ndarray | tuple"]
 
 
 @dataclass
@@ -101,14 +107,13 @@ class _Run:
 
 
 class FieldPlanner(Planner):
-    """Base of planners driven by virtual forces (OVF, APF)."""
+    """Base of planners driven by virtual forces (OVF, APF), planar or spatial."""
 
     Options = FieldOptions
 
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
         super().__init__(scenario, options, **overrides)
-        check_planar(self, f"the {self.name.upper()} virtual-force field")
-        self._kernel = PlanarKernel(self.scenario)
+        self._kernel = FieldKernel(self.scenario)
 
     def _run(self, target: np.ndarray, field: Field) -> _Run:
         """Integrate from the initial state under ``field`` until a stopping rule fires."""
@@ -116,17 +121,17 @@ class FieldPlanner(Planner):
         robot = sc.robot
         kernel = self._kernel
         opts = self.options
-        nq, nv, nb, n = robot.nq, robot.nv, robot.nb, robot.n_joints
+        nq, nv, nb, dim = robot.nq, robot.nv, robot.nb, robot.dim
         k_step = int(opts.k_step)
         ts = np.empty(k_step + 1)
         qs = np.empty((k_step + 1, nq))
         vs = np.empty((k_step + 1, nv))
-        ees = np.empty((k_step + 1, 2))
-        lower, upper = robot.lower_limits.tolist(), robot.upper_limits.tolist()
+        ees = np.empty((k_step + 1, dim))
+        lower, upper = robot.lower_limits, robot.upper_limits
         nbq = robot.nbq
         eps, g_u, dt, max_rate = opts.epsilon, opts.g_u, opts.t_RK, opts.max_rate
         max_rate2 = max_rate * max_rate
-        tx, ty = float(target[0]), float(target[1])
+        target = np.array(target, dtype=float)
         q = np.array(sc.initial.q, dtype=float)
         v = np.array(sc.initial.v, dtype=float)
         min_clear = math.inf
@@ -134,28 +139,29 @@ class FieldPlanner(Planner):
         j = 0
         while True:
             frame = kernel.evaluate(q)
-            ex, ey = frame.points[-1]
-            ts[j], qs[j], vs[j] = j * dt, q, v
-            ees[j, 0], ees[j, 1] = ex, ey
-            step_min = min((a[0] for a in frame.approaches), default=math.inf)
+            ee = frame.ee
+            ts[j], qs[j], vs[j], ees[j] = j * dt, q, v, ee
+            step_min = float(frame.distance.min()) if kernel.m else math.inf
             if step_min < min_clear:
                 min_clear = step_min
             if step_min <= 0.0:
-                hit = min(range(len(frame.approaches)), key=lambda i: frame.approaches[i][0])
+                hit = int(frame.distance.argmin())
+                link = int(frame.columns[hit]) - 1
+                body = f"link {link}" if link >= 0 else "the satellite"
                 status = Status.COLLISION
                 message = (
-                    f"link {frame.approaches[hit][5]} touched enlarged obstacle "
-                    f"{sc.obstacles[hit].name or hit} at step {j}"
+                    f"{body} touched enlarged obstacle {sc.obstacles[hit].name or hit} at step {j}"
                 )
                 break
-            theta = q[nbq:].tolist()
-            bad = [robot.joint_names[i] for i in range(n) if not lower[i] < theta[i] < upper[i]]
-            if bad:
+            theta = q[nbq:]
+            inside = (lower < theta) & (theta < upper)  # NaN is outside
+            if not inside.all():
+                bad = [robot.joint_names[i] for i in np.flatnonzero(~inside)]
                 status = Status.JOINT_LIMIT
                 message = f"joint(s) {bad} left their range at step {j}"
                 break
-            err_x, err_y = tx - ex, ty - ey
-            dist = math.sqrt(err_x * err_x + err_y * err_y)
+            error = target - ee
+            dist = norm(error)
             if dist < eps:
                 status = Status.SUCCESS
                 message = f"reached the target within {dist:.2e} m in {j} steps"
@@ -164,15 +170,15 @@ class FieldPlanner(Planner):
                 status = Status.MAX_STEPS
                 message = f"{k_step} steps without reaching the target ({dist:.4f} m away)"
                 break
-            blocks = kernel.blocks(ex, ey, tx, ty)
-            out = field(StepContext(j, frame, blocks, (ex, ey), (err_x, err_y), dist, v))
+            blocks = kernel.blocks(ee, target)
+            out = field(StepContext(j, frame, blocks, ee, error, dist, v))
             if isinstance(out, tuple):
                 status, message = out[0], out[1]
                 if len(out) > 2:
                     extras.update(out[2])
                 break
-            u = g_u * (np.array(out) - v[nb:])
-            q_next, v_next = robot.rk4_step(q, v, u, dt)
+            u = g_u * (out - v[nb:])
+            q_next, v_next = rk4_step(robot, q, v, u, dt)
             # NaN fails both comparisons; a finite v keeps q finite.
             if not (float(v_next @ v_next) <= max_rate2 and math.isfinite(float(q_next.sum()))):
                 status = Status.DIVERGED
@@ -223,13 +229,4 @@ class FieldPlanner(Planner):
             run.min_clearance,
             run.message,
             more,
-        )
-
-
-def check_planar(planner: Planner, what: str) -> None:
-    """Raise if the scenario is not planar (the paper's fields are defined in the plane)."""
-    if planner.scenario.robot.dim != 2:
-        raise PlanningInputError(
-            f"{what} is defined for planar systems (Rybus 2022 builds it in the XY plane); "
-            "this scenario has a free_flyer base"
         )

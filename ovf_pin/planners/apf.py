@@ -8,13 +8,19 @@ closest point P_r with a potential built on a superquadric that envelops the enl
 
 with (x, y) the point in the obstacle frame, A = a 2^(1/(2n)), B = b 2^(1/(2n)) and (a, b) the
 enlarged half sizes, so that the superellipse K = 0 passes through the rectangle's corners and
-contains it. K is 0 on the envelope and grows outwards; the potential is
+contains it. A 3D box (beyond the paper) gets the superquadric
+
+    K(p) = ((|x| / A)^(2n) + (|y| / B)^(2n) + (|z| / C)^(2n))^(1/(2n)) - 1,
+
+with A = a 3^(1/(2n)), B = b 3^(1/(2n)), C = c 3^(1/(2n)): K = 0 passes through its eight
+corners. K is 0 on the envelope and grows outwards; the potential is
 
     U(K) = e^(-α K) / K - e^(-α K_0) / K_0   for 0 < K < K_0,   0 beyond,
 
 and the force on P_r is g_R U(K) n̂ (its magnitude is the potential value, as OVF's eq. (31)
 uses U). Its direction n̂ is not the local gradient but halfway between the unit vectors
-P_D -> P_G (P_G the geometric centre of that link) and P_D -> P_r, which ref. [25] shows lowers
+P_D -> P_G (P_G the geometric centre of that link: the centre of the bounding box of the arm
+object that carries P_r) and P_D -> P_r, which ref. [25] shows lowers
 the risk of local minima. Joint rates follow eq. (32), torques eq. (33), as for OVF.
 
 Defaults: 2n = 8 (the envelope lies at most 9 % of a half size outside the rectangle, at the
@@ -35,12 +41,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners._field import Field, FieldOptions, FieldPlanner, StepContext
-from ovf_pin.planners._planar import pinv_apply
+from ovf_pin.planners._kernel import jd_at, norm, pinv_add
 from ovf_pin.planners.base import PlanResult, Status
-from ovf_pin.planners.ovf import attractive_force
+from ovf_pin.planners.ovf import _attractive_force
 
 __all__ = [
     "K_MIN",
@@ -84,22 +91,38 @@ class APFOptions(FieldOptions):
             )
 
 
+@njit(cache=True)
+def _superquadric_k(p_local: np.ndarray, half: np.ndarray, exponent: float) -> float:
+    # pragma: no cover - compiled
+    dim = p_local.shape[0]
+    scale = float(dim) ** (1.0 / exponent)
+    big = 0.0
+    x = np.empty(dim)
+    for r in range(dim):
+        x[r] = abs(p_local[r]) / (half[r] * scale)
+        big = max(big, x[r])
+    if big == 0.0:
+        return -1.0
+    # Factor out the larger term to keep the power finite for large exponents.
+    acc = 0.0
+    for r in range(dim):
+        acc += (x[r] / big) ** exponent
+    return big * acc ** (1.0 / exponent) - 1.0
+
+
 def superquadric_k(p_local: Sequence[float], half: Sequence[float], exponent: float) -> float:
     """Superquadric pseudo-distance K of a point in the obstacle frame (0 on the envelope).
 
     Args:
-        p_local: The point (2,) in the obstacle frame [m].
-        half: Half sizes (a, b) of the (enlarged) rectangle [m].
+        p_local: The point (dim,) in the obstacle frame [m].
+        half: Half sizes (a, b) or (a, b, c) of the (enlarged) box [m].
         exponent: 2n.
     """
-    scale = 2.0 ** (1.0 / exponent)
-    x = abs(p_local[0]) / (half[0] * scale)
-    y = abs(p_local[1]) / (half[1] * scale)
-    big = max(x, y)
-    if big == 0.0:
-        return -1.0
-    # Factor out the larger term to keep the power finite for large exponents.
-    return big * ((x / big) ** exponent + (y / big) ** exponent) ** (1.0 / exponent) - 1.0
+    p = np.asarray(p_local, dtype=float)
+    h = np.asarray(half, dtype=float)
+    if p.shape != h.shape:
+        raise PlanningInputError(f"{p.shape=} but {h.shape=}: one half size per axis")
+    return float(_superquadric_k(p, h, float(exponent)))
 
 
 #: Smallest K used in the potential: inside the envelope (K <= 0, possible near the middle of
@@ -107,30 +130,111 @@ def superquadric_k(p_local: Sequence[float], half: Sequence[float], exponent: fl
 K_MIN = 1.0e-3
 
 
-def superquadric_potential(k: float, alpha: float, k_0: float) -> float:
-    """U(K) = e^(-α K)/K - e^(-α K_0)/K_0 for K < K_0 (K clamped below at K_MIN), else 0."""
+@njit(cache=True)
+def _superquadric_potential(k: float, alpha: float, k_0: float) -> float:
+    # pragma: no cover - compiled
     if k >= k_0:
         return 0.0
     k = max(k, K_MIN)
     return math.exp(-alpha * k) / k - math.exp(-alpha * k_0) / k_0
 
 
-def _unit(x: float, y: float) -> tuple[float, float]:
-    n = math.sqrt(x * x + y * y)
-    return (x / n, y / n) if n > 0.0 else (x, y)
+def superquadric_potential(k: float, alpha: float, k_0: float) -> float:
+    """U(K) = e^(-α K)/K - e^(-α K_0)/K_0 for K < K_0 (K clamped below at K_MIN), else 0."""
+    return float(_superquadric_potential(float(k), float(alpha), float(k_0)))
+
+
+@njit(cache=True)
+def _unit_from(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
+    for r in range(a.shape[0]):
+        out[r] = a[r] - b[r]
+    n = norm(out)
+    if n > 0.0:
+        for r in range(a.shape[0]):
+            out[r] = out[r] / n
+
+
+@njit(cache=True)
+def _repulsion_direction(
+    p_r: np.ndarray, p_d: np.ndarray, p_g: np.ndarray, out: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    dim = p_r.shape[0]
+    g = np.empty(dim)
+    r = np.empty(dim)
+    _unit_from(p_g, p_d, g)
+    _unit_from(p_r, p_d, r)
+    for i in range(dim):
+        out[i] = g[i] + r[i]
+    n = norm(out)
+    if n > 0.0:
+        for i in range(dim):
+            out[i] = out[i] / n
 
 
 def repulsion_direction(
     p_r: Sequence[float], p_d: Sequence[float], p_g: Sequence[float]
-) -> tuple[float, float]:
-    """Unit vector halfway between P_D -> P_G and P_D -> P_r (ref. [25]), planar (x, y)."""
-    gx, gy = _unit(p_g[0] - p_d[0], p_g[1] - p_d[1])
-    rx, ry = _unit(p_r[0] - p_d[0], p_r[1] - p_d[1])
-    return _unit(gx + rx, gy + ry)
+) -> np.ndarray:
+    """Unit vector (dim,) halfway between P_D -> P_G and P_D -> P_r (ref. [25])."""
+    a = np.asarray(p_r, dtype=float)
+    out = np.empty_like(a)
+    _repulsion_direction(a, np.asarray(p_d, dtype=float), np.asarray(p_g, dtype=float), out)
+    return out
+
+
+@njit(cache=True)
+def _apf_rates(
+    jac: np.ndarray,
+    ee: np.ndarray,
+    error: np.ndarray,
+    dist: float,
+    p_r: np.ndarray,
+    p_d: np.ndarray,
+    p_g: np.ndarray,
+    columns: np.ndarray,
+    centers: np.ndarray,
+    rotations: np.ndarray,
+    halves: np.ndarray,
+    ee_columns: int,
+    par: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """Eq. (32) with the attraction of eq. (24) and the superquadric repulsions.
+
+    par: g_A1, g_A2, g_A3, g_v, g_R, 2n, α, K_0, σ_ε, λ_max.
+    """
+    dim = ee.shape[0]
+    n = out.shape[0]
+    g_v, sig, lam = par[3], par[8], par[9]
+    out[:] = 0.0
+    jd = np.empty((dim, n))
+    f = np.empty(dim)
+    _attractive_force(error, dist, par[0], par[1], par[2], f)
+    for r in range(dim):
+        f[r] = g_v * f[r]
+    jd_at(jac, ee, ee_columns, jd)
+    pinv_add(jd, ee_columns, f, sig, lam, out)
+    local = np.empty(dim)
+    nhat = np.empty(dim)
+    for i in range(p_r.shape[0]):
+        for r in range(dim):  # P_r in the obstacle frame: R^T (P_r - c)
+            acc = 0.0
+            for c in range(dim):
+                acc += rotations[i, c, r] * (p_r[i, c] - centers[i, c])
+            local[r] = acc
+        u_val = _superquadric_potential(_superquadric_k(local, halves[i], par[5]), par[6], par[7])
+        if u_val == 0.0:
+            continue
+        _repulsion_direction(p_r[i], p_d[i], p_g[i], nhat)
+        fi = par[4] * u_val * g_v
+        for r in range(dim):
+            f[r] = fi * nhat[r]
+        k = columns[i]
+        jd_at(jac, p_r[i], k, jd)
+        pinv_add(jd, k, f, sig, lam, out)
 
 
 class APFPlanner(FieldPlanner):
-    """Artificial potential field planner with superquadric obstacle potentials (planar)."""
+    """Artificial potential field planner with superquadric obstacle potentials (2D and 3D)."""
 
     name = "apf"
     Options = APFOptions
@@ -141,15 +245,29 @@ class APFPlanner(FieldPlanner):
         n = self.scenario.robot.n_joints
         kernel = self._kernel
         window = int(o.stall_window)
+        par = np.array(
+            [
+                o.g_A1,
+                o.g_A2,
+                o.g_A3,
+                o.g_v,
+                o.g_R,
+                o.sq_exponent,
+                o.sq_alpha,
+                o.sq_range,
+                o.damping_sigma,
+                o.damping_lambda,
+            ],
+            dtype=float,
+        )
         distances: list[float] = []
-        positions: list[tuple[float, float]] = []
+        positions: list[np.ndarray] = []
 
-        def rates(ctx: StepContext) -> list[float] | tuple[Status, str, dict]:
+        def rates(ctx: StepContext) -> np.ndarray | tuple[Status, str, dict]:
             distances.append(ctx.distance)
             positions.append(ctx.ee)
             if len(distances) > window:
-                old_x, old_y = positions[-1 - window]
-                moved = math.hypot(ctx.ee[0] - old_x, ctx.ee[1] - old_y)
+                moved = norm(ctx.ee - positions[-1 - window])
                 if (
                     distances[-1 - window] - ctx.distance < o.stall_progress
                     and moved < o.stall_progress
@@ -158,28 +276,29 @@ class APFPlanner(FieldPlanner):
                         Status.LOCAL_MINIMUM,
                         f"stalled {ctx.distance:.4f} m from the target at step {ctx.j} "
                         f"(progress < {o.stall_progress:g} m over {window} steps)",
-                        {"stall_point": list(ctx.ee)},
+                        {"stall_point": ctx.ee.tolist()},
                     )
             frame = ctx.frame
-            out = [0.0] * n
-            fx, fy = attractive_force(ctx.error, False, o.g_A1, o.g_A2, o.g_A3)
-            jx, jy = frame.jd(n - 1, *ctx.ee)
-            for i, r in enumerate(pinv_apply(jx, jy, n, o.g_v * fx, o.g_v * fy)):
-                out[i] += r
-            for i_obs, a in enumerate(frame.approaches):
-                _, rx, ry, dx, dy, link, _ = a
-                k_val = superquadric_k(
-                    kernel.to_local(i_obs, rx, ry), kernel.half_size(i_obs), o.sq_exponent
-                )
-                u_val = superquadric_potential(k_val, o.sq_alpha, o.sq_range)
-                if u_val == 0.0:
-                    continue
-                (ax, ay), (bx, by) = frame.points[link], frame.points[link + 1]
-                nx, ny = repulsion_direction((rx, ry), (dx, dy), (0.5 * (ax + bx), 0.5 * (ay + by)))
-                f = o.g_R * u_val * o.g_v
-                jx, jy = frame.jd(link, rx, ry)
-                for i, r in enumerate(pinv_apply(jx, jy, link + 1, f * nx, f * ny)):
-                    out[i] += r
+            p_g = np.array([kernel.centre(frame, int(g)) for g in frame.geometry]).reshape(
+                frame.arm_point.shape
+            )
+            out = np.empty(n)
+            _apf_rates(
+                frame.jac,
+                ctx.ee,
+                ctx.error,
+                ctx.distance,
+                frame.arm_point,
+                frame.obstacle_point,
+                p_g,
+                frame.columns,
+                kernel.centers,
+                kernel.rotations,
+                kernel.halves,
+                frame.ee_columns,
+                par,
+                out,
+            )
             return out
 
         return rates

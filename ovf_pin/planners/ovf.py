@@ -17,6 +17,15 @@ Readings of the paper that reproduce its numbers (see the README):
     * F_A (eq. 24) is zero exactly when some obstacle is within d_a of the arm and meets the
       segment P_ee -> P_T; otherwise it takes the first case's value.
     * γ sets follow eq. (29): z = 1 is (-1, -1, ..., -1).
+
+In 3D (beyond the paper) eq. (27) needs an axis to turn η̂ about:
+
+    ζ̂_i = γ_i unit(â_i × η̂_i),   and g_h is scaled by |â_i × η̂_i|,
+
+so the tangential term of eq. (30) is g_h γ_i (â_i × η̂_i) and vanishes where η̂_i ∥ â_i.
+â_i is fixed per obstacle for one attempt (:func:`rotation_axes`): the unit normal of the
+plane through P_ee(0), P_T and the obstacle's centre, oriented along the satellite's z axis
+at t = 0. In the plane â = ẑ and this is eq. (27) exactly: ẑ × η̂ is η̂ turned by +90°.
 """
 
 from __future__ import annotations
@@ -27,13 +36,15 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners._field import Field, FieldOptions, FieldPlanner, StepContext
-from ovf_pin.planners._planar import Approach, pinv_apply
+from ovf_pin.planners._kernel import jd_at, norm, pinv_add
 from ovf_pin.planners.base import Attempt, PlanResult, Status
 
 __all__ = [
+    "COLLINEAR_SINE",
     "OVFOptions",
     "OVFPlanner",
     "attraction_blocked",
@@ -46,6 +57,7 @@ __all__ = [
     "perpendicular",
     "repulsive_direction",
     "repulsive_gain",
+    "rotation_axes",
 ]
 
 
@@ -114,12 +126,17 @@ def gamma_sets(m: int) -> list[tuple[int, ...]]:
     return [gamma_set(z, m) for z in range(1, 2**m + 1)]
 
 
-def firas(d: float, g_P: float, d_0: float) -> float:
-    """FIRAS potential U at distance d [m] from the obstacle, eq. (25)."""
+@njit(cache=True)
+def _firas(d: float, g_P: float, d_0: float) -> float:  # pragma: no cover - compiled
     if 0.0 < d < d_0:
         x = 1.0 / d - 1.0 / d_0
         return 0.5 * g_P * x * x
     return 0.0
+
+
+def firas(d: float, g_P: float, d_0: float) -> float:
+    """FIRAS potential U at distance d [m] from the obstacle, eq. (25)."""
+    return float(_firas(float(d), float(g_P), float(d_0)))
 
 
 def firas_gradient(p: np.ndarray, p_d: np.ndarray, g_P: float, d_0: float) -> np.ndarray:
@@ -135,13 +152,39 @@ def firas_gradient(p: np.ndarray, p_d: np.ndarray, g_P: float, d_0: float) -> np
     return -g_P * (1.0 / d - 1.0 / d_0) / (d * d) * diff / d
 
 
-Vec2 = tuple[float, float]
+@njit(cache=True)
+def _perpendicular(eta: np.ndarray, gamma: float, axis: np.ndarray, out: np.ndarray) -> None:
+    # pragma: no cover - compiled
+    if eta.shape[0] == 2:  # â = ẑ: ẑ × η̂ = (-η_y, η_x), eq. (27)
+        out[0] = gamma * (-eta[1])
+        out[1] = gamma * eta[0]
+        return
+    out[0] = gamma * (axis[1] * eta[2] - axis[2] * eta[1])
+    out[1] = gamma * (axis[2] * eta[0] - axis[0] * eta[2])
+    out[2] = gamma * (axis[0] * eta[1] - axis[1] * eta[0])
 
 
-def perpendicular(eta: Sequence[float], gamma: int) -> Vec2:
-    """ζ = T_γ(γ π/2) η, eqs. (27)-(28): η turned by +90° (γ = 1) or -90° (γ = -1)."""
-    x, y = eta
-    return (-y, x) if gamma == 1 else (y, -x)
+_Z = np.array([0.0, 0.0, 1.0])
+
+
+def perpendicular(
+    eta: Sequence[float], gamma: int, axis: Sequence[float] | None = None
+) -> np.ndarray:
+    """The tangential term γ (â × η̂) of eq. (30): ζ̂ |â × η̂| (dim,).
+
+    In the plane (â = ẑ) this is ζ = T_γ(γ π/2) η of eqs. (27)-(28): η turned by +90° (γ = 1)
+    or -90° (γ = -1). In 3D its length is |â × η̂|, which scales g_h (module docstring).
+
+    Args:
+        eta: η̂ (dim,), unit vector away from the obstacle.
+        gamma: γ = ±1.
+        axis: â (3,), unit; ignored in the plane, ẑ if omitted.
+    """
+    e = np.asarray(eta, dtype=float)
+    out = np.empty_like(e)
+    a = _Z if axis is None else np.asarray(axis, dtype=float)
+    _perpendicular(e, float(gamma), a, out)
+    return out
 
 
 def attraction_blocked(distances: Sequence[float], blocks: Sequence[bool], d_a: float) -> bool:
@@ -157,30 +200,74 @@ def attraction_blocked(distances: Sequence[float], blocks: Sequence[bool], d_a: 
         blocks: Whether each obstacle meets the segment P_ee -> P_T.
         d_a: The switching distance [m].
     """
-    return any(b and d <= d_a for b, d in zip(blocks, distances, strict=True))
+    d = np.asarray(distances, dtype=float)
+    b = np.asarray(blocks, dtype=np.bool_)
+    if d.shape != b.shape:
+        raise PlanningInputError(f"{d.shape=} but {b.shape=}: one entry per obstacle")
+    return bool(_attraction_blocked(d, b, float(d_a)))
+
+
+@njit(cache=True)
+def _attraction_blocked(d: np.ndarray, blocks: np.ndarray, d_a: float) -> bool:
+    # pragma: no cover - compiled
+    for i in range(d.shape[0]):
+        if blocks[i] and d[i] <= d_a:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _attractive_force(
+    error: np.ndarray, dist: float, g_A1: float, g_A2: float, g_A3: float, out: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    if dist == 0.0:
+        out[:] = 0.0
+        return
+    mag = g_A1 * (math.exp(-g_A2 * dist) + g_A3) / dist
+    for r in range(error.shape[0]):
+        out[r] = mag * error[r]
 
 
 def attractive_force(
     error: Sequence[float], blocked_near: bool, g_A1: float, g_A2: float, g_A3: float
-) -> Vec2:
+) -> np.ndarray:
     """F_A of eq. (24).
 
     Args:
-        error: P_T - P_ee (x, y) [m].
+        error: P_T - P_ee (dim,) [m].
         blocked_near: Whether some obstacle is within d_a of the arm and meets P_ee -> P_T.
         g_A1: Gain.
         g_A2: Exponent rate [1/m].
         g_A3: Offset.
 
     Returns:
-        Zero if ``blocked_near``, else g_A1 (e^(-g_A2 |e|) + g_A3) e / |e|.
+        (dim,): zero if ``blocked_near``, else g_A1 (e^(-g_A2 |e|) + g_A3) e / |e|.
     """
-    ex, ey = error
-    dist = math.sqrt(ex * ex + ey * ey)
-    if blocked_near or dist == 0.0:
-        return (0.0, 0.0)
-    mag = g_A1 * (math.exp(-g_A2 * dist) + g_A3) / dist
-    return (mag * ex, mag * ey)
+    e = np.asarray(error, dtype=float)
+    out = np.zeros_like(e)
+    if not blocked_near:
+        _attractive_force(e, norm(e), float(g_A1), float(g_A2), float(g_A3), out)
+    return out
+
+
+@njit(cache=True)
+def _repulsive_direction(
+    eta: np.ndarray,
+    zeta: np.ndarray,
+    d: float,
+    blocks: bool,
+    g_h: float,
+    g_w: float,
+    d_v: float,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    weight = -math.atan(g_w * (d - d_v)) / (0.5 * math.pi) if blocks else 1.0
+    for r in range(eta.shape[0]):
+        out[r] = weight * eta[r] + g_h * zeta[r]
+    n = norm(out)
+    if n > 0.0:
+        for r in range(eta.shape[0]):
+            out[r] = out[r] / n
 
 
 def repulsive_direction(
@@ -191,23 +278,31 @@ def repulsive_direction(
     g_h: float,
     g_w: float,
     d_v: float,
-) -> Vec2:
+) -> np.ndarray:
     """v̂_i, the unit direction of the repulsive force, eq. (30).
 
     Args:
-        eta: η̂_i, unit vector away from the obstacle.
-        zeta: ζ̂_i, its perpendicular for this γ_i.
+        eta: η̂_i (dim,), unit vector away from the obstacle.
+        zeta: The tangential term for this γ_i (:func:`perpendicular`): ζ̂_i of eq. (27) in
+            the plane, ζ̂_i |â_i × η̂_i| in 3D.
         d: Distance d_i from the arm to the obstacle [m].
         blocks: Whether the obstacle meets the segment P_ee -> P_T.
         g_h: Weight of ζ̂.
         g_w: Steepness of the arctangent switch [1/m].
         d_v: Distance where the switch changes sign [m].
     """
-    weight = -math.atan(g_w * (d - d_v)) / (0.5 * math.pi) if blocks else 1.0
-    vx = weight * eta[0] + g_h * zeta[0]
-    vy = weight * eta[1] + g_h * zeta[1]
-    norm = math.sqrt(vx * vx + vy * vy)
-    return (vx / norm, vy / norm) if norm > 0.0 else (vx, vy)
+    e = np.asarray(eta, dtype=float)
+    out = np.empty_like(e)
+    _repulsive_direction(
+        e, np.asarray(zeta, dtype=float), float(d), bool(blocks), g_h, g_w, d_v, out
+    )
+    return out
+
+
+@njit(cache=True)
+def _repulsive_gain(distance: float, g_R1: float, g_R2: float, g_R3: float) -> float:
+    # pragma: no cover - compiled
+    return g_R1 * (-math.exp(-g_R2 * distance) + g_R3)
 
 
 def repulsive_gain(distance: float, g_R1: float, g_R2: float, g_R3: float) -> float:
@@ -219,25 +314,138 @@ def repulsive_gain(distance: float, g_R1: float, g_R2: float, g_R3: float) -> fl
         g_R2: Exponent rate [1/m].
         g_R3: Offset.
     """
-    return g_R1 * (-math.exp(-g_R2 * distance) + g_R3)
+    return float(_repulsive_gain(float(distance), float(g_R1), float(g_R2), float(g_R3)))
 
 
-def away_from_obstacle(approach: Approach) -> Vec2:
-    """η̂_i: the unit vector from the obstacle's closest point P_D to the arm's P_r."""
-    _, rx, ry, dx, dy, _, _ = approach
-    ux, uy = rx - dx, ry - dy
-    norm = math.sqrt(ux * ux + uy * uy)
-    return (ux / norm, uy / norm)
+def away_from_obstacle(arm_point: Sequence[float], obstacle_point: Sequence[float]) -> np.ndarray:
+    """η̂_i (dim,): the unit vector from the obstacle's closest point P_D to the arm's P_r."""
+    u = np.asarray(arm_point, dtype=float) - np.asarray(obstacle_point, dtype=float)
+    return u / norm(u)
+
+
+#: Below this sine of the angle between P_T - P_ee(0) and C_i - P_ee(0), the three points of
+#: :func:`rotation_axes` count as collinear and the fallback axis is used.
+COLLINEAR_SINE = 1.0e-6
+
+
+def rotation_axes(
+    ee0: np.ndarray, target: np.ndarray, centres: np.ndarray, satellite_z: np.ndarray
+) -> np.ndarray:
+    """The axes â_i (m, 3) that ζ̂_i turns about in 3D, fixed for one attempt.
+
+    â_i is the unit normal of the plane through P_ee(0), P_T and the centre C_i of obstacle i,
+    (P_T - P_ee(0)) × (C_i - P_ee(0)) normalised, with the sign that makes â_i · z_s >= 0 for
+    the satellite z axis z_s at t = 0 (ties: then x_s, then y_s decide), so that planar data
+    in the satellite's plane gives â = ẑ as in eq. (27).
+
+    Fallback when the three points are (nearly) collinear (sine of the angle at P_ee(0) below
+    :data:`COLLINEAR_SINE`): the component of z_s orthogonal to the line P_ee(0) -> P_T, or,
+    if z_s is (nearly) along that line, of the world axis least aligned with it.
+
+    Args:
+        ee0: P_ee(0) (3,) [m], world frame.
+        target: P_T (3,) [m].
+        centres: Obstacle centres (m, 3) [m].
+        satellite_z: z_s (3,), unit, world frame; or the satellite rotation (3, 3) whose
+            columns are x_s, y_s, z_s.
+    """
+    rot = np.asarray(satellite_z, dtype=float)
+    if rot.shape == (3,):
+        axes_s = [rot, rot, rot]
+    else:
+        axes_s = [rot[:, 2], rot[:, 0], rot[:, 1]]
+    line = np.asarray(target, float) - np.asarray(ee0, float)
+    l_norm = float(np.linalg.norm(line))
+    u = line / l_norm if l_norm > 0.0 else np.zeros(3)
+    out = np.empty((len(centres), 3))
+    for i, c in enumerate(np.asarray(centres, dtype=float).reshape(-1, 3)):
+        w = c - ee0
+        a = np.cross(line, w)
+        scale = l_norm * float(np.linalg.norm(w))
+        a_norm = float(np.linalg.norm(a))
+        if scale > 0.0 and a_norm > COLLINEAR_SINE * scale:
+            a = a / a_norm
+        else:
+            a = axes_s[0] - np.dot(axes_s[0], u) * u
+            if np.linalg.norm(a) < 1e-3:
+                world = np.eye(3)[int(np.argmin(np.abs(u)))]
+                a = world - np.dot(world, u) * u
+            a = a / np.linalg.norm(a)
+        for ref in axes_s:
+            s = float(np.dot(a, ref))
+            if abs(s) > 1e-12:
+                if s < 0.0:
+                    a = -a
+                break
+        out[i] = a
+    return out
+
+
+@njit(cache=True)
+def _ovf_rates(
+    jac: np.ndarray,
+    ee: np.ndarray,
+    error: np.ndarray,
+    dist: float,
+    distance: np.ndarray,
+    p_r: np.ndarray,
+    p_d: np.ndarray,
+    columns: np.ndarray,
+    blocks: np.ndarray,
+    gammas: np.ndarray,
+    axes: np.ndarray,
+    ee_columns: int,
+    par: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """Eq. (32) with F_A (eq. 24) and the (F_R)_i (eqs. 25-31); see :meth:`OVFPlanner._field`.
+
+    par: g_A1, g_A2, g_A3, g_v, d_a, g_P, d_0, g_w, g_h, d_v, g_R1, g_R2, g_R3, σ_ε, λ_max.
+    """
+    dim = ee.shape[0]
+    n = out.shape[0]
+    g_v, sig, lam = par[3], par[13], par[14]
+    out[:] = 0.0
+    jd = np.empty((dim, n))
+    f = np.empty(dim)
+    if not _attraction_blocked(distance, blocks, par[4]):
+        _attractive_force(error, dist, par[0], par[1], par[2], f)
+        for r in range(dim):
+            f[r] = g_v * f[r]
+        jd_at(jac, ee, ee_columns, jd)
+        pinv_add(jd, ee_columns, f, sig, lam, out)
+    scale = _repulsive_gain(dist, par[10], par[11], par[12])  # eq. (31)
+    eta = np.empty(dim)
+    zeta = np.empty(dim)
+    vhat = np.empty(dim)
+    for i in range(distance.shape[0]):
+        u_i = _firas(distance[i], par[5], par[6])
+        if u_i == 0.0:
+            continue
+        for r in range(dim):
+            eta[r] = p_r[i, r] - p_d[i, r]
+        e_norm = norm(eta)
+        for r in range(dim):
+            eta[r] = eta[r] / e_norm
+        _perpendicular(eta, gammas[i], axes[i], zeta)
+        _repulsive_direction(eta, zeta, distance[i], blocks[i], par[8], par[7], par[9], vhat)
+        fi = scale * u_i * g_v
+        for r in range(dim):
+            f[r] = fi * vhat[r]
+        k = columns[i]
+        jd_at(jac, p_r[i], k, jd)  # J_Di of the joints that move P_r, eq. (32)
+        pinv_add(jd, k, f, sig, lam, out)
 
 
 # ---------------------------------------------------------------------- the planner
 class OVFPlanner(FieldPlanner):
-    """Obstacle vector field planner (Rybus 2022, Algorithm 1) for planar systems.
+    """Obstacle vector field planner (Rybus 2022, Algorithm 1), planar or spatial.
 
     ``plan(target)`` tries the γ sets of eq. (29) in order (or only ``options.gamma``) and
     returns the first that succeeds; ``extras["gamma"]`` is that set and
     ``extras["attempts"]`` the outcome of every set tried. When none succeeds the result
     carries the status and trajectory of the attempt that ended closest to the target.
+    In 3D ``extras["axes"]`` lists the axes â_i of :func:`rotation_axes`.
     """
 
     name = "ovf"
@@ -251,43 +459,71 @@ class OVFPlanner(FieldPlanner):
                 f"option gamma has {len(self.options.gamma)} entries; the scenario has {m} "
                 "obstacles"
             )
+        o = self.options
+        self._par = np.array(
+            [
+                o.g_A1,
+                o.g_A2,
+                o.g_A3,
+                o.g_v,
+                o.d_a,
+                o.g_P,
+                o.d_0,
+                o.g_w,
+                o.g_h,
+                o.d_v,
+                o.g_R1,
+                o.g_R2,
+                o.g_R3,
+                o.damping_sigma,
+                o.damping_lambda,
+            ],
+            dtype=float,
+        )
 
     def _gamma_order(self) -> list[tuple[int, ...]]:
         if self.options.gamma is not None:
             return [self.options.gamma]
         return gamma_sets(len(self.scenario.obstacles))
 
-    def _field(self, gammas: Sequence[int]) -> Field:
-        """The OVF joint-rate law (eqs. 24-32) for one γ set."""
-        o = self.options
-        g_v = o.g_v
-        n = self.scenario.robot.n_joints
-        d_a, g_P, d_0 = o.d_a, o.g_P, o.d_0
+    def axes(self, target: np.ndarray) -> np.ndarray:
+        """The axes â_i (m, 3) of :func:`rotation_axes` for a target (ẑ in the plane)."""
+        sc = self.scenario
+        m = len(sc.obstacles)
+        if sc.robot.dim == 2:
+            return np.tile(_Z, (m, 1))
+        q0 = np.array(sc.initial.q, dtype=float)
+        ee0 = self._kernel.evaluate(q0).ee
+        centres = np.array([b.center for b in sc.obstacles], dtype=float).reshape(m, 3)
+        return rotation_axes(ee0, np.asarray(target, float), centres, sc.robot.base_rotation(q0))
 
-        def rates(ctx: StepContext) -> list[float]:
-            out = [0.0] * n
+    def _field(self, gammas: Sequence[int], axes: np.ndarray | None = None) -> Field:
+        """The OVF joint-rate law (eqs. 24-32) for one γ set and the axes â_i (m, 3)."""
+        n = self.scenario.robot.n_joints
+        m = len(self.scenario.obstacles)
+        g = np.array(gammas, dtype=float)
+        a = np.tile(_Z, (m, 1)) if axes is None else np.asarray(axes, dtype=float)
+        par = self._par
+
+        def rates(ctx: StepContext) -> np.ndarray:
             frame = ctx.frame
-            approaches = frame.approaches
-            blocked = attraction_blocked([a[0] for a in approaches], ctx.blocks, d_a)
-            if not blocked:
-                fx, fy = attractive_force(ctx.error, False, o.g_A1, o.g_A2, o.g_A3)
-                jx, jy = frame.jd(n - 1, *ctx.ee)
-                for i, r in enumerate(pinv_apply(jx, jy, n, g_v * fx, g_v * fy)):
-                    out[i] += r
-            scale = repulsive_gain(ctx.distance, o.g_R1, o.g_R2, o.g_R3)  # eq. (31)
-            for a, b, gamma in zip(approaches, ctx.blocks, gammas, strict=True):
-                u_i = firas(a[0], g_P, d_0)
-                if u_i == 0.0:
-                    continue
-                eta = away_from_obstacle(a)
-                vx, vy = repulsive_direction(
-                    eta, perpendicular(eta, gamma), a[0], b, o.g_h, o.g_w, o.d_v
-                )
-                f = scale * u_i * g_v
-                link = a[5]
-                jx, jy = frame.jd(link, a[1], a[2])  # J_Di of a (link+1)-DoF arm, eq. (32)
-                for i, r in enumerate(pinv_apply(jx, jy, link + 1, f * vx, f * vy)):
-                    out[i] += r
+            out = np.empty(n)
+            _ovf_rates(
+                frame.jac,
+                ctx.ee,
+                ctx.error,
+                ctx.distance,
+                frame.distance,
+                frame.arm_point,
+                frame.obstacle_point,
+                frame.columns,
+                ctx.blocks,
+                g,
+                a,
+                frame.ee_columns,
+                par,
+                out,
+            )
             return out
 
         return rates
@@ -297,8 +533,9 @@ class OVFPlanner(FieldPlanner):
         best: Any = None
         best_gamma: tuple[int, ...] = ()
         success = None
+        axes = self.axes(target)
         for gammas in self._gamma_order():
-            run = self._run(target, self._field(gammas))
+            run = self._run(target, self._field(gammas, axes))
             attempts.append(
                 Attempt(run.status, run.steps, run.final_distance, run.min_clearance, list(gammas))
             )
@@ -308,9 +545,12 @@ class OVFPlanner(FieldPlanner):
                     break
             if best is None or run.final_distance < best.final_distance:
                 best, best_gamma = run, gammas
+        more: dict[str, Any] = {}
+        if self.scenario.robot.dim == 3:
+            more["axes"] = axes.tolist()
         if success is not None:
             run, gammas = success
-            return self._result(target, run, attempts, {"gamma": list(gammas)})
+            return self._result(target, run, attempts, {"gamma": list(gammas), **more})
         return self._result(
-            target, best, attempts, {"gamma": None, "closest_gamma": list(best_gamma)}
+            target, best, attempts, {"gamma": None, "closest_gamma": list(best_gamma), **more}
         )

@@ -1,0 +1,523 @@
+"""The inner loop of the force-field planners (OVF, APF) for planar and spatial systems.
+
+At every step a field needs, at the configuration q: the end effector P_ee, for each
+obstacle the closest approach of the arm (d_i, P_r on the arm, P_D on the enlarged obstacle,
+the body that carries P_r), the generalized Jacobian J_D (eq. 16) at P_ee and at each P_r, and
+whether the segment P_ee -> P_T meets each enlarged obstacle. :class:`FieldKernel` computes
+them with one ``computeJointJacobians``, one ``crba`` and one ``computeDistances`` per step;
+the algebra on them is compiled with numba (plain loops, no BLAS reductions, so the planar
+numbers are those of the float arithmetic they replace).
+
+Geometry: the kernel reads only the contract of :class:`~ovf_pin.geometry.CollisionChecker`
+(``geometry_model``, ``obstacle_pairs``, ``enlarged``). It never assumes the arm geometry are
+segments: P_r and P_D are Coal's nearest points, and J_D is taken at the world point P_r for
+the body of the arm object's ``parentJoint``. One refinement keeps the paper's numbers: where
+an arm object *is* the paper's link segment (a zero-radius capsule from joint k to joint k+1),
+Coal's nearest point, which sits a few 1e-17 m off the axis, is projected back onto the
+segment between the joint positions. Case 1 is chaotic at the 1e-12 rad level (issue 12), so
+without this the planar results would move; with meshes the refinement does not apply.
+
+J_D at a world point p on body b (world frame, dim x n):
+
+    J_D(p) = S_b (J_v + J_ω × p)_m + (J_v + J_ω × p)_b G,      G = -M_bb^-1 M_bm (eq. 15),
+
+with [J_v; J_ω] the spatial joint Jacobian at the world origin, ``_m`` its arm columns,
+``_b`` its base columns and S_b the columns of the joints that support b (joints 1..j of a
+serial chain: the point does not move with the joints after its body, except through the
+base reaction G). In the plane only ω_z is kept and × p is (−ω_z p_y, ω_z p_x).
+
+Pseudo-inverse of eq. (17), damped near singularities (:func:`pinv_add`): for the dim x k
+block J of the k supporting joints,
+
+    J^# f = J^T (J J^T + λ² I)^-1 f      (k >= dim; the minimum-norm solution when k > dim)
+    J^# f = (J^T J + λ² I)^-1 J^T f      (k < dim; the least-squares solution)
+
+with σ the smallest singular value of J and the damping law (Chiaverini 1997)
+
+    λ² = 0                        if σ >= σ_ε,
+    λ² = λ_max² (1 - (σ/σ_ε)²)    if σ <  σ_ε,
+
+so λ is exactly zero away from singularities and J^# is then the Moore-Penrose inverse.
+
+The compiled functions are cached on disk (numba ``cache=True``). Numba checks only the
+timestamp of a function's own file: after editing this module, delete the ``*.nbi`` and
+``*.nbc`` files in ``ovf_pin/planners/__pycache__`` so that callers in ``ovf.py`` and
+``apf.py`` are recompiled too.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import coal
+import numpy as np
+import pinocchio as pin
+from numba import njit
+
+from ovf_pin.geometry import project_to_segment
+from ovf_pin.model import _solve
+from ovf_pin.scenario import Scenario
+
+__all__ = ["FieldKernel", "Frame", "jd_at", "norm", "pinv_add", "rk4_step", "segment_blocks"]
+
+
+# ---------------------------------------------------------------------- compiled algebra
+@njit(cache=True)
+def norm(x: np.ndarray) -> float:  # pragma: no cover - compiled
+    """Euclidean norm of a short vector, summed in index order (no BLAS)."""
+    s = 0.0
+    for i in range(x.shape[0]):
+        s += x[i] * x[i]
+    return math.sqrt(s)
+
+
+@njit(cache=True)
+def jd_at(jac: np.ndarray, p: np.ndarray, k: int, out: np.ndarray) -> None:  # pragma: no cover
+    """J_D (dim, n) at the world point p (dim,) of a body supported by the first k joints.
+
+    Args:
+        jac: (2, r, n): [0] the arm columns, [1] the base columns times G, of the spatial
+            Jacobian at the world origin; rows (v_x, v_y, ω_z) in the plane (r = 3), (v, ω)
+            in space (r = 6).
+        p: The point [m], world frame.
+        k: Number of joints that move the point directly (0 for a point on the satellite).
+        out: (dim, n) J_D [m/rad], written.
+    """
+    n = jac.shape[2]
+    if p.shape[0] == 2:
+        px, py = p[0], p[1]
+        for c in range(n):
+            out[0, c] = jac[1, 0, c] - py * jac[1, 2, c]
+            out[1, c] = jac[1, 1, c] + px * jac[1, 2, c]
+        for c in range(k):
+            out[0, c] += jac[0, 0, c] - py * jac[0, 2, c]
+            out[1, c] += jac[0, 1, c] + px * jac[0, 2, c]
+        return
+    px, py, pz = p[0], p[1], p[2]
+    for s in (1, 0):  # the base term for every column first, then the joints up to k
+        for c in range(n if s == 1 else k):
+            wx, wy, wz = jac[s, 3, c], jac[s, 4, c], jac[s, 5, c]
+            x = jac[s, 0, c] + (wy * pz - wz * py)
+            y = jac[s, 1, c] + (wz * px - wx * pz)
+            z = jac[s, 2, c] + (wx * py - wy * px)
+            if s == 1:
+                out[0, c], out[1, c], out[2, c] = x, y, z
+            else:
+                out[0, c] += x
+                out[1, c] += y
+                out[2, c] += z
+
+
+@njit(cache=True)
+def _sym_min_eig(g: np.ndarray, s: int) -> float:  # pragma: no cover - compiled
+    """Smallest eigenvalue of the symmetric s x s matrix g (s <= 3), closed forms."""
+    if s == 1:
+        return g[0, 0]
+    if s == 2:
+        half = 0.5 * (g[0, 0] + g[1, 1])
+        dd = 0.5 * (g[0, 0] - g[1, 1])
+        return half - math.sqrt(dd * dd + g[0, 1] * g[0, 1])
+    # Trigonometric solution of the characteristic cubic (Smith 1961).
+    p1 = g[0, 1] * g[0, 1] + g[0, 2] * g[0, 2] + g[1, 2] * g[1, 2]
+    tr3 = (g[0, 0] + g[1, 1] + g[2, 2]) / 3.0
+    if p1 == 0.0:
+        return min(g[0, 0], min(g[1, 1], g[2, 2]))
+    a, b, c = g[0, 0] - tr3, g[1, 1] - tr3, g[2, 2] - tr3
+    p2 = a * a + b * b + c * c + 2.0 * p1
+    pp = math.sqrt(p2 / 6.0)
+    det = a * (b * c - g[1, 2] * g[1, 2]) - g[0, 1] * (g[0, 1] * c - g[1, 2] * g[0, 2])
+    det += g[0, 2] * (g[0, 1] * g[1, 2] - b * g[0, 2])
+    r = det / (pp * pp * pp) / 2.0
+    r = min(1.0, max(-1.0, r))
+    phi = math.acos(r) / 3.0
+    return tr3 + 2.0 * pp * math.cos(phi + 2.0 * math.pi / 3.0)
+
+
+@njit(cache=True)
+def _sym_solve(g: np.ndarray, s: int, b: np.ndarray, x: np.ndarray) -> None:  # pragma: no cover
+    """x = g^-1 b for a symmetric positive-definite s x s matrix g (s <= 3), closed forms."""
+    if s == 1:
+        x[0] = b[0] / g[0, 0]
+    elif s == 2:
+        det = g[0, 0] * g[1, 1] - g[0, 1] * g[0, 1]
+        x[0] = (g[1, 1] * b[0] - g[0, 1] * b[1]) / det
+        x[1] = (g[0, 0] * b[1] - g[0, 1] * b[0]) / det
+    else:
+        c00 = g[1, 1] * g[2, 2] - g[1, 2] * g[1, 2]
+        c01 = g[0, 2] * g[1, 2] - g[0, 1] * g[2, 2]
+        c02 = g[0, 1] * g[1, 2] - g[0, 2] * g[1, 1]
+        c11 = g[0, 0] * g[2, 2] - g[0, 2] * g[0, 2]
+        c12 = g[0, 1] * g[0, 2] - g[0, 0] * g[1, 2]
+        c22 = g[0, 0] * g[1, 1] - g[0, 1] * g[0, 1]
+        det = g[0, 0] * c00 + g[0, 1] * c01 + g[0, 2] * c02
+        x[0] = (c00 * b[0] + c01 * b[1] + c02 * b[2]) / det
+        x[1] = (c01 * b[0] + c11 * b[1] + c12 * b[2]) / det
+        x[2] = (c02 * b[0] + c12 * b[1] + c22 * b[2]) / det
+
+
+@njit(cache=True)
+def pinv_add(
+    jac: np.ndarray, k: int, f: np.ndarray, sigma_eps: float, lambda_max: float, out: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """out[:k] += J^# f for the block J = jac[:, :k] (dim x k), damped near singularities.
+
+    See the module docstring for the damping law. k = 0 adds nothing.
+
+    Args:
+        jac: (dim, n) J_D [m/rad].
+        k: Number of leading columns (joints) used.
+        f: (dim,) the commanded point velocity [m/s].
+        sigma_eps: σ_ε [m/rad], the smallest singular value below which damping starts.
+        lambda_max: λ_max [m/rad], the damping at a singularity.
+        out: (n,) joint rates [rad/s], updated.
+    """
+    dim = jac.shape[0]
+    if k == 0:
+        return
+    s = min(k, dim)
+    g = np.empty((s, s))
+    rhs = np.empty(s)
+    w = np.empty(s)
+    if k < dim:  # J^T J (k x k) and J^T f
+        for a in range(k):
+            for b in range(a, k):
+                acc = 0.0
+                for r in range(dim):
+                    acc += jac[r, a] * jac[r, b]
+                g[a, b] = acc
+                g[b, a] = acc
+            acc = 0.0
+            for r in range(dim):
+                acc += jac[r, a] * f[r]
+            rhs[a] = acc
+    else:  # J J^T (dim x dim) and f
+        for a in range(dim):
+            for b in range(a, dim):
+                acc = 0.0
+                for c in range(k):
+                    acc += jac[a, c] * jac[b, c]
+                g[a, b] = acc
+                g[b, a] = acc
+            rhs[a] = f[a]
+    # Damping only near a singularity: a cheap lower bound on σ_min² first.
+    eps2 = sigma_eps * sigma_eps
+    tr = 0.0
+    for a in range(s):
+        tr += g[a, a]
+    if s == 1:
+        low = g[0, 0]
+    elif s == 2:
+        det = g[0, 0] * g[1, 1] - g[0, 1] * g[0, 1]
+        low = det / tr if tr > 0.0 else 0.0
+    else:
+        det = (
+            g[0, 0] * (g[1, 1] * g[2, 2] - g[1, 2] * g[1, 2])
+            - g[0, 1] * (g[0, 1] * g[2, 2] - g[1, 2] * g[0, 2])
+            + g[0, 2] * (g[0, 1] * g[1, 2] - g[1, 1] * g[0, 2])
+        )
+        low = 4.0 * det / (tr * tr) if tr > 0.0 else 0.0
+    if low < eps2:
+        sig2 = max(_sym_min_eig(g, s), 0.0)
+        if sig2 < eps2:
+            lam2 = lambda_max * lambda_max * (1.0 - sig2 / eps2)
+            if sig2 + lam2 <= 0.0:
+                return  # no damping asked for at an exact singularity: no motion from it
+            for a in range(s):
+                g[a, a] += lam2
+    _sym_solve(g, s, rhs, w)
+    if k < dim:
+        for a in range(k):
+            out[a] += w[a]
+    else:
+        for c in range(k):
+            acc = 0.0
+            for r in range(dim):
+                acc += jac[r, c] * w[r]
+            out[c] += acc
+
+
+@njit(cache=True)
+def segment_blocks(
+    a: np.ndarray,
+    b: np.ndarray,
+    centers: np.ndarray,
+    rotations: np.ndarray,
+    halves: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """For each box, whether the closed segment a -> b (world) meets it (slab test).
+
+    Args:
+        a: (dim,) segment start [m], world frame.
+        b: (dim,) segment end [m], world frame.
+        centers: (m, dim) box centres [m].
+        rotations: (m, dim, dim) box-to-world rotations.
+        halves: (m, dim) half sizes [m].
+        out: (m,) booleans, written.
+    """
+    m, dim = centers.shape
+    for i in range(m):
+        t0, t1 = 0.0, 1.0
+        hit = True
+        for r in range(dim):
+            la = 0.0
+            lb = 0.0
+            for c in range(dim):
+                la += rotations[i, c, r] * (a[c] - centers[i, c])
+                lb += rotations[i, c, r] * (b[c] - centers[i, c])
+            h = halves[i, r]
+            dk = lb - la
+            if abs(dk) < 1e-15:
+                if abs(la) > h:
+                    hit = False
+                    break
+                continue
+            ta = (-h - la) / dk
+            tb = (h - la) / dk
+            if ta > tb:
+                ta, tb = tb, ta
+            t0 = max(t0, ta)
+            t1 = min(t1, tb)
+            if t0 > t1:
+                hit = False
+                break
+        out[i] = hit
+
+
+# ---------------------------------------------------------------------- per-step data
+class Approach(NamedTuple):
+    """The closest approach of the arm to one enlarged obstacle.
+
+    Attributes:
+        distance: Signed distance d_i [m] (negative: penetration).
+        arm_point: P_r (dim,) [m], world frame (Coal's nearest point on the arm object).
+        obstacle_point: P_D (dim,) [m], world frame.
+        link: Link index (0..n-1) of the body that carries P_r; -1 for the satellite.
+        columns: Number of joints that move P_r directly (link + 1).
+        geometry: Index of the arm object in the checker's geometry model.
+    """
+
+    distance: float
+    arm_point: np.ndarray
+    obstacle_point: np.ndarray
+    link: int
+    columns: int
+    geometry: int
+
+
+class Frame:
+    """What the kernel computed at one configuration (arrays owned by the frame).
+
+    Attributes:
+        ee: P_ee (dim,) [m], world frame.
+        distance: d_i per obstacle (m,) [m].
+        arm_point: P_r per obstacle (m, dim) [m], world frame.
+        obstacle_point: P_D per obstacle (m, dim) [m], world frame.
+        columns: Per obstacle, the number of joints that move P_r directly (m,).
+        geometry: Per obstacle, the arm object that carries P_r (m,).
+        jac: (2, r, n) Jacobian data for :func:`jd_at` (arm columns, base columns times G).
+        ee_columns: Number of joints that move P_ee directly (n).
+        points: P_1..P_n, P_ee (n+1, dim) [m] when the arm geometry holds link segments,
+            else ``None``.
+    """
+
+    __slots__ = (
+        "arm_point",
+        "columns",
+        "distance",
+        "ee",
+        "ee_columns",
+        "geometry",
+        "jac",
+        "obstacle_point",
+        "points",
+    )
+
+    def __init__(
+        self, ee, distance, arm_point, obstacle_point, columns, geometry, jac, ee_cols, points
+    ):
+        self.points = points
+        self.ee = ee
+        self.distance = distance
+        self.arm_point = arm_point
+        self.obstacle_point = obstacle_point
+        self.columns = columns
+        self.geometry = geometry
+        self.jac = jac
+        self.ee_columns = ee_cols
+
+    @property
+    def approaches(self) -> list[Approach]:
+        """One :class:`Approach` per obstacle."""
+        return [
+            Approach(
+                float(self.distance[i]),
+                self.arm_point[i].copy(),
+                self.obstacle_point[i].copy(),
+                int(self.columns[i]) - 1,
+                int(self.columns[i]),
+                int(self.geometry[i]),
+            )
+            for i in range(self.distance.shape[0])
+        ]
+
+    def jd(self, point: np.ndarray, columns: int) -> np.ndarray:
+        """J_D (dim, n) at a world point moved directly by the first ``columns`` joints."""
+        p = np.asarray(point, dtype=float)
+        out = np.empty((p.shape[0], self.jac.shape[2]))
+        jd_at(self.jac, p, int(columns), out)
+        return out
+
+
+class FieldKernel:
+    """Evaluates a :class:`Frame` at any configuration, for planar and spatial scenarios.
+
+    Args:
+        scenario: The planning problem; its checker provides the geometry (see the module
+            docstring for the contract used).
+    """
+
+    def __init__(self, scenario: Scenario):
+        robot = scenario.robot
+        checker = scenario.checker
+        self.dim = dim = robot.dim
+        self._robot = robot
+        self._model = robot.model
+        self._data = robot.model.createData()
+        self._cdata = robot.model.createData()
+        self._nb = robot.nb
+        self._rows = [0, 1, 5] if dim == 2 else [0, 1, 2, 3, 4, 5]
+        gmodel = checker.geometry_model
+        self._gmodel = gmodel
+        self._gdata = pin.GeometryData(gmodel)
+        for req, ref in zip(
+            self._gdata.distanceRequests, checker._gdata.distanceRequests, strict=True
+        ):
+            req.gjk_tolerance = ref.gjk_tolerance
+            req.enable_signed_distance = ref.enable_signed_distance
+        pairs = checker.obstacle_pairs
+        self.m = len(pairs)
+        # Coal result wrappers are live references: fetch them once (indexing the result
+        # vector builds a new wrapper on every access).
+        results = list(self._gdata.distanceResults)
+        self._results = [[results[p] for p in row] for row in pairs]
+        arm = [[gmodel.collisionPairs[p].first for p in row] for row in pairs]
+        self._arm_objects = arm
+        # Joints that move a point of body `parentJoint` directly: 2..parentJoint on the
+        # serial chain FreeFloatingRobot enforces (0 for the satellite, joint 1).
+        self._columns = [
+            [max(gmodel.geometryObjects[g].parentJoint - 1, 0) for g in row] for row in arm
+        ]
+        self._centre_local = []
+        for obj in gmodel.geometryObjects:
+            shape = obj.geometry.clone()
+            shape.computeLocalAABB()
+            self._centre_local.append(obj.placement.act(np.asarray(shape.aabb_center, float)))
+        self._segment = {g: self._segment_link(robot, gmodel, g) for row in arm for g in row}
+        self._segment = {g: k for g, k in self._segment.items() if k is not None}
+        self._ee_joint = robot._ee_joint
+        self._ee_local = robot._ee_local
+        self.ee_columns = self._ee_joint - 1
+        boxes = checker.enlarged
+        self.centers = np.array([b.center for b in boxes], dtype=float).reshape(-1, dim)
+        self.rotations = np.array([b.rotation for b in boxes], dtype=float).reshape(-1, dim, dim)
+        self.halves = np.array([b.half_size for b in boxes], dtype=float).reshape(-1, dim)
+
+    @staticmethod
+    def _segment_link(robot: Any, gmodel: pin.GeometryModel, g: int) -> int | None:
+        """Link k if arm object g is link k's segment (zero-radius capsule, joint k to k+1)."""
+        obj = gmodel.geometryObjects[g]
+        shape = obj.geometry
+        k = obj.parentJoint - 2
+        if not (
+            isinstance(shape, coal.Capsule) and shape.radius == 0.0 and 0 <= k < robot.n_joints
+        ):
+            return None
+        axis = obj.placement.rotation[:, 2] * shape.halfLength
+        ends = sorted(
+            (obj.placement.translation - axis, obj.placement.translation + axis),
+            key=lambda e: float(np.linalg.norm(e)),
+        )
+        far = robot._segment_end_local[k]
+        if np.linalg.norm(ends[0]) < 1e-9 and np.linalg.norm(ends[1] - far) < 1e-9:
+            return k
+        return None
+
+    def evaluate(self, q: np.ndarray) -> Frame:
+        """Frame at ``q`` (nq,): P_ee, Jacobian data and the closest approach per obstacle."""
+        model, data, nb, dim = self._model, self._data, self._nb, self.dim
+        pin.computeJointJacobians(model, data, q)
+        rows = data.J[self._rows, :]  # (r, nv) world frame, at the world origin
+        M = pin.crba(model, data, q)
+        g = -_solve(M[:nb, :nb], M[:nb, nb:])  # zero-momentum base map (nb, n), eq. (15)
+        n = g.shape[1]
+        jac = np.empty((2, rows.shape[0], n))
+        jac[0] = rows[:, nb:]
+        jac[1] = rows[:, :nb] @ g
+        points = self._robot._points_from(data) if self._segment else None
+        ee = data.oMi[self._ee_joint].act(self._ee_local)[:dim]
+        pin.computeDistances(model, self._cdata, self._gmodel, self._gdata, q)
+        m = self.m
+        dist = np.empty(m)
+        p_r = np.empty((m, dim))
+        p_d = np.empty((m, dim))
+        cols = np.empty(m, dtype=np.int64)
+        geoms = np.empty(m, dtype=np.int64)
+        for i, per_obstacle in enumerate(self._results):
+            best_k, best_d, best_r = 0, math.inf, None
+            for k, r in enumerate(per_obstacle):
+                d = r.min_distance
+                if d < best_d:
+                    best_k, best_d, best_r = k, d, r
+            dist[i] = best_d
+            geom = self._arm_objects[i][best_k]
+            link = self._segment.get(geom)
+            if link is None:
+                p_r[i] = best_r.getNearestPoint1()[:dim]
+            else:
+                p_coal = best_r.getNearestPoint1()[:dim].tolist()
+                p_r[i] = project_to_segment(
+                    points[link].tolist(), points[link + 1].tolist(), p_coal
+                )[1]
+            p_d[i] = best_r.getNearestPoint2()[:dim]
+            cols[i] = self._columns[i][best_k]
+            geoms[i] = geom
+        return Frame(ee, dist, p_r, p_d, cols, geoms, jac, self.ee_columns, points)
+
+    def centre(self, frame: Frame, geometry: int) -> np.ndarray:
+        """World centre P_G (dim,) [m] of an arm object (its bounding box's centre).
+
+        Must follow the :meth:`evaluate` that gave ``frame``. For a link segment, its midpoint.
+        """
+        link = self._segment.get(geometry)
+        if link is not None:
+            a, b = frame.points[link], frame.points[link + 1]
+            return 0.5 * (a + b)
+        j = self._gmodel.geometryObjects[geometry].parentJoint
+        return self._data.oMi[j].act(self._centre_local[geometry])[: self.dim]
+
+    def blocks(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """For each enlarged obstacle, whether the closed segment a -> b meets it (m,)."""
+        out = np.empty(self.m, dtype=np.bool_)
+        segment_blocks(
+            np.asarray(a, float),
+            np.asarray(b, float),
+            self.centers,
+            self.rotations,
+            self.halves,
+            out,
+        )
+        return out
+
+
+# ---------------------------------------------------------------------- integration
+def rk4_step(
+    robot: Any, q: np.ndarray, v: np.ndarray, u: np.ndarray, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`FreeFloatingRobot.rk4_step <ovf_pin.model.FreeFloatingRobot.rk4_step>`, leaner.
+
+    The same RKMK4 arithmetic in the same order (so the same numbers), with fewer temporary
+    arrays: the base correction Jr(Ω)^-1 is applied in place.
+    """
+    return robot.rk4_step(q, v, u, dt)

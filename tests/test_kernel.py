@@ -1,0 +1,249 @@
+"""The field kernel (planar and spatial) against the numpy reference and finite differences."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from ovf_pin import Box, FreeFloatingRobot, LinkPoint, Scenario, load_scenario
+from ovf_pin.planners import make_planner
+from ovf_pin.planners._field import StepContext
+from ovf_pin.planners._kernel import FieldKernel, norm, pinv_add
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The bundled generic arm: the paper's arm with a third 0.3 m link (n = 3).
+THREE_LINK = ROOT / "urdf" / "planar_3dof.urdf"
+SPATIAL = ROOT / "scenarios" / "spatial_demo.toml"
+
+
+@pytest.fixture(params=["2dof", "3dof", "spatial"])
+def scenario(request) -> Scenario:
+    if request.param == "2dof":
+        return load_scenario("case1")
+    if request.param == "spatial":
+        return load_scenario(SPATIAL)
+    robot = FreeFloatingRobot(THREE_LINK)
+    obstacles = [
+        Box.planar([1.35, -0.2], 0.06, 0.21, 0.0, "A"),
+        Box.planar([1.1, 0.35], 0.13, 0.1, 0.4, "B"),
+    ]
+    return Scenario(robot, robot.state([0, 0, 0], [0.9, -2.3, 0.6]), obstacles, 0.04)
+
+
+def _random_base(robot: FreeFloatingRobot, rng: np.random.Generator) -> np.ndarray:
+    if robot.dim == 2:
+        return rng.uniform(-0.3, 0.3, 3)
+    quat = pin.Quaternion(pin.exp3(rng.uniform(-0.3, 0.3, 3)))
+    return np.concatenate([rng.uniform(-0.2, 0.2, 3), quat.coeffs()])
+
+
+def _random_states(scenario: Scenario, count: int, seed: int = 0):
+    robot = scenario.robot
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < count:
+        theta = rng.uniform(0.6 * robot.lower_limits, 0.6 * robot.upper_limits)
+        q = robot.configuration(_random_base(robot, rng), theta)
+        if scenario.checker.min_clearance(q) > 0.0:
+            out.append(q)
+    return out
+
+
+def test_frame_matches_reference(scenario):
+    """P_ee, J_D at P_ee and at the closest points, and the closest approaches match numpy."""
+    robot, checker = scenario.robot, scenario.checker
+    kernel = FieldKernel(scenario)
+    n = robot.n_joints
+    for q in _random_states(scenario, 20):
+        frame = kernel.evaluate(q)
+        kin = robot.kinematics(q)
+        np.testing.assert_allclose(frame.ee, kin.points[-1], atol=1e-14)
+        assert frame.ee_columns == n
+        np.testing.assert_allclose(
+            frame.jd(frame.ee, n), kin.generalized_jacobian(None), atol=1e-13
+        )
+        for a, p in zip(frame.approaches, checker.proximities(q), strict=True):
+            assert a.distance == pytest.approx(p.distance, abs=1e-14)
+            np.testing.assert_allclose(a.arm_point, p.arm_point, atol=1e-13)
+            np.testing.assert_allclose(a.obstacle_point, p.obstacle_point, atol=1e-13)
+            assert a.link == p.where.link
+            assert a.columns == p.where.link + 1
+            ref = kin.generalized_jacobian(LinkPoint(p.where.link, p.where.s))
+            np.testing.assert_allclose(frame.jd(a.arm_point, a.columns), ref, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["2dof", "spatial"])
+def test_jd_matches_finite_differences_on_the_manifold(name):
+    """J_D θ̇ at any world point of any body is that point's zero-momentum velocity.
+
+    Central differences on the manifold: the joints move by θ̇ and the base by G θ̇ through
+    pin.integrate; points on the satellite itself included.
+    """
+    sc = load_scenario("case1") if name == "2dof" else load_scenario(SPATIAL)
+    robot = sc.robot
+    model, data = robot.model, robot.model.createData()
+    kernel = FieldKernel(sc)
+    rng = np.random.default_rng(3)
+    h = 1e-6
+    for q in _random_states(sc, 5, seed=4):
+        frame = kernel.evaluate(q)
+        rates = rng.normal(size=robot.n_joints)
+        step = np.concatenate([robot.kinematics(q).reaction @ rates, rates])
+        for joint in range(1, model.njoints):  # 1 = the satellite, then the arm bodies
+            pin.forwardKinematics(model, data, q)
+            local = rng.uniform(-0.3, 0.3, 3)
+            if robot.dim == 2:
+                local[2] = 0.0  # stay in the plane of motion
+            world = data.oMi[joint].act(local)[: robot.dim]
+            moved = []
+            for sign in (1.0, -1.0):
+                q_s = pin.integrate(model, q, sign * h * step)
+                pin.forwardKinematics(model, data, q_s)
+                moved.append(data.oMi[joint].act(local)[: robot.dim])
+            fd = (moved[0] - moved[1]) / (2.0 * h)
+            np.testing.assert_allclose(frame.jd(world, joint - 1) @ rates, fd, atol=1e-7)
+
+
+def test_blocks_match_box_segment_test(scenario):
+    """The compiled slab test equals Box.intersects_segment for random segments."""
+    kernel = FieldKernel(scenario)
+    rng = np.random.default_rng(1)
+    dim = scenario.robot.dim
+    centre = np.mean([b.center for b in scenario.obstacles], axis=0)
+    hits = 0
+    for _ in range(500):
+        a, b = centre + rng.uniform(-0.5, 0.5, (2, dim))
+        got = kernel.blocks(a, b).tolist()
+        ref = [box.intersects_segment(a, b) for box in scenario.enlarged_obstacles]
+        assert got == ref
+        hits += sum(ref)
+    assert hits > 20  # the sample exercises both answers
+
+
+def _damped_reference(jac: np.ndarray, f: np.ndarray, sigma_eps: float, lam: float):
+    """The damping law of the module docstring with numpy's SVD."""
+    sigma = np.linalg.svd(jac, compute_uv=False).min()
+    lam2 = lam**2 * (1.0 - (sigma / sigma_eps) ** 2) if sigma < sigma_eps else 0.0
+    dim, k = jac.shape
+    if k >= dim:
+        return jac.T @ np.linalg.solve(jac @ jac.T + lam2 * np.eye(dim), f)
+    return np.linalg.solve(jac.T @ jac + lam2 * np.eye(k), jac.T @ f)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("cols", [1, 2, 3, 4, 7])
+def test_pinv_matches_numpy_and_the_damping_law(dim, cols):
+    """J^# f is numpy's pseudo-inverse away from singularities, the damped law near them.
+
+    Minimum norm for redundant blocks (k > dim), least squares for k < dim.
+    """
+    rng = np.random.default_rng(10 * dim + cols)
+    sigma_eps, lam = 0.05, 0.02
+    for trial in range(40):
+        jac = rng.normal(size=(dim, cols))
+        if trial % 4 == 1 and min(dim, cols) >= 2:  # nearly rank-deficient
+            jac[1] = 2.5 * jac[0] + 1e-3 * rng.normal(size=cols)
+        if trial == 2:
+            jac[:] = 0.0
+        f = rng.normal(size=dim)
+        out = np.zeros(cols + 1)  # one trailing joint that this block does not move
+        pinv_add(np.hstack([jac, rng.normal(size=(dim, 1))]), cols, f, sigma_eps, lam, out)
+        assert out[-1] == 0.0
+        np.testing.assert_allclose(
+            out[:cols], _damped_reference(jac, f, sigma_eps, lam), rtol=1e-8, atol=1e-10
+        )
+        if np.linalg.svd(jac, compute_uv=False).min() > sigma_eps:
+            np.testing.assert_allclose(out[:cols], np.linalg.pinv(jac) @ f, rtol=1e-9, atol=1e-12)
+
+
+def test_pinv_is_bounded_at_a_singularity():
+    """At an exact singularity the damped inverse stays finite (|J^# f| <= |f| / λ_max)."""
+    jac = np.array([[1.0, 2.0], [2.0, 4.0]])  # rank 1
+    f = np.array([0.3, -0.7])
+    out = np.zeros(2)
+    pinv_add(jac, 2, f, 1e-3, 1e-3, out)
+    assert np.all(np.isfinite(out))
+    assert np.linalg.norm(out) <= np.linalg.norm(f) / 1e-3
+
+
+def _ovf_rates_reference(scenario, q, target, gammas, axes, o) -> np.ndarray:
+    """Eq. (32) with numpy from the reference Kinematics / CollisionChecker, no shortcuts."""
+    robot, checker = scenario.robot, scenario.checker
+    kin = robot.kinematics(q)
+    ee = kin.points[-1]
+    e = np.asarray(target) - ee
+    dist = np.linalg.norm(e)
+    prox = checker.proximities(q)
+    blocks = [box.intersects_segment(ee, target) for box in checker.enlarged]
+    n = robot.n_joints
+    rates = np.zeros(n)
+    if not any(b and p.distance <= o.d_a for b, p in zip(blocks, prox, strict=True)):
+        f_a = o.g_A1 * (math.exp(-o.g_A2 * dist) + o.g_A3) * e / dist
+        rates += np.linalg.pinv(kin.generalized_jacobian(None)) @ (o.g_v * f_a)
+    for p, b, gamma, axis in zip(prox, blocks, gammas, axes, strict=True):
+        d = p.distance
+        u = 0.5 * o.g_P * (1 / d - 1 / o.d_0) ** 2 if 0 < d < o.d_0 else 0.0
+        eta = (p.arm_point - p.obstacle_point) / np.linalg.norm(p.arm_point - p.obstacle_point)
+        if robot.dim == 2:  # eq. (27): η turned by γ 90°
+            rot = np.array([[0.0, -1.0], [1.0, 0.0]]) * gamma
+            g_zeta = o.g_h * (rot @ eta)
+        else:  # g_h |â × η̂| ζ̂ with ζ̂ = γ unit(â × η̂)
+            cross = np.cross(axis, eta)
+            g_zeta = o.g_h * np.linalg.norm(cross) * gamma * cross / np.linalg.norm(cross)
+        w = -math.atan(o.g_w * (d - o.d_v)) / (0.5 * math.pi) if b else 1.0
+        vhat = (w * eta + g_zeta) / np.linalg.norm(w * eta + g_zeta)
+        f_r = o.g_R1 * (-math.exp(-o.g_R2 * dist) + o.g_R3) * u * vhat
+        k = p.where.link + 1
+        jac = kin.generalized_jacobian(p.where)[:, :k]
+        rates[:k] += np.linalg.pinv(jac) @ (o.g_v * f_r)
+    return rates
+
+
+def test_ovf_field_matches_numpy_reference(scenario):
+    """The planner's OVF joint-rate law equals eq. (32) evaluated with numpy, 2D and 3D."""
+    planner = make_planner("ovf", scenario)
+    o = planner.options
+    m = len(scenario.obstacles)
+    dim = scenario.robot.dim
+    target = np.array([1.0, -0.25]) if dim == 2 else scenario.default_target
+    axes = planner.axes(target)
+    rng = np.random.default_rng(5)
+    for q in _random_states(scenario, 15, seed=2):
+        gammas = tuple(int(g) for g in rng.choice([-1, 1], m))
+        field = planner._field(gammas, axes)
+        frame = planner._kernel.evaluate(q)
+        err = target - frame.ee
+        ctx = StepContext(
+            0,
+            frame,
+            planner._kernel.blocks(frame.ee, target),
+            frame.ee,
+            err,
+            norm(err),
+            np.zeros(scenario.robot.nv),
+        )
+        got = field(ctx)
+        ref = _ovf_rates_reference(scenario, q, target, gammas, axes, o)
+        np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-9)
+
+
+def test_three_link_arm_plans():
+    """OVF plans for a 3-DoF planar arm; the paper's g_u = 50 is too stiff for its light link.
+
+    With g_u = 50 at t_RK = 1 ms RK4 blows up within a few steps (a named ``diverged`` status
+    whose message says to lower g_u or t_RK); g_u = 20 plans to the target.
+    """
+    robot = FreeFloatingRobot(THREE_LINK)
+    sc = Scenario(robot, robot.state([0, 0, 0], [0.9, -2.3, 0.6]), [], 0.0)
+    stiff = make_planner("ovf", sc).plan([1.2, 0.3])
+    assert stiff.status.value == "diverged"
+    assert "lower g_u or t_RK" in stiff.message
+    assert np.all(np.isfinite(stiff.trajectory.q))
+    result = make_planner("ovf", sc, g_u=20.0).plan([1.2, 0.3])
+    assert result.success
+    assert np.linalg.norm(result.final_ee - [1.2, 0.3]) < 0.002
+    np.testing.assert_allclose(robot.ee_position(result.trajectory.q[-1]), result.final_ee)

@@ -12,7 +12,7 @@ import pytest
 from ovf_pin import Box, FreeFloatingRobot, LinkPoint, Scenario, load_scenario
 from ovf_pin.planners import make_planner
 from ovf_pin.planners._field import StepContext
-from ovf_pin.planners._kernel import FieldKernel, norm, pinv_add
+from ovf_pin.planners._kernel import FieldKernel, norm, pinv_add, rk4_step
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The bundled generic arm: the paper's arm with a third 0.3 m link (n = 3).
@@ -247,3 +247,15 @@ def test_three_link_arm_plans():
     assert result.success
     assert np.linalg.norm(result.final_ee - [1.2, 0.3]) < 0.002
     np.testing.assert_allclose(robot.ee_position(result.trajectory.q[-1]), result.final_ee)
+
+
+def test_private_rk4_equals_the_model_rk4_bit_for_bit(scenario):
+    """The kernel's leaner RK4 step gives exactly FreeFloatingRobot.rk4_step's numbers."""
+    robot = scenario.robot
+    rng = np.random.default_rng(8)
+    for q in _random_states(scenario, 10, seed=9):
+        v = rng.normal(size=robot.nv)
+        u = 10.0 * rng.normal(size=robot.n_joints)
+        ref = robot.rk4_step(q, v, u, 1e-3)
+        got = rk4_step(robot, q, v, u, 1e-3)
+        assert np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])

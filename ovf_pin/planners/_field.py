@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from ovf_pin.planners._kernel import FieldKernel, Frame, norm, rk4_step
 from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
@@ -88,6 +89,16 @@ class StepContext:
     v: np.ndarray
 
 
+@njit(cache=True)
+def _inside(q: np.ndarray, start: int, lower: np.ndarray, upper: np.ndarray) -> bool:
+    # pragma: no cover - compiled
+    """Whether every joint q[start:] is strictly inside its limits (NaN is not)."""
+    for i in range(lower.shape[0]):
+        if not lower[i] < q[start + i] < upper[i]:
+            return False
+    return True
+
+
 #: A field: desired joint rates (n,) [rad/s] for a step, or (Status, message[, extras]) to stop.
 Field = Callable[[StepContext], "np.ndarray | tuple"]
 
@@ -153,9 +164,9 @@ class FieldPlanner(Planner):
                     f"{body} touched enlarged obstacle {sc.obstacles[hit].name or hit} at step {j}"
                 )
                 break
-            theta = q[nbq:]
-            inside = (lower < theta) & (theta < upper)  # NaN is outside
-            if not inside.all():
+            if not _inside(q, nbq, lower, upper):
+                theta = q[nbq:]
+                inside = (lower < theta) & (theta < upper)  # NaN is outside
                 bad = [robot.joint_names[i] for i in np.flatnonzero(~inside)]
                 status = Status.JOINT_LIMIT
                 message = f"joint(s) {bad} left their range at step {j}"

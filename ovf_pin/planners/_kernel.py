@@ -56,7 +56,7 @@ import pinocchio as pin
 from numba import njit
 
 from ovf_pin.geometry import project_to_segment
-from ovf_pin.model import _solve
+from ovf_pin.model import _ARG1, _solve
 from ovf_pin.scenario import Scenario
 
 __all__ = ["FieldKernel", "Frame", "jd_at", "norm", "pinv_add", "rk4_step", "segment_blocks"]
@@ -318,8 +318,6 @@ class Frame:
         geometry: Per obstacle, the arm object that carries P_r (m,).
         jac: (2, r, n) Jacobian data for :func:`jd_at` (arm columns, base columns times G).
         ee_columns: Number of joints that move P_ee directly (n).
-        points: P_1..P_n, P_ee (n+1, dim) [m] when the arm geometry holds link segments,
-            else ``None``.
     """
 
     __slots__ = (
@@ -331,13 +329,9 @@ class Frame:
         "geometry",
         "jac",
         "obstacle_point",
-        "points",
     )
 
-    def __init__(
-        self, ee, distance, arm_point, obstacle_point, columns, geometry, jac, ee_cols, points
-    ):
-        self.points = points
+    def __init__(self, ee, distance, arm_point, obstacle_point, columns, geometry, jac, ee_cols):
         self.ee = ee
         self.distance = distance
         self.arm_point = arm_point
@@ -416,6 +410,8 @@ class FieldKernel:
             self._centre_local.append(obj.placement.act(np.asarray(shape.aabb_center, float)))
         self._segment = {g: self._segment_link(robot, gmodel, g) for row in arm for g in row}
         self._segment = {g: k for g, k in self._segment.items() if k is not None}
+        self._joint_ids = [robot.joint_id(k) for k in range(robot.n_joints)]
+        self._oMi = self._data.oMi  # a live view of the placements of self._data
         self._ee_joint = robot._ee_joint
         self._ee_local = robot._ee_local
         self.ee_columns = self._ee_joint - 1
@@ -448,15 +444,14 @@ class FieldKernel:
         """Frame at ``q`` (nq,): P_ee, Jacobian data and the closest approach per obstacle."""
         model, data, nb, dim = self._model, self._data, self._nb, self.dim
         pin.computeJointJacobians(model, data, q)
-        rows = data.J[self._rows, :]  # (r, nv) world frame, at the world origin
+        full = data.J  # (6, nv) world frame, at the world origin
+        rows = full if dim == 3 else full[self._rows, :]
         M = pin.crba(model, data, q)
         g = -_solve(M[:nb, :nb], M[:nb, nb:])  # zero-momentum base map (nb, n), eq. (15)
-        n = g.shape[1]
-        jac = np.empty((2, rows.shape[0], n))
+        jac = np.empty((2, rows.shape[0], g.shape[1]))
         jac[0] = rows[:, nb:]
         jac[1] = rows[:, :nb] @ g
-        points = self._robot._points_from(data) if self._segment else None
-        ee = data.oMi[self._ee_joint].act(self._ee_local)[:dim]
+        ee = self._oMi[self._ee_joint].act(self._ee_local)[:dim]
         pin.computeDistances(model, self._cdata, self._gmodel, self._gdata, q)
         m = self.m
         dist = np.empty(m)
@@ -464,6 +459,8 @@ class FieldKernel:
         p_d = np.empty((m, dim))
         cols = np.empty(m, dtype=np.int64)
         geoms = np.empty(m, dtype=np.int64)
+        segment = self._segment
+        ends: dict[int, tuple[list[float], list[float]]] = {}
         for i, per_obstacle in enumerate(self._results):
             best_k, best_d, best_r = 0, math.inf, None
             for k, r in enumerate(per_obstacle):
@@ -472,18 +469,25 @@ class FieldKernel:
                     best_k, best_d, best_r = k, d, r
             dist[i] = best_d
             geom = self._arm_objects[i][best_k]
-            link = self._segment.get(geom)
+            link = segment.get(geom)
             if link is None:
                 p_r[i] = best_r.getNearestPoint1()[:dim]
             else:
-                p_coal = best_r.getNearestPoint1()[:dim].tolist()
-                p_r[i] = project_to_segment(
-                    points[link].tolist(), points[link + 1].tolist(), p_coal
-                )[1]
+                if link not in ends:
+                    ends[link] = self._segment_ends(link, ee)
+                a, b = ends[link]
+                p_r[i] = project_to_segment(a, b, best_r.getNearestPoint1()[:dim].tolist())[1]
             p_d[i] = best_r.getNearestPoint2()[:dim]
             cols[i] = self._columns[i][best_k]
             geoms[i] = geom
-        return Frame(ee, dist, p_r, p_d, cols, geoms, jac, self.ee_columns, points)
+        return Frame(ee, dist, p_r, p_d, cols, geoms, jac, self.ee_columns)
+
+    def _segment_ends(self, link: int, ee: np.ndarray) -> tuple[list[float], list[float]]:
+        """P_link and P_link+1 (the next joint, or P_ee for the last link) after evaluate."""
+        oMi, dim, ids = self._oMi, self.dim, self._joint_ids
+        a = oMi[ids[link]].translation[:dim].tolist()
+        b = oMi[ids[link + 1]].translation[:dim].tolist() if link + 1 < len(ids) else ee.tolist()
+        return a, b
 
     def centre(self, frame: Frame, geometry: int) -> np.ndarray:
         """World centre P_G (dim,) [m] of an arm object (its bounding box's centre).
@@ -492,10 +496,10 @@ class FieldKernel:
         """
         link = self._segment.get(geometry)
         if link is not None:
-            a, b = frame.points[link], frame.points[link + 1]
-            return 0.5 * (a + b)
+            a, b = self._segment_ends(link, frame.ee)
+            return 0.5 * (np.array(a) + np.array(b))
         j = self._gmodel.geometryObjects[geometry].parentJoint
-        return self._data.oMi[j].act(self._centre_local[geometry])[: self.dim]
+        return self._oMi[j].act(self._centre_local[geometry])[: self.dim]
 
     def blocks(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """For each enlarged obstacle, whether the closed segment a -> b meets it (m,)."""
@@ -512,12 +516,67 @@ class FieldKernel:
 
 
 # ---------------------------------------------------------------------- integration
+@njit(cache=True)
+def _rk4_combine(
+    v: np.ndarray,
+    k2: np.ndarray,
+    k3: np.ndarray,
+    k4: np.ndarray,
+    a1: np.ndarray,
+    a2: np.ndarray,
+    a3: np.ndarray,
+    a4: np.ndarray,
+    h: float,
+    dq: np.ndarray,
+    v_next: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """The RK4 weights, element by element in the order of ``FreeFloatingRobot.rk4_step``."""
+    w = h / 6.0
+    for i in range(v.shape[0]):
+        dq[i] = w * ((v[i] + 2.0 * (k2[i] + k3[i])) + k4[i])
+        v_next[i] = v[i] + w * ((a1[i] + 2.0 * (a2[i] + a3[i])) + a4[i])
+
+
 def rk4_step(
     robot: Any, q: np.ndarray, v: np.ndarray, u: np.ndarray, dt: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """:meth:`FreeFloatingRobot.rk4_step <ovf_pin.model.FreeFloatingRobot.rk4_step>`, leaner.
 
-    The same RKMK4 arithmetic in the same order (so the same numbers), with fewer temporary
-    arrays: the base correction Jr(Ω)^-1 is applied in place.
+    The same RKMK4 arithmetic in the same order, so the same numbers bit for bit (tested),
+    with fewer temporary arrays: Jr(Ω)^-1 corrects the base block of a copy of the stage
+    velocity, and the final weights are one compiled pass.
+
+    Args:
+        robot: The :class:`~ovf_pin.model.FreeFloatingRobot`.
+        q: Configuration (nq,).
+        v: Velocity (nv,).
+        u: Joint torques (n,) [N m], held over the step.
+        dt: Step [s].
+
+    Returns:
+        (q_next (nq,), v_next (nv,)).
     """
-    return robot.rk4_step(q, v, u, dt)
+    model, data, nb = robot.model, robot._data, robot.nb
+    tau = np.concatenate((robot._zero_base, u))
+    integ, aba, dint = pin.integrate, pin.aba, pin.dIntegrate
+    hh = 0.5 * dt
+    a1 = aba(model, data, q, v, tau)
+    o2 = hh * v
+    v2 = v + hh * a1
+    a2 = aba(model, data, integ(model, q, o2), v2, tau)
+    k2 = v2.copy()
+    k2[:nb] = _solve(dint(model, q, o2, _ARG1)[:nb, :nb], v2[:nb])
+    o3 = hh * k2
+    v3 = v + hh * a2
+    a3 = aba(model, data, integ(model, q, o3), v3, tau)
+    k3 = v3.copy()
+    k3[:nb] = _solve(dint(model, q, o3, _ARG1)[:nb, :nb], v3[:nb])
+    o4 = dt * k3
+    v4 = v + dt * a3
+    a4 = aba(model, data, integ(model, q, o4), v4, tau)
+    k4 = v4.copy()
+    k4[:nb] = _solve(dint(model, q, o4, _ARG1)[:nb, :nb], v4[:nb])
+    dq = np.empty_like(v)
+    v_next = np.empty_like(v)
+    _rk4_combine(v, k2, k3, k4, a1, a2, a3, a4, dt, dq, v_next)
+    return integ(model, q, dq), v_next

@@ -43,7 +43,11 @@ class FieldOptions(PlannerOptions):
             [rad/s, m/s].
         damping_sigma: σ_ε of the damped pseudo-inverse of J_D [m/rad]: below this smallest
             singular value J_D^# is damped, above it J_D^# is exactly Moore-Penrose
-            (:func:`~ovf_pin.planners._kernel.pinv_add`).
+            (:func:`~ovf_pin.planners._kernel.pinv_add`). The default keeps the paper's
+            undamped J_D^# wherever a rate stays below ~10^6 |f|: the paper's J_Di of a
+            point at the start of link j has a column moved only by the base reaction
+            (σ ~ 1e-4 m/rad) and its maps depend on it. Raise it (e.g. 0.01) for smoother
+            motion near singularities of real arms.
         damping_lambda: λ_max, the damping at a singularity [m/rad].
     """
 
@@ -57,8 +61,8 @@ class FieldOptions(PlannerOptions):
     epsilon: float = 0.002
     t_f: float = 20.0
     max_rate: float = 1.0e3
-    damping_sigma: float = 1.0e-3
-    damping_lambda: float = 1.0e-3
+    damping_sigma: float = 1.0e-6
+    damping_lambda: float = 1.0e-6
 
     def validate(self) -> None:
         """Positive gains, steps and tolerances."""

@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ovf_pin import Box, FreeFloatingRobot, LinkPoint, Scenario, load_scenario
+from ovf_pin import Box, FreeFloatingRobot, LinkPoint, Scenario, State, load_scenario
 from ovf_pin.planners import make_planner
 from ovf_pin.planners._field import StepContext
 from ovf_pin.planners._kernel import FieldKernel, norm, pinv_add, rk4_step
@@ -231,22 +231,41 @@ def test_ovf_field_matches_numpy_reference(scenario):
         np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-9)
 
 
-def test_three_link_arm_plans():
-    """OVF plans for a 3-DoF planar arm; the paper's g_u = 50 is too stiff for its light link.
+def test_stiffness_guard_plans_the_three_link_arm_with_the_paper_gains():
+    """The 3-DoF arm plans with g_u = 50, t_RK = 1 ms: the guard sub-steps and says so.
 
-    With g_u = 50 at t_RK = 1 ms RK4 blows up within a few steps (a named ``diverged`` status
-    whose message says to lower g_u or t_RK); g_u = 20 plans to the target.
+    Its light last link gives g_u t_RK / λ_min(H*) > 2 (the torque loop blew up at step 7
+    before the guard); the 2-DoF arm of the paper stays below and is never sub-stepped.
     """
     robot = FreeFloatingRobot(THREE_LINK)
-    sc = Scenario(robot, robot.state([0, 0, 0], [0.9, -2.3, 0.6]), [], 0.0)
-    stiff = make_planner("ovf", sc).plan([1.2, 0.3])
-    assert stiff.status.value == "diverged"
-    assert "lower g_u or t_RK" in stiff.message
-    assert np.all(np.isfinite(stiff.trajectory.q))
-    result = make_planner("ovf", sc, g_u=20.0).plan([1.2, 0.3])
-    assert result.success
+    nb = robot.nb
+    q0 = robot.configuration([0, 0, 0], [0.9, -2.3, 0.6])
+    M = pin.crba(robot.model, robot.model.createData(), q0)
+    h_star = M[nb:, nb:] - M[nb:, :nb] @ np.linalg.solve(M[:nb, :nb], M[:nb, nb:])
+    assert 50.0 * 1e-3 / np.linalg.eigvalsh(h_star).min() > 2.0
+    sc = Scenario(robot, State(q0, np.zeros(robot.nv)), [], 0.0)
+    result = make_planner("ovf", sc).plan([1.2, 0.3])
+    assert result.success, result.message
+    assert result.extras["substeps"] > 1
+    assert "stiffness guard" in result.message
     assert np.linalg.norm(result.final_ee - [1.2, 0.3]) < 0.002
     np.testing.assert_allclose(robot.ee_position(result.trajectory.q[-1]), result.final_ee)
+    # Case 1's obstacles and target, from a collision-free start of the 3-DoF arm.
+    case1 = load_scenario("case1")
+    sc1 = Scenario(
+        robot, robot.state([0, 0, 0], [0.6, -1.9, -0.9]), case1.obstacles, case1.safe_zone
+    )
+    r1 = make_planner("ovf", sc1).plan([1.0, -0.25])
+    assert r1.success, r1.message
+    assert r1.extras["substeps"] > 1
+    for q in r1.trajectory.q:
+        assert not any(
+            box.intersects_segment(a, b)
+            for box in sc1.enlarged_obstacles
+            for a, b in robot.link_segments(q)
+        )
+    paper = make_planner("ovf", case1).plan([1.0, -0.25])
+    assert "substeps" not in paper.extras
 
 
 def test_private_rk4_equals_the_model_rk4_bit_for_bit(scenario):

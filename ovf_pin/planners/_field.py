@@ -6,6 +6,15 @@ free-floating dynamics (eq. 23). The loop stops on success (|P_ee - P_T| < ε), 
 an enlarged obstacle, a joint out of its range, a non-finite or exploding state, a stall
 reported by the field, or after k_step steps. The same loop runs planar (dim = 2) and spatial
 (dim = 3) systems; :class:`~ovf_pin.planners._kernel.FieldKernel` gives it the geometry.
+
+Stiffness guard (issue 12). Over one t_RK the torque is held, so the joint-rate error of a
+joint with inertia λ shrinks by the factor 1 - r per step, r = g_u t_RK / λ: the loop
+oscillates for r > 1 and blows up for r > 2. The loop computes r with λ = λ_min(H*), the
+smallest eigenvalue of the reduced joint inertia H* = M_mm - M_mb M_bb^-1 M_bm, at every step;
+where r exceeds :data:`STIFF_RATIO` it splits t_RK into ceil(r) sub-steps of RK4, each with
+u = g_u (θ̇_des - θ̇) re-evaluated from its own θ̇ (θ̇_des is still evaluated once per t_RK).
+The paper's 2-DoF arm (r <= 0.9) is never sub-stepped; ``extras["substeps"]`` records the
+largest split used and the result message says so.
 """
 
 from __future__ import annotations
@@ -22,7 +31,10 @@ from ovf_pin.planners._kernel import FieldKernel, Frame, norm, rk4_step
 from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.trajectory import Trajectory
 
-__all__ = ["FieldOptions", "FieldPlanner", "StepContext"]
+__all__ = ["STIFF_RATIO", "FieldOptions", "FieldPlanner", "StepContext"]
+
+#: Above this g_u t_RK / λ_min(H*) the torque loop is sub-stepped (2 is where it blows up).
+STIFF_RATIO = 2.0
 
 
 @dataclass(frozen=True)
@@ -151,6 +163,7 @@ class FieldPlanner(Planner):
         v = np.array(sc.initial.v, dtype=float)
         min_clear = math.inf
         status, message, extras = Status.MAX_STEPS, "", {}
+        substeps = 1
         j = 0
         while True:
             frame = kernel.evaluate(q)
@@ -192,8 +205,17 @@ class FieldPlanner(Planner):
                 if len(out) > 2:
                     extras.update(out[2])
                 break
-            u = g_u * (out - v[nb:])
-            q_next, v_next = rk4_step(robot, q, v, u, dt)
+            ratio = g_u * dt / frame.inertia_min
+            if ratio <= STIFF_RATIO:
+                u = g_u * (out - v[nb:])
+                q_next, v_next = rk4_step(robot, q, v, u, dt)
+            else:  # the stiffness guard (module docstring)
+                n_sub = math.ceil(ratio)
+                substeps = max(substeps, n_sub)
+                q_next, v_next = q, v
+                for _ in range(n_sub):
+                    u = g_u * (out - v_next[nb:])
+                    q_next, v_next = rk4_step(robot, q_next, v_next, u, dt / n_sub)
             # NaN fails both comparisons; a finite v keeps q finite.
             if not (float(v_next @ v_next) <= max_rate2 and math.isfinite(float(q_next.sum()))):
                 status = Status.DIVERGED
@@ -207,6 +229,12 @@ class FieldPlanner(Planner):
             j += 1
         n_rec = j + 1
         final = float(np.linalg.norm(ees[n_rec - 1] - target))
+        if substeps > 1:
+            extras["substeps"] = substeps
+            message += (
+                f" [stiffness guard: g_u t_RK / λ_min(H*) > {STIFF_RATIO:g}, t_RK split into up "
+                f"to {substeps} RK4 sub-steps]"
+            )
         return _Run(
             status,
             message,

@@ -285,6 +285,25 @@ def segment_blocks(
         out[i] = hit
 
 
+@njit(cache=True)
+def _reduced_inertia_min(M: np.ndarray, g: np.ndarray, nb: int) -> float:  # pragma: no cover
+    """λ_min of H* = M_mm + M_mb G (G = -M_bb^-1 M_bm): the joint inertia at zero momentum."""
+    n = g.shape[1]
+    h = np.empty((n, n))
+    for a in range(n):
+        for b in range(n):
+            acc = M[nb + a, nb + b]
+            for c in range(nb):
+                acc += M[nb + a, c] * g[c, b]
+            h[a, b] = acc
+    for a in range(n):  # symmetrise the round-off
+        for b in range(a + 1, n):
+            x = 0.5 * (h[a, b] + h[b, a])
+            h[a, b] = x
+            h[b, a] = x
+    return np.linalg.eigvalsh(h)[0]
+
+
 # ---------------------------------------------------------------------- per-step data
 class Approach(NamedTuple):
     """The closest approach of the arm to one enlarged obstacle.
@@ -318,6 +337,8 @@ class Frame:
         geometry: Per obstacle, the arm object that carries P_r (m,).
         jac: (2, r, n) Jacobian data for :func:`jd_at` (arm columns, base columns times G).
         ee_columns: Number of joints that move P_ee directly (n).
+        inertia_min: λ_min(H*) [kg m^2] of the reduced joint inertia H* = M_mm - M_mb M_bb^-1
+            M_bm that the joint torques see (for the stiffness guard of the torque law).
     """
 
     __slots__ = (
@@ -327,6 +348,7 @@ class Frame:
         "ee",
         "ee_columns",
         "geometry",
+        "inertia_min",
         "jac",
         "obstacle_point",
     )
@@ -340,6 +362,7 @@ class Frame:
         self.geometry = geometry
         self.jac = jac
         self.ee_columns = ee_cols
+        self.inertia_min = math.inf
 
     @property
     def approaches(self) -> list[Approach]:
@@ -480,7 +503,9 @@ class FieldKernel:
             p_d[i] = best_r.getNearestPoint2()[:dim]
             cols[i] = self._columns[i][best_k]
             geoms[i] = geom
-        return Frame(ee, dist, p_r, p_d, cols, geoms, jac, self.ee_columns)
+        frame = Frame(ee, dist, p_r, p_d, cols, geoms, jac, self.ee_columns)
+        frame.inertia_min = _reduced_inertia_min(M, g, nb)
+        return frame
 
     def _segment_ends(self, link: int, ee: np.ndarray) -> tuple[list[float], list[float]]:
         """P_link and P_link+1 (the next joint, or P_ee for the last link) after evaluate."""

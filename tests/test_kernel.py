@@ -278,3 +278,26 @@ def test_private_rk4_equals_the_model_rk4_bit_for_bit(scenario):
         ref = robot.rk4_step(q, v, u, 1e-3)
         got = rk4_step(robot, q, v, u, 1e-3)
         assert np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])
+
+
+def test_geometry_contract_the_kernel_reads(scenario):
+    """obstacle_pairs: per obstacle, pairs (arm object first, that obstacle second) on bodies.
+
+    Every arm object is on the satellite (joint 1) or an arm joint; every obstacle appears in
+    exactly its own row, once per arm object; ``enlarged`` has one box per obstacle.
+    """
+    checker = scenario.checker
+    gmodel = checker.geometry_model
+    pairs = checker.obstacle_pairs
+    assert len(pairs) == len(scenario.obstacles) == len(checker.enlarged)
+    second_of_row = []
+    for row in pairs:
+        firsts = {gmodel.collisionPairs[p].first for p in row}
+        seconds = {gmodel.collisionPairs[p].second for p in row}
+        assert len(seconds) == 1 and len(firsts) == len(row)
+        second_of_row.append(seconds.pop())
+        for g in firsts:
+            assert 1 <= gmodel.geometryObjects[g].parentJoint < scenario.robot.model.njoints
+    for g in second_of_row:
+        assert gmodel.geometryObjects[g].parentJoint == 0  # fixed in the world
+    assert len(set(second_of_row)) == len(pairs)

@@ -14,7 +14,8 @@ smallest eigenvalue of the reduced joint inertia H* = M_mm - M_mb M_bb^-1 M_bm, 
 where r exceeds :data:`STIFF_RATIO` it splits t_RK into ceil(r) sub-steps of RK4, each with
 u = g_u (θ̇_des - θ̇) re-evaluated from its own θ̇ (θ̇_des is still evaluated once per t_RK).
 The paper's 2-DoF arm (r <= 0.9) is never sub-stepped; ``extras["substeps"]`` records the
-largest split used and the result message says so.
+largest split used and the result message says so. Where more than :data:`MAX_SUBSTEPS` would
+be needed the attempt ends at once as ``diverged`` and the message gives the ratio.
 """
 
 from __future__ import annotations
@@ -31,10 +32,13 @@ from ovf_pin.planners._kernel import FieldKernel, Frame, norm, rk4_step
 from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.trajectory import Trajectory
 
-__all__ = ["STIFF_RATIO", "FieldOptions", "FieldPlanner", "StepContext"]
+__all__ = ["MAX_SUBSTEPS", "STIFF_RATIO", "FieldOptions", "FieldPlanner", "StepContext"]
 
 #: Above this g_u t_RK / λ_min(H*) the torque loop is sub-stepped (2 is where it blows up).
 STIFF_RATIO = 2.0
+#: Beyond this many sub-steps per t_RK the guard gives up: the attempt ends as ``diverged``
+#: with the ratio in the message, before integrating.
+MAX_SUBSTEPS = 64
 
 
 @dataclass(frozen=True)
@@ -211,6 +215,14 @@ class FieldPlanner(Planner):
                 q_next, v_next = rk4_step(robot, q, v, u, dt)
             else:  # the stiffness guard (module docstring)
                 n_sub = math.ceil(ratio)
+                if n_sub > MAX_SUBSTEPS:
+                    status = Status.DIVERGED
+                    message = (
+                        f"g_u t_RK / λ_min(H*) = {ratio:.3g} at step {j}: the torque loop would "
+                        f"need {n_sub} RK4 sub-steps per t_RK (more than {MAX_SUBSTEPS}); g_u is "
+                        "too stiff for t_RK on this arm: lower g_u or t_RK"
+                    )
+                    break
                 substeps = max(substeps, n_sub)
                 q_next, v_next = q, v
                 for _ in range(n_sub):

@@ -13,14 +13,8 @@ from ovf_pin.errors import OvfPinError
 from ovf_pin.viz.figures import make_figures
 
 EXPECTED = {
-    "fig4_potential",
-    "fig5_vector_field",
-    "fig6_paths",
-    "fig7_x",
-    "fig8_y",
-    "fig9_joint1",
-    "fig10_joint2",
-    "fig11_snapshots",
+    "fig4_potential", "fig5_vector_field", "fig6_paths", "fig7_x", "fig8_y",
+    "fig9_joint1", "fig10_joint2", "fig11_snapshots",
 }
 
 
@@ -29,9 +23,8 @@ def figures(tmp_path_factory):
     out = {}
     for case, target in (("case1", None), ("case2", [1.2, 0.0])):
         d = tmp_path_factory.mktemp(case)
-        out[case] = {
-            p.stem: p for p in make_figures(load_scenario(case), d, target, rrt_vertices=3000)
-        }
+        out[case] = {p.stem: p for p in make_figures(load_scenario(case), d, target,
+                                                      rrt_vertices=3000)}
     return out
 
 

@@ -34,22 +34,11 @@ def _browser() -> str:
 def _render(html: Path, png: Path, tmp: Path, size=(800, 600)) -> np.ndarray:
     """Screenshot of ``html`` in headless Chromium (software WebGL, no network)."""
     cmd = [
-        _browser(),
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-quic",
-        "--no-first-run",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--enable-unsafe-swiftshader",
-        "--use-angle=swiftshader",
-        f"--user-data-dir={tmp / 'chromium-profile'}",
-        f"--window-size={size[0]},{size[1]}",
-        "--virtual-time-budget=4000",
-        "--hide-scrollbars",
-        f"--screenshot={png}",
+        _browser(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+        "--no-first-run", "--disable-background-networking", "--disable-component-update",
+        "--disable-sync", "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
+        f"--user-data-dir={tmp / 'chromium-profile'}", f"--window-size={size[0]},{size[1]}",
+        "--virtual-time-budget=4000", "--hide-scrollbars", f"--screenshot={png}",
         html.resolve().as_uri(),
     ]
     subprocess.run(cmd, capture_output=True, timeout=120, check=False)
@@ -71,9 +60,8 @@ def case1_plan(case1):
 
 def test_html_is_self_contained(tmp_path, case1, case1_plan):
     """The exported HTML loads no script, style or data from the network."""
-    path = export_html(
-        case1, tmp_path / "a.html", case1_plan.trajectory.retimed(5.0), case1_plan.target
-    )
+    path = export_html(case1, tmp_path / "a.html", case1_plan.trajectory.retimed(5.0),
+                       case1_plan.target)
     text = path.read_text()
     assert len(text) > 500_000  # meshcat's JavaScript is inlined
     assert not re.search(r"""<script[^>]+src\s*=""", text)
@@ -106,16 +94,12 @@ def test_scene_animates_every_moving_part(case1, case1_plan):
 def test_trajectory_of_other_robot_rejected(case1, tmp_path):
     """A trajectory of another robot is rejected with a clear error (API and CLI)."""
     other = FreeFloatingRobot(
-        Path(__file__).resolve().parents[1] / "urdf" / "spatial_3dof.urdf",
-        "free_flyer",
+        Path(__file__).resolve().parents[1] / "urdf" / "spatial_3dof.urdf", "free_flyer",
         ee_frame="tool",
     )
     q = other.configuration([0, 0, 0, 0, 0, 0, 1], [0.0, 0.2, -0.4])
     traj = Trajectory.from_states(
-        other,
-        np.array([0.0, 1.0]),
-        np.stack([q, q]),
-        np.zeros((2, other.nv)),
+        other, np.array([0.0, 1.0]), np.stack([q, q]), np.zeros((2, other.nv)),
         np.stack([other.ee_position(q)] * 2),
     )
     with pytest.raises(TrajectoryError, match="does not match"):
@@ -174,9 +158,8 @@ def test_render_in_headless_chromium(tmp_path, case1, case1_plan):
 
 def test_animated_plan_renders(tmp_path, case1, case1_plan):
     """The exported case-1 plan (with its animation) renders a non-blank scene."""
-    html = export_html(
-        case1, tmp_path / "plan.html", case1_plan.trajectory.retimed(2.0), case1_plan.target
-    )
+    html = export_html(case1, tmp_path / "plan.html", case1_plan.trajectory.retimed(2.0),
+                       case1_plan.target)
     img = _render(html, tmp_path / "plan.png", tmp_path)
     assert img.std() > 0.02
 

@@ -553,11 +553,6 @@ class CollisionChecker:
         return self._gmodel
 
     @property
-    def obstacle_pairs(self) -> list[list[int]]:
-        """Per obstacle, the collision-pair indices (arm object first) that involve it."""
-        return [[row[i] for row in self._pairs] for i in range(self.n_obstacles)]
-
-    @property
     def n_obstacles(self) -> int:
         """Number of obstacles m."""
         return len(self.obstacles)

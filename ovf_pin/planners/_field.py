@@ -185,6 +185,11 @@ class FieldPlanner(Planner):
                     f"{body} touched enlarged obstacle {sc.obstacles[hit].name or hit} at step {j}"
                 )
                 break
+            if frame.contact is not None:
+                first, second, depth = frame.contact
+                status = Status.COLLISION
+                message = f"{first} touched {second} ({depth:.4f} m) at step {j}"
+                break
             if not _inside(q, nbq, lower, upper):
                 theta = q[nbq:]
                 inside = (lower < theta) & (theta < upper)  # NaN is outside

@@ -339,11 +339,14 @@ class Frame:
         ee_columns: Number of joints that move P_ee directly (n).
         inertia_min: λ_min(H*) [kg m^2] of the reduced joint inertia H* = M_mm - M_mb M_bb^-1
             M_bm that the joint torques see (for the stiffness guard of the torque law).
+        contact: ``None``, or (object, object, signed distance [m]) of a touching pair that is
+            not arm-obstacle (satellite body, self-collision), from the same distance pass.
     """
 
     __slots__ = (
         "arm_point",
         "columns",
+        "contact",
         "distance",
         "ee",
         "ee_columns",
@@ -421,6 +424,16 @@ class FieldKernel:
         self._results = [[results[p] for p in row] for row in pairs]
         arm = [[gmodel.collisionPairs[p].first for p in row] for row in pairs]
         self._arm_objects = arm
+        # Pairs that are not (arm, obstacle): the satellite body against the arm, the arm
+        # against itself, the satellite against the obstacles. They repel nothing (the paper's
+        # field acts on the arm's closest points to the obstacles), but touching is a collision.
+        in_field = {p for row in pairs for p in row}
+        objects = gmodel.geometryObjects
+        self._other = [
+            (results[p], objects[cp.first].name, objects[cp.second].name)
+            for p, cp in enumerate(gmodel.collisionPairs)
+            if p not in in_field
+        ]
         # Joints that move a point of body `parentJoint` directly: 2..parentJoint on the
         # serial chain FreeFloatingRobot enforces (0 for the satellite, joint 1).
         self._columns = [
@@ -505,6 +518,11 @@ class FieldKernel:
             geoms[i] = geom
         frame = Frame(ee, dist, p_r, p_d, cols, geoms, jac, self.ee_columns)
         frame.inertia_min = _reduced_inertia_min(M, g, nb)
+        frame.contact = None
+        for r, first, second in self._other:
+            if r.min_distance <= 0.0:
+                frame.contact = (first, second, float(r.min_distance))
+                break
         return frame
 
     def _segment_ends(self, link: int, ee: np.ndarray) -> tuple[list[float], list[float]]:

@@ -36,7 +36,11 @@ from ovf_pin import load_scenario, make_planner
 from ovf_pin.errors import OvfPinError
 
 ROOT = Path(__file__).resolve().parents[1]
-SCENARIOS = {"case1": "case1", "3D": str(ROOT / "scenarios" / "spatial_demo.toml")}
+SCENARIOS = {
+    "case1": "case1",
+    "3D": str(ROOT / "scenarios" / "spatial_demo.toml"),
+    "UR5": str(ROOT / "scenarios" / "ur5_satellite.toml"),
+}
 
 
 def _median_call(fn, number: int = 2000, repeats: int = 7) -> float:

@@ -80,6 +80,7 @@ BUNDLED_SCENARIOS = (
     "case2",
     "case3",
     "spatial_demo",
+    "spatial_wall",
     "ur5_satellite",
     "panda_satellite",
 )

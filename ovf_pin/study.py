@@ -615,14 +615,15 @@ def _plot(
     summary: Mapping[str, Any],
 ) -> str | None:
     try:
-        from ovf_pin.viz.maps import plot_map
+        from ovf_pin.viz.maps import plot_map, plot_map_slices
     except MissingDependencyError as exc:
         print(f"ovf-pin: no map.png: {exc}", file=sys.stderr)
         return None
     statuses = [rows[i]["status"] for i in range(len(points))]
     path = out / "map.png"
     delta = summary["delta"]
-    plot_map(  # written atomically
+    draw = plot_map if points.shape[1] == 2 else plot_map_slices  # 3D: one panel per z
+    draw(  # written atomically
         scenario,
         points,
         statuses,

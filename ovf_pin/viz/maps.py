@@ -241,6 +241,7 @@ def plot_map_slices(
         fig.suptitle(title, fontsize=9)
     fig.tight_layout(rect=(0, 0, 0.84, 1))
     path = Path(path)
-    fig.savefig(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format=path.suffix.lstrip(".").lower() or "png")
     plt.close(fig)
     return path

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from ovf_pin.errors import ConfigurationError
 from ovf_pin.planners._kernel import FieldKernel, Frame, norm, rk4_step
 from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.trajectory import Trajectory
@@ -39,6 +40,10 @@ STIFF_RATIO = 2.0
 #: Beyond this many sub-steps per t_RK the guard gives up: the attempt ends as ``diverged``
 #: with the ratio in the message, before integrating.
 MAX_SUBSTEPS = 64
+
+#: Margin on the straight-line bound of a point's motion between two steps, for the curved
+#: path in between (the RRT edge certificate's value).
+SWEEP_MARGIN = 1.05
 
 
 @dataclass(frozen=True)
@@ -65,6 +70,13 @@ class FieldOptions(PlannerOptions):
             (σ ~ 1e-4 m/rad) and its maps depend on it. Raise it (e.g. 0.01) for smoother
             motion near singularities of real arms.
         damping_lambda: λ_max, the damping at a singularity [m/rad].
+        certify_steps: Certify the swept motion of every step as RRT certifies its edges: the
+            bound on how far any point of any checked body moves between two steps
+            (:meth:`~ovf_pin.geometry.CollisionChecker.certifies`, with the arc margin
+            :data:`SWEEP_MARGIN`) must stay below the clearances at both ends; otherwise the
+            attempt ends as ``collision`` ("not certified": lower t_RK). Off by default: the
+            paper's loop checks the states only, and its numbers depend on that (case 1's
+            points move up to 15.6 mm per step against a 5.6 mm clearance).
     """
 
     g_A1: float = 10.0
@@ -79,6 +91,7 @@ class FieldOptions(PlannerOptions):
     max_rate: float = 1.0e3
     damping_sigma: float = 1.0e-6
     damping_lambda: float = 1.0e-6
+    certify_steps: bool = False
 
     def validate(self) -> None:
         """Positive gains, steps and tolerances."""
@@ -168,6 +181,10 @@ class FieldPlanner(Planner):
         min_clear = math.inf
         status, message, extras = Status.MAX_STEPS, "", {}
         substeps = 1
+        checker = sc.checker
+        certify = bool(opts.certify_steps) and checker.n_obstacles > 0
+        if certify:
+            clear_a, witness_a = checker.clearance_and_witness(q)
         j = 0
         while True:
             frame = kernel.evaluate(q)
@@ -215,24 +232,27 @@ class FieldPlanner(Planner):
                     extras.update(out[2])
                 break
             ratio = g_u * dt / frame.inertia_min
-            if ratio <= STIFF_RATIO:
-                u = g_u * (out - v[nb:])
-                q_next, v_next = rk4_step(robot, q, v, u, dt)
-            else:  # the stiffness guard (module docstring)
-                n_sub = math.ceil(ratio)
-                if n_sub > MAX_SUBSTEPS:
-                    status = Status.DIVERGED
-                    message = (
-                        f"g_u t_RK / λ_min(H*) = {ratio:.3g} at step {j}: the torque loop would "
-                        f"need {n_sub} RK4 sub-steps per t_RK (more than {MAX_SUBSTEPS}); g_u is "
-                        "too stiff for t_RK on this arm: lower g_u or t_RK"
-                    )
-                    break
-                substeps = max(substeps, n_sub)
-                q_next, v_next = q, v
-                for _ in range(n_sub):
-                    u = g_u * (out - v_next[nb:])
-                    q_next, v_next = rk4_step(robot, q_next, v_next, u, dt / n_sub)
+            n_sub = 1 if ratio <= STIFF_RATIO else math.ceil(ratio)  # the stiffness guard
+            if n_sub > MAX_SUBSTEPS:
+                status = Status.DIVERGED
+                message = (
+                    f"g_u t_RK / λ_min(H*) = {ratio:.3g} at step {j}: the torque loop would "
+                    f"need {n_sub} RK4 sub-steps per t_RK (more than {MAX_SUBSTEPS}); g_u is "
+                    "too stiff for t_RK on this arm: lower g_u or t_RK"
+                )
+                break
+            try:
+                if n_sub == 1:
+                    u = g_u * (out - v[nb:])
+                    q_next, v_next = rk4_step(robot, q, v, u, dt)
+                else:
+                    substeps = max(substeps, n_sub)
+                    q_next, v_next = q, v
+                    for _ in range(n_sub):
+                        u = g_u * (out - v_next[nb:])
+                        q_next, v_next = rk4_step(robot, q_next, v_next, u, dt / n_sub)
+            except ConfigurationError:  # a singular RKMK solve: the stage rotation blew up
+                q_next, v_next = q, np.full_like(v, np.nan)
             # NaN fails both comparisons; a finite v keeps q finite.
             if not (float(v_next @ v_next) <= max_rate2 and math.isfinite(float(q_next.sum()))):
                 status = Status.DIVERGED
@@ -242,6 +262,19 @@ class FieldPlanner(Planner):
                     "g_u or t_RK"
                 )
                 break
+            if certify:
+                clear_b, witness_b = checker.clearance_and_witness(q_next)
+                if clear_b > 0.0 and not checker.certifies(
+                    clear_a, witness_a, clear_b, witness_b, SWEEP_MARGIN
+                ):
+                    status = Status.COLLISION
+                    message = (
+                        f"the motion between steps {j} and {j + 1} is not certified clear: "
+                        "a point may move farther than the clearances at both ends (it may "
+                        "tunnel through an obstacle); lower t_RK"
+                    )
+                    break
+                clear_a, witness_a = clear_b, witness_b
             q, v = q_next, v_next
             j += 1
         n_rec = j + 1

@@ -26,6 +26,7 @@ import numpy as np
 
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners.rrt import RRTPlanner
+from ovf_pin.planners.rrt import polyline_trajectory as _polyline
 from ovf_pin.trajectory import Trajectory
 
 __all__ = ["ShortcutOptions", "ShortcutResult", "polyline_trajectory", "shortcut"]
@@ -212,24 +213,7 @@ def shortcut(
 def polyline_trajectory(planner: RRTPlanner, qs: np.ndarray) -> Trajectory:
     """Vertices ``qs`` (N, nq) as a trajectory at 1 rad/s along the joint polyline.
 
-    The convention of :meth:`RRTPlanner.path_trajectory`: times are the joint-space arc length
-    [rad] / (1 rad/s), each state carries the constant rates of its outgoing edge (zero at the
-    end) and the zero-momentum base velocity.
+    The convention of :meth:`RRTPlanner.path_trajectory`
+    (:func:`ovf_pin.planners.rrt.polyline_trajectory`).
     """
-    robot = planner.scenario.robot
-    th = qs[:, robot.nbq :]
-    steps = np.linalg.norm(np.diff(th, axis=0), axis=1)
-    keep = np.concatenate([[True], steps > 1e-12])  # drop repeated vertices
-    qs, th = qs[keep], th[keep]
-    t = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(th, axis=0), axis=1))])
-    rates = np.zeros_like(th)
-    if len(qs) > 1:
-        rates[:-1] = np.diff(th, axis=0) / np.diff(t)[:, None]
-    vs = np.zeros((len(qs), robot.nv))
-    ees = np.empty((len(qs), robot.dim))
-    for k, q in enumerate(qs):
-        kin = robot.kinematics(q)
-        vs[k, robot.nb :] = rates[k]
-        vs[k, : robot.nb] = kin.reaction @ rates[k]
-        ees[k] = kin.points[-1]
-    return Trajectory.from_states(robot, t, qs, vs, ees)
+    return _polyline(planner.scenario.robot, qs)

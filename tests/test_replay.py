@@ -318,3 +318,33 @@ def test_oracle_refuses_a_trajectory_of_another_start(planned):
     q[:, 7] += 0.1
     with pytest.raises(ValueError, match="start"):
         ro.replay(desc, dataclasses.replace(result.trajectory, q=q), result.target, model=oracle)
+
+
+# ---------------------------------------------------------------------- the bundled scenarios
+BUNDLED_3D = Path(__file__).resolve().parents[1] / "scenarios"
+
+
+@pytest.mark.parametrize("name", ["ur5_satellite", "panda_satellite"])
+def test_ovf_solves_the_bundled_real_arm_scenarios_and_passes_the_replay(name):
+    """OVF in 3D reaches the default target of the UR5 (6 DoF) and Panda (7 DoF) scenarios.
+
+    The straight line from the hand to the target passes through a box; the independent
+    replay finds the same base pose, the hand at the target and no penetration of the real
+    collision meshes into the real boxes or the satellite body (issue 11 acceptance).
+    """
+    path = BUNDLED_3D / f"{name}.toml"
+    scenario = load_scenario(path)
+    ee0 = scenario.robot.ee_position(scenario.initial.q)
+    assert any(scenario.checker.segment_hits(ee0, scenario.default_target, enlarged=False))
+    result = make_planner("ovf", scenario).plan()
+    assert result.success, result.message
+    joints = result.trajectory.joints
+    assert np.all(joints >= scenario.robot.lower_limits)
+    assert np.all(joints <= scenario.robot.upper_limits)
+    desc = ro.read_scenario(path)
+    oracle = ro.OracleModel(desc.mount, desc.boxes)
+    rep = ro.replay(desc, result.trajectory, scenario.default_target, model=oracle)
+    assert rep.base_position_error <= BASE_POSITION_TOL, rep.summary()
+    assert rep.base_rotation_error <= BASE_ROTATION_TOL, rep.summary()
+    assert rep.ee_error <= 0.002 + EE_EXTRA_TOL, rep.summary()
+    assert not rep.penetrations, rep.summary()

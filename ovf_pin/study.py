@@ -333,7 +333,10 @@ def summarize(rows: Mapping[int, Mapping[str, str]], grid_size: int) -> dict[str
         "inside_safe_zones": in_enlarged,
         "delta": len(solved) / free_enlarged if free_enlarged else None,
         "delta_real": len(solved) / free_real if free_real else None,
-        "pi_gamma": "targets in the enlarged obstacles (delta); in the real ones (delta_real)",
+        "pi_gamma": (
+            "targets in the enlarged obstacles (delta); in the real ones (delta_real); "
+            "and in the satellite body at its initial pose (both)"
+        ),
         "delta_note": (
             None
             if free_enlarged
@@ -459,8 +462,18 @@ def _run_locked(
         write_text_atomic(manifest_path, json.dumps(manifest, indent=2))
 
     checker = scenario.checker
-    in_real = [checker.obstacle_containing(p, enlarged=False) is not None for p in points]
-    in_enl = [checker.obstacle_containing(p, enlarged=True) is not None for p in points]
+    # Π_Γ (eq. 34): targets in the obstacles, and in the satellite body at its initial pose
+    # (no planner may reach into it; none of the paper's grids meets it).
+    body = scenario.robot.satellite_box(scenario.initial.q)
+    in_body = [body is not None and body.contains(np.asarray(p)) for p in points]
+    in_real = [
+        b or checker.obstacle_containing(p, enlarged=False) is not None
+        for p, b in zip(points, in_body, strict=True)
+    ]
+    in_enl = [
+        b or checker.obstacle_containing(p, enlarged=True) is not None
+        for p, b in zip(points, in_body, strict=True)
+    ]
     _repair(results_path)
     done, damaged = _read_results(results_path, points)
     if damaged:

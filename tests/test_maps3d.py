@@ -58,3 +58,29 @@ def test_plot_map_slices_writes_one_panel_per_z(tmp_path):
     statuses = ["success"] * 9 + ["collision"] * 9
     path = plot_map_slices(sc, points, statuses, tmp_path / "map.png", title="t")
     assert path.stat().st_size > 10_000
+
+
+def test_targets_in_the_satellite_body_are_in_pi_gamma(tmp_path):
+    """A 3D map counts targets inside the satellite body (initial pose) in Π_Γ (eq. 34).
+
+    Of two targets, one lies in the body and one 2.5 m away (free, out of reach): δ divides
+    by the free one only.
+    """
+    from ovf_pin import TargetGrid, load_scenario
+    from ovf_pin.backends import LocalBackend
+    from ovf_pin.study import run_map
+
+    sc = load_scenario("spatial_demo")
+    body = sc.robot.satellite_box(sc.initial.q)
+    assert body is not None
+    grid = TargetGrid(np.array([0.0, 0.0, 0.0]), np.array([2.5, 0.01, 0.01]), (2, 1, 1))
+    points = grid.points()
+    inside = [body.contains(p) for p in points]
+    assert inside == [True, False]
+    summary = run_map(
+        sc, "ovf", tmp_path / "m", grid=grid, backend=LocalBackend(1), progress=False, plot=False
+    )
+    assert summary["inside_safe_zones"] == 1 and summary["inside_obstacles"] == 1
+    assert summary["status_counts"].get("target_in_obstacle", 0) >= 1
+    free = 1
+    assert summary["delta"] == summary["solved"] / free

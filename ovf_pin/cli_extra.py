@@ -154,7 +154,7 @@ def timing_lines(timing: RetimeResult | None) -> list[str]:
         )
     )
     return [
-        f"  timing       rest to rest in {timing.duration_s:.4f} s "
+        f"  timing       rest to rest in {timing.duration_s:.6g} s "
         f"(time-optimal {timing.optimal_duration_s:.4f} s, {timing.stops} piece(s))",
         f"  peaks        {peaks} (peak/limit)",
     ]

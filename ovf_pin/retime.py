@@ -365,7 +365,7 @@ class _Piece:
     def scaled(self, k: float, t0: float) -> _Piece:
         """The law slowed down uniformly by k >= 1, starting at t0."""
         return _Piece(
-            self.path, self.s, self.sd / k, self.sdd / k**2, t0 + (self.t - self.t[0]) * k
+            self.path, self.s, self.sd / k, self.sdd / k / k, t0 + (self.t - self.t[0]) * k
         )
 
 

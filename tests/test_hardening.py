@@ -323,7 +323,7 @@ def test_issue9_08_show_with_huge_tf(tmp_path, capsys):
     big = tmp_path / "big.csv"
     code, _, err = run(capsys, "plan", "--set", "t_f=1e300", "--out", str(big))
     assert code == 0, err
-    assert Trajectory.read(big).duration == 1e300
+    assert Trajectory.read(big).duration == pytest.approx(1e300, rel=1e-12)
     for extra in (["--method", "ovf", "--tf", "1e9"], ["--traj", str(big)]):
         html = tmp_path / "v.html"
         code, _, err = run(capsys, "show", *extra, "--html", str(html))

@@ -88,7 +88,10 @@ def main() -> None:
             + ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
             + " |"
         )
-    machine = {"python": platform.python_version(), "cpu": platform.processor() or platform.machine()}
+    machine = {
+        "python": platform.python_version(),
+        "cpu": platform.processor() or platform.machine(),
+    }
     lines += ["", f"Machine: {machine}; absolute times vary by 5x between machines."]
     (args.out / "table.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     (args.out / "summary.json").write_text(

@@ -96,13 +96,10 @@ def add_verify_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def _check_plot(path: Path | None) -> None:
-    if path is None:
-        return
-    if path.suffix.lower() not in _PLOT_SUFFIXES:
-        raise OvfPinError(f"--plot {path}: use a file name ending in {', '.join(_PLOT_SUFFIXES)}")
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise OvfPinError(f"--plot {path}: directory {parent} does not exist")
+    """Fail before planning if the --plot file cannot be written (the CLI's --out check)."""
+    from ovf_pin.cli import _check_out
+
+    _check_out(path, _PLOT_SUFFIXES, "--plot")
 
 
 def plan_timing(

@@ -410,12 +410,7 @@ class FieldKernel:
         self._rows = [0, 1, 5] if dim == 2 else [0, 1, 2, 3, 4, 5]
         gmodel = checker.geometry_model
         self._gmodel = gmodel
-        self._gdata = pin.GeometryData(gmodel)
-        for req, ref in zip(
-            self._gdata.distanceRequests, checker._gdata.distanceRequests, strict=True
-        ):
-            req.gjk_tolerance = ref.gjk_tolerance
-            req.enable_signed_distance = ref.enable_signed_distance
+        self._gdata = checker.geometry_data("all")  # the checker's request settings
         pairs = checker.obstacle_pairs
         self.m = len(pairs)
         # Coal result wrappers are live references: fetch them once (indexing the result

@@ -287,12 +287,7 @@ class _EdgeKernel:
         self._scratch_q = pin.neutral(model)  # base pose of the CRBA calls (M ignores it)
         self._gmodel = checker.geometry_model
         self._fk_data = model.createData()
-        self._gdata = pin.GeometryData(self._gmodel)
-        for mine, theirs in zip(
-            self._gdata.distanceRequests, checker._gdata.distanceRequests, strict=True
-        ):
-            mine.gjk_tolerance = theirs.gjk_tolerance
-            mine.enable_signed_distance = theirs.enable_signed_distance
+        self._gdata = checker.geometry_data("all")  # the checker's request settings
         self._results = list(self._gdata.distanceResults)
         # Real geometry (capsules, meshes), or a satellite body that moves with the base: the
         # checker's witnesses and per-pair motion bounds certify every point of every body.

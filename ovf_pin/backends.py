@@ -1,9 +1,11 @@
 """Where the targets of an effectiveness map are planned: in-process, a process pool, or Ray.
 
-Every backend runs the same function, :func:`solve_target`, on a planner that each worker
-builds once from a :func:`~ovf_pin.scenario.scenario_bundle` (the scenario and URDF as text),
-so workers on other machines need no shared files. Results come back in completion order;
-the study writes them as they arrive.
+Every backend runs the same function, :func:`solve_targets`, on chunks of targets
+(:func:`chunk_size`: up to 32, at least four per worker) with a planner that each worker builds
+once from a :func:`~ovf_pin.scenario.scenario_bundle` (the scenario and URDF as text), so
+workers on other machines need no shared files. OVF plans a chunk in lock step
+(:mod:`ovf_pin.planners._lockstep`). Rows come back chunk by chunk in completion order; the
+study writes them as they arrive.
 """
 
 from __future__ import annotations
@@ -22,7 +24,15 @@ from ovf_pin.planners import make_planner
 from ovf_pin.planners.base import Planner
 from ovf_pin.scenario import scenario_from_bundle
 
-__all__ = ["BACKENDS", "LocalBackend", "RayBackend", "make_backend", "solve_target"]
+__all__ = [
+    "BACKENDS",
+    "LocalBackend",
+    "RayBackend",
+    "chunk_size",
+    "make_backend",
+    "solve_target",
+    "solve_targets",
+]
 
 #: A task: (target index, x, y[, z]).
 Task = tuple[int, tuple[float, ...]]
@@ -35,9 +45,8 @@ def build_planner(bundle: Mapping[str, str], method: str, overrides: Mapping[str
     return make_planner(method, scenario, **dict(overrides))
 
 
-def solve_target(planner: Planner, index: int, point: tuple[float, ...]) -> dict[str, Any]:
-    """Plan to one target and return its result row (no trajectory arrays)."""
-    result = planner.plan(np.array(point, dtype=float))
+def _row(index: int, result: Any) -> dict[str, Any]:
+    """A result row (no trajectory arrays) of one planned target."""
     final_error = None
     if result.trajectory is not None:
         final_error = float(np.linalg.norm(result.trajectory.ee[-1] - result.target))
@@ -53,6 +62,38 @@ def solve_target(planner: Planner, index: int, point: tuple[float, ...]) -> dict
     }
 
 
+def solve_target(planner: Planner, index: int, point: tuple[float, ...]) -> dict[str, Any]:
+    """Plan to one target and return its result row (no trajectory arrays)."""
+    return _row(index, planner.plan(np.array(point, dtype=float)))
+
+
+def solve_targets(planner: Planner, tasks: list[Task]) -> list[dict[str, Any]]:
+    """Plan a chunk of targets and return their rows, in the order of ``tasks``.
+
+    A planner with ``plan_many`` (OVF: :mod:`ovf_pin.planners._lockstep`) advances the chunk
+    in lock step; the others plan one target after the other.
+    """
+    plan_many = getattr(planner, "plan_many", None)
+    if plan_many is None:
+        return [solve_target(planner, index, point) for index, point in tasks]
+    results = plan_many([np.array(point, dtype=float) for _, point in tasks])
+    return [_row(index, r) for (index, _), r in zip(tasks, results, strict=True)]
+
+
+def chunk_size(n_tasks: int, jobs: int) -> int:
+    """Targets per chunk: lock-step batches of up to 32, at least 4 chunks per worker.
+
+    Small enough that every worker stays busy to the end and a killed run loses little,
+    large enough for the lock-step loop (``plan_many``) to pay off.
+    """
+    return max(1, min(32, n_tasks // (4 * max(1, jobs))))
+
+
+def chunks(tasks: list[Task], size: int) -> list[list[Task]]:
+    """``tasks`` cut into consecutive lists of at most ``size``."""
+    return [tasks[i : i + size] for i in range(0, len(tasks), size)]
+
+
 # ---------------------------------------------------------------------- local
 _WORKER: dict[str, Planner] = {}
 
@@ -64,9 +105,8 @@ def _init_worker(bundle: Mapping[str, str], method: str, overrides: Mapping[str,
     _WORKER["planner"] = build_planner(bundle, method, overrides)
 
 
-def _work(task: Task) -> dict[str, Any]:
-    index, point = task
-    return solve_target(_WORKER["planner"], index, point)
+def _work(chunk: list[Task]) -> list[dict[str, Any]]:
+    return solve_targets(_WORKER["planner"], chunk)
 
 
 class LocalBackend:
@@ -101,10 +141,11 @@ class LocalBackend:
         tasks = list(tasks)
         if not tasks:
             return
+        parts = chunks(tasks, chunk_size(len(tasks), self.jobs))
         if self.jobs == 1:
             planner = build_planner(bundle, method, overrides)
-            for index, point in tasks:
-                yield solve_target(planner, index, point)
+            for part in parts:
+                yield from solve_targets(planner, part)
             return
         with ProcessPoolExecutor(
             max_workers=self.jobs,
@@ -113,19 +154,19 @@ class LocalBackend:
         ) as pool:
             # Keep a bounded window in flight so a killed run loses little and memory stays flat.
             pending: set[Future] = set()
-            it = iter(tasks)
-            window = 4 * self.jobs
+            it = iter(parts)
+            window = 2 * self.jobs
             try:
-                for task in it:
-                    pending.add(pool.submit(_work, task))
+                for part in it:
+                    pending.add(pool.submit(_work, part))
                     if len(pending) >= window:
                         break
                 while pending:
                     done, pending = wait(pending, return_when=FIRST_COMPLETED)
                     for fut in done:
-                        yield fut.result()
-                    for task in it:
-                        pending.add(pool.submit(_work, task))
+                        yield from fut.result()
+                    for part in it:
+                        pending.add(pool.submit(_work, part))
                         if len(pending) >= window:
                             break
             except BaseException:  # Ctrl-C, or the consumer stopped: drop queued targets
@@ -179,7 +220,9 @@ class RayBackend:
             actor_cls = ray.remote(num_cpus=1)(_RayPlanner)
             actors = [actor_cls.remote(dict(bundle), method, dict(overrides)) for _ in range(jobs)]
             pool = ray.util.ActorPool(actors)
-            yield from pool.map_unordered(lambda a, t: a.solve.remote(*t), tasks)
+            parts = chunks(tasks, chunk_size(len(tasks), jobs))
+            for rows in pool.map_unordered(lambda a, part: a.solve.remote(part), parts):
+                yield from rows
         finally:
             if started_here:
                 ray.shutdown()
@@ -191,8 +234,8 @@ class _RayPlanner:
     def __init__(self, bundle: Mapping[str, str], method: str, overrides: Mapping[str, Any]):
         self._planner = build_planner(bundle, method, overrides)
 
-    def solve(self, index: int, point: tuple[float, ...]) -> dict[str, Any]:
-        return solve_target(self._planner, index, point)
+    def solve(self, chunk: list[Task]) -> list[dict[str, Any]]:
+        return solve_targets(self._planner, chunk)
 
 
 #: Backends by CLI name.

@@ -45,7 +45,13 @@ from ovf_pin.errors import GeometryError, ModelError
 from ovf_pin.model import CollisionMode, FreeFloatingRobot, LinkPoint
 from ovf_pin.obstacles import Box
 
-__all__ = ["PLANAR_DEPTH", "CollisionChecker", "Proximity", "project_to_segment"]
+__all__ = [
+    "PLANAR_DEPTH",
+    "CollisionChecker",
+    "Proximity",
+    "project_to_segment",
+    "reset_warm_start",
+]
 
 #: Extent [m] along z of the prism that stands for a planar rectangle in Coal. Penetration
 #: depths (negative signed distances) are exact in the plane while shallower than half of it.
@@ -108,6 +114,25 @@ def project_to_segment(
         s = sum((pk - ak) * dk for pk, ak, dk in zip(p, a, ab, strict=True)) / ll
         s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
     return s, tuple(ak + s * dk for ak, dk in zip(a, ab, strict=True))
+
+
+_NO_GUESS = np.array([1.0, 0.0, 0.0])
+_NO_SUPPORT_HINT = np.zeros(2, dtype=np.int32)
+
+
+def reset_warm_start(gdata: pin.GeometryData) -> None:
+    """Forget the GJK warm start of every distance request of ``gdata``.
+
+    Pinocchio's distance requests start each GJK from the previous query's result
+    (``enable_cached_gjk_guess``): the nearest points then depend slightly on what was asked
+    before (1e-13 m in general; a whole face apart where they are not unique, e.g. parallel
+    faces). The field planners reset at the start of every run, so a run's result depends on
+    its target and γ set only, not on the runs planned before it or beside it in a batch.
+    After the reset the next query equals a fresh ``GeometryData``'s (tested).
+    """
+    for req in gdata.distanceRequests:
+        req.cached_gjk_guess = _NO_GUESS
+        req.cached_support_func_guess = _NO_SUPPORT_HINT
 
 
 def _capsule_placement(end_local: np.ndarray) -> pin.SE3:

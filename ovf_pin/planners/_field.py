@@ -132,6 +132,76 @@ def _inside(q: np.ndarray, start: int, lower: np.ndarray, upper: np.ndarray) -> 
     return True
 
 
+# ---------------------------------------------------------------------- stop messages
+# Shared by FieldPlanner._run and the lock-step loop (planners/_lockstep.py).
+def collision_message(scenario: Any, columns: int, hit: int, j: int) -> str:
+    """A link (``columns`` joints move it; 0 is the satellite) touched enlarged obstacle hit."""
+    link = int(columns) - 1
+    body = f"link {link}" if link >= 0 else "the satellite"
+    return f"{body} touched enlarged obstacle {scenario.obstacles[hit].name or hit} at step {j}"
+
+
+def joint_limit_message(robot: Any, q: np.ndarray, j: int) -> str:
+    """Which joints of q (nq,) are out of their ranges (NaN is out)."""
+    theta = q[robot.nbq :]
+    inside = (robot.lower_limits < theta) & (theta < robot.upper_limits)
+    bad = [robot.joint_names[i] for i in np.flatnonzero(~inside)]
+    return f"joint(s) {bad} left their range at step {j}"
+
+
+def stiff_message(ratio: float, n_sub: int, j: int) -> str:
+    """The stiffness guard gives up: more than MAX_SUBSTEPS sub-steps would be needed."""
+    return (
+        f"g_u t_RK / λ_min(H*) = {ratio:.3g} at step {j}: the torque loop would "
+        f"need {n_sub} RK4 sub-steps per t_RK (more than {MAX_SUBSTEPS}); g_u is "
+        "too stiff for t_RK on this arm: lower g_u or t_RK"
+    )
+
+
+def diverged_message(max_rate: float, j: int) -> str:
+    """The state after step j is not finite or |v| exceeds max_rate."""
+    return (
+        f"integration blew up at step {j + 1} (|v| > {max_rate:g} or not finite); "
+        "if this happens at once, g_u is too stiff for t_RK on this arm: lower "
+        "g_u or t_RK"
+    )
+
+
+def substeps_note(substeps: int) -> str:
+    """What the stiffness guard did, appended to the result message."""
+    return (
+        f" [stiffness guard: g_u t_RK / λ_min(H*) > {STIFF_RATIO:g}, t_RK split into up "
+        f"to {substeps} RK4 sub-steps]"
+    )
+
+
+def substep_split(ratio: float) -> int:
+    """RK4 sub-steps per t_RK for g_u t_RK / λ_min(H*) = ratio (the stiffness guard)."""
+    return 1 if ratio <= STIFF_RATIO else math.ceil(ratio)
+
+
+def advance(
+    robot: Any, q: np.ndarray, v: np.ndarray, rates: np.ndarray, g_u: float, dt: float, n_sub: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """One t_RK of the torque law u = g_u (θ̇_des - θ̇) (eq. 33) in ``n_sub`` RK4 sub-steps.
+
+    Returns:
+        (q_next (nq,), v_next (nv,)); v_next is NaN when an RKMK solve was singular (the stage
+        rotation blew up), which the caller reports as ``diverged``.
+    """
+    nb = robot.nb
+    try:
+        if n_sub == 1:
+            return rk4_step(robot, q, v, g_u * (rates - v[nb:]), dt)
+        q_next, v_next = q, v
+        for _ in range(n_sub):
+            u = g_u * (rates - v_next[nb:])
+            q_next, v_next = rk4_step(robot, q_next, v_next, u, dt / n_sub)
+        return q_next, v_next
+    except (ConfigurationError, np.linalg.LinAlgError):
+        return q, np.full_like(v, np.nan)
+
+
 #: A field: desired joint rates (n,) [rad/s] for a step, or (Status, message[, extras]) to stop.
 Field = Callable[[StepContext], "np.ndarray | tuple"]
 
@@ -165,7 +235,7 @@ class FieldPlanner(Planner):
         robot = sc.robot
         kernel = self._kernel
         opts = self.options
-        nq, nv, nb, dim = robot.nq, robot.nv, robot.nb, robot.dim
+        nq, nv, dim = robot.nq, robot.nv, robot.dim
         k_step = int(opts.k_step)
         ts = np.empty(k_step + 1)
         qs = np.empty((k_step + 1, nq))
@@ -185,6 +255,7 @@ class FieldPlanner(Planner):
         certify = bool(opts.certify_steps) and checker.n_obstacles > 0
         if certify:
             clear_a, witness_a = checker.clearance_and_witness(q)
+        kernel.reset()  # a run depends on its own inputs only, not on the runs before it
         j = 0
         while True:
             frame = kernel.evaluate(q)
@@ -195,12 +266,8 @@ class FieldPlanner(Planner):
                 min_clear = step_min
             if step_min <= 0.0:
                 hit = int(frame.distance.argmin())
-                link = int(frame.columns[hit]) - 1
-                body = f"link {link}" if link >= 0 else "the satellite"
                 status = Status.COLLISION
-                message = (
-                    f"{body} touched enlarged obstacle {sc.obstacles[hit].name or hit} at step {j}"
-                )
+                message = collision_message(sc, frame.columns[hit], hit, j)
                 break
             if frame.contact is not None:
                 first, second, depth = frame.contact
@@ -208,11 +275,8 @@ class FieldPlanner(Planner):
                 message = f"{first} touched {second} ({depth:.4f} m) at step {j}"
                 break
             if not _inside(q, nbq, lower, upper):
-                theta = q[nbq:]
-                inside = (lower < theta) & (theta < upper)  # NaN is outside
-                bad = [robot.joint_names[i] for i in np.flatnonzero(~inside)]
                 status = Status.JOINT_LIMIT
-                message = f"joint(s) {bad} left their range at step {j}"
+                message = joint_limit_message(robot, q, j)
                 break
             error = target - ee
             dist = norm(error)
@@ -232,35 +296,17 @@ class FieldPlanner(Planner):
                     extras.update(out[2])
                 break
             ratio = g_u * dt / frame.inertia_min
-            n_sub = 1 if ratio <= STIFF_RATIO else math.ceil(ratio)  # the stiffness guard
+            n_sub = substep_split(ratio)  # the stiffness guard
             if n_sub > MAX_SUBSTEPS:
                 status = Status.DIVERGED
-                message = (
-                    f"g_u t_RK / λ_min(H*) = {ratio:.3g} at step {j}: the torque loop would "
-                    f"need {n_sub} RK4 sub-steps per t_RK (more than {MAX_SUBSTEPS}); g_u is "
-                    "too stiff for t_RK on this arm: lower g_u or t_RK"
-                )
+                message = stiff_message(ratio, n_sub, j)
                 break
-            try:
-                if n_sub == 1:
-                    u = g_u * (out - v[nb:])
-                    q_next, v_next = rk4_step(robot, q, v, u, dt)
-                else:
-                    substeps = max(substeps, n_sub)
-                    q_next, v_next = q, v
-                    for _ in range(n_sub):
-                        u = g_u * (out - v_next[nb:])
-                        q_next, v_next = rk4_step(robot, q_next, v_next, u, dt / n_sub)
-            except ConfigurationError:  # a singular RKMK solve: the stage rotation blew up
-                q_next, v_next = q, np.full_like(v, np.nan)
+            substeps = max(substeps, n_sub)
+            q_next, v_next = advance(robot, q, v, out, g_u, dt, n_sub)
             # NaN fails both comparisons; a finite v keeps q finite.
             if not (float(v_next @ v_next) <= max_rate2 and math.isfinite(float(q_next.sum()))):
                 status = Status.DIVERGED
-                message = (
-                    f"integration blew up at step {j + 1} (|v| > {max_rate:g} or not finite); "
-                    "if this happens at once, g_u is too stiff for t_RK on this arm: lower "
-                    "g_u or t_RK"
-                )
+                message = diverged_message(max_rate, j)
                 break
             if certify:
                 clear_b, witness_b = checker.clearance_and_witness(q_next)
@@ -281,10 +327,7 @@ class FieldPlanner(Planner):
         final = float(np.linalg.norm(ees[n_rec - 1] - target))
         if substeps > 1:
             extras["substeps"] = substeps
-            message += (
-                f" [stiffness guard: g_u t_RK / λ_min(H*) > {STIFF_RATIO:g}, t_RK split into up "
-                f"to {substeps} RK4 sub-steps]"
-            )
+            message += substeps_note(substeps)
         return _Run(
             status,
             message,

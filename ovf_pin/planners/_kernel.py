@@ -55,8 +55,8 @@ import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from ovf_pin.geometry import project_to_segment
-from ovf_pin.model import _ARG1, _solve
+from ovf_pin.geometry import reset_warm_start
+from ovf_pin.model import _ARG1
 from ovf_pin.scenario import Scenario
 
 __all__ = ["FieldKernel", "Frame", "jd_at", "norm", "pinv_add", "rk4_step", "segment_blocks"]
@@ -304,6 +304,60 @@ def _reduced_inertia_min(M: np.ndarray, g: np.ndarray, nb: int) -> float:  # pra
     return np.linalg.eigvalsh(h)[0]
 
 
+@njit(cache=True)
+def _frame_algebra(
+    full: np.ndarray, M: np.ndarray, nb: int, rows: np.ndarray, jac: np.ndarray
+) -> tuple[np.ndarray, float]:  # pragma: no cover - compiled
+    """G, the arm block of the Jacobian data of a :class:`Frame`, and λ_min(H*).
+
+    G = -M_bb^-1 M_bm (eq. 15, LAPACK dgesv as in ``ovf_pin.model._solve``) and
+    jac[0] = J_m, the rows ``rows`` of the arm columns of the spatial Jacobian ``full``
+    (6, nv). jac[1] = J_b G is left to the caller: numpy's product (OpenBLAS) rounds its sums
+    in an order of its own, and the planar maps are chaotic at that level.
+
+    Returns:
+        (G (nb, n), λ_min(H*) [kg m^2] (see :func:`_reduced_inertia_min`)).
+    """
+    n = M.shape[0] - nb
+    for a in range(rows.shape[0]):
+        row = rows[a]
+        for c in range(n):
+            jac[0, a, c] = full[row, nb + c]
+    g = -np.linalg.solve(np.ascontiguousarray(M[:nb, :nb]), np.ascontiguousarray(M[:nb, nb:]))
+    return g, _reduced_inertia_min(M, g, nb)
+
+
+@njit(cache=True)
+def _project_points(
+    p1: np.ndarray, link: np.ndarray, ends: np.ndarray, dim: int, out: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """P_r per obstacle (m, dim) [m], world frame, into ``out``.
+
+    Coal's nearest point p1 (m, 3), projected back onto the paper's link segment
+    ends[k] -> ends[k + 1] where link[i] = k >= 0 (the arithmetic of
+    :func:`ovf_pin.geometry.project_to_segment`), else its first dim entries.
+    """
+    for i in range(p1.shape[0]):
+        k = link[i]
+        if k < 0:
+            for c in range(dim):
+                out[i, c] = p1[i, c]
+            continue
+        ll = 0.0
+        for c in range(dim):
+            d = ends[k + 1, c] - ends[k, c]
+            ll += d * d
+        s = 0.0
+        if ll > 1e-24:
+            acc = 0.0
+            for c in range(dim):
+                acc += (p1[i, c] - ends[k, c]) * (ends[k + 1, c] - ends[k, c])
+            s = acc / ll
+            s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+        for c in range(dim):
+            out[i, c] = ends[k, c] + s * (ends[k + 1, c] - ends[k, c])
+
+
 # ---------------------------------------------------------------------- per-step data
 class Approach(NamedTuple):
     """The closest approach of the arm to one enlarged obstacle.
@@ -407,7 +461,7 @@ class FieldKernel:
         self._data = robot.model.createData()
         self._cdata = robot.model.createData()
         self._nb = robot.nb
-        self._rows = [0, 1, 5] if dim == 2 else [0, 1, 2, 3, 4, 5]
+        self._rows = np.array([0, 1, 5] if dim == 2 else [0, 1, 2, 3, 4, 5], dtype=np.int64)
         gmodel = checker.geometry_model
         self._gmodel = gmodel
         self._gdata = checker.geometry_data("all")  # the checker's request settings
@@ -441,6 +495,10 @@ class FieldKernel:
             self._centre_local.append(obj.placement.act(np.asarray(shape.aabb_center, float)))
         self._segment = {g: self._segment_link(robot, gmodel, g) for row in arm for g in row}
         self._segment = {g: k for g, k in self._segment.items() if k is not None}
+        # Per obstacle and arm object: its link if it is the paper's segment of that link, else -1.
+        self._seg_link = [[self._segment.get(g, -1) for g in row] for row in arm]
+        self._n = robot.n_joints
+        self._ends = np.zeros((robot.n_joints + 1, dim))  # joint origins, then P_ee [m], world
         self._joint_ids = [robot.joint_id(k) for k in range(robot.n_joints)]
         self._oMi = self._data.oMi  # a live view of the placements of self._data
         self._ee_joint = robot._ee_joint
@@ -471,27 +529,30 @@ class FieldKernel:
             return k
         return None
 
+    def reset(self) -> None:
+        """Start the next distance queries cold (:func:`~ovf_pin.geometry.reset_warm_start`)."""
+        reset_warm_start(self._gdata)
+
     def evaluate(self, q: np.ndarray) -> Frame:
         """Frame at ``q`` (nq,): P_ee, Jacobian data and the closest approach per obstacle."""
-        model, data, nb, dim = self._model, self._data, self._nb, self.dim
+        model, data, dim, nb = self._model, self._data, self.dim, self._nb
         pin.computeJointJacobians(model, data, q)
-        full = data.J  # (6, nv) world frame, at the world origin
-        rows = full if dim == 3 else full[self._rows, :]
         M = pin.crba(model, data, q)
-        g = -_solve(M[:nb, :nb], M[:nb, nb:])  # zero-momentum base map (nb, n), eq. (15)
-        jac = np.empty((2, rows.shape[0], g.shape[1]))
-        jac[0] = rows[:, nb:]
-        jac[1] = rows[:, :nb] @ g
+        jac = np.empty((2, self._rows.shape[0], self._n))
+        full = data.J  # (6, nv) world frame, at the world origin
+        g, inertia_min = _frame_algebra(full, M, nb, self._rows, jac)
+        jac[1] = (full if dim == 3 else full[self._rows])[:, :nb] @ g
         ee = self._oMi[self._ee_joint].act(self._ee_local)[:dim]
         pin.computeDistances(model, self._cdata, self._gmodel, self._gdata, q)
         m = self.m
         dist = np.empty(m)
-        p_r = np.empty((m, dim))
+        p1 = np.empty((m, 3))
         p_d = np.empty((m, dim))
         cols = np.empty(m, dtype=np.int64)
         geoms = np.empty(m, dtype=np.int64)
-        segment = self._segment
-        ends: dict[int, tuple[list[float], list[float]]] = {}
+        links = np.empty(m, dtype=np.int64)
+        seg = self._seg_link
+        projected = False
         for i, per_obstacle in enumerate(self._results):
             best_k, best_d, best_r = 0, math.inf, None
             for k, r in enumerate(per_obstacle):
@@ -499,20 +560,22 @@ class FieldKernel:
                 if d < best_d:
                     best_k, best_d, best_r = k, d, r
             dist[i] = best_d
-            geom = self._arm_objects[i][best_k]
-            link = segment.get(geom)
-            if link is None:
-                p_r[i] = best_r.getNearestPoint1()[:dim]
-            else:
-                if link not in ends:
-                    ends[link] = self._segment_ends(link, ee)
-                a, b = ends[link]
-                p_r[i] = project_to_segment(a, b, best_r.getNearestPoint1()[:dim].tolist())[1]
+            p1[i] = best_r.getNearestPoint1()
             p_d[i] = best_r.getNearestPoint2()[:dim]
             cols[i] = self._columns[i][best_k]
-            geoms[i] = geom
+            geoms[i] = self._arm_objects[i][best_k]
+            links[i] = link = seg[i][best_k]
+            projected = projected or link >= 0
+        ends = self._ends
+        if projected:  # the paper's link segments: joint origins and P_ee
+            oMi = self._oMi
+            for k, jid in enumerate(self._joint_ids):
+                ends[k] = oMi[jid].translation[:dim]
+            ends[-1] = ee
+        p_r = np.empty((m, dim))
+        _project_points(p1, links, ends, dim, p_r)
         frame = Frame(ee, dist, p_r, p_d, cols, geoms, jac, self.ee_columns)
-        frame.inertia_min = _reduced_inertia_min(M, g, nb)
+        frame.inertia_min = inertia_min
         frame.contact = None
         for r, first, second in self._other:
             if r.min_distance <= 0.0:
@@ -555,24 +618,70 @@ class FieldKernel:
 
 # ---------------------------------------------------------------------- integration
 @njit(cache=True)
-def _rk4_combine(
+def _rk4_first(v: np.ndarray, a1: np.ndarray, hh: float) -> tuple[np.ndarray, np.ndarray]:
+    # pragma: no cover - compiled
+    """Stage 2 inputs: Ω_2 = (h/2) v and v_2 = v + (h/2) a_1."""
+    o2 = np.empty_like(v)
+    v2 = np.empty_like(v)
+    for i in range(v.shape[0]):
+        o2[i] = hh * v[i]
+        v2[i] = v[i] + hh * a1[i]
+    return o2, v2
+
+
+@njit(cache=True)
+def _dexpinv_into(jr: np.ndarray, nb: int, vs: np.ndarray) -> np.ndarray:
+    # pragma: no cover - compiled
+    """vs (nv,) with its base block replaced by Jr(Ω)^-1 vs_b.
+
+    Jr is the base block of ``pin.dIntegrate(.., ARG1)`` (jr, nv x nv); LAPACK dgesv as in
+    ``ovf_pin.model._solve``.
+    """
+    k = vs.copy()
+    k[:nb] = np.linalg.solve(np.ascontiguousarray(jr[:nb, :nb]), vs[:nb].copy())
+    return k
+
+
+@njit(cache=True)
+def _rk4_next(
+    jr: np.ndarray, nb: int, vs: np.ndarray, v: np.ndarray, a: np.ndarray, h: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """(k_s, Ω_{s+1} = h k_s, v_{s+1} = v + h a_s) of one RKMK stage."""
+    k = _dexpinv_into(jr, nb, vs)
+    o = np.empty_like(v)
+    vn = np.empty_like(v)
+    for i in range(v.shape[0]):
+        o[i] = h * k[i]
+        vn[i] = v[i] + h * a[i]
+    return k, o, vn
+
+
+@njit(cache=True)
+def _rk4_last(
+    jr: np.ndarray,
+    nb: int,
+    v4: np.ndarray,
     v: np.ndarray,
     k2: np.ndarray,
     k3: np.ndarray,
-    k4: np.ndarray,
     a1: np.ndarray,
     a2: np.ndarray,
     a3: np.ndarray,
     a4: np.ndarray,
     h: float,
-    dq: np.ndarray,
-    v_next: np.ndarray,
-) -> None:  # pragma: no cover - compiled
-    """The RK4 weights, element by element in the order of ``FreeFloatingRobot.rk4_step``."""
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """(the tangent step dq, v_next): the RK4 weights, element by element.
+
+    In the order of ``FreeFloatingRobot.rk4_step``.
+    """
+    k4 = _dexpinv_into(jr, nb, v4)
     w = h / 6.0
+    dq = np.empty_like(v)
+    v_next = np.empty_like(v)
     for i in range(v.shape[0]):
         dq[i] = w * ((v[i] + 2.0 * (k2[i] + k3[i])) + k4[i])
         v_next[i] = v[i] + w * ((a1[i] + 2.0 * (a2[i] + a3[i])) + a4[i])
+    return dq, v_next
 
 
 def rk4_step(
@@ -580,9 +689,9 @@ def rk4_step(
 ) -> tuple[np.ndarray, np.ndarray]:
     """:meth:`FreeFloatingRobot.rk4_step <ovf_pin.model.FreeFloatingRobot.rk4_step>`, leaner.
 
-    The same RKMK4 arithmetic in the same order, so the same numbers bit for bit (tested),
-    with fewer temporary arrays: Jr(Ω)^-1 corrects the base block of a copy of the stage
-    velocity, and the final weights are one compiled pass.
+    The same RKMK4 arithmetic in the same order, so the same numbers bit for bit (tested):
+    the Pinocchio calls (4 ``aba``, 4 ``integrate``, 3 ``dIntegrate``) from Python, the
+    vector algebra between them in three compiled stages.
 
     Args:
         robot: The :class:`~ovf_pin.model.FreeFloatingRobot`.
@@ -593,28 +702,20 @@ def rk4_step(
 
     Returns:
         (q_next (nq,), v_next (nv,)).
+
+    Raises:
+        numpy.linalg.LinAlgError: A singular RKMK solve (the stage rotation blew up).
     """
     model, data, nb = robot.model, robot._data, robot.nb
     tau = np.concatenate((robot._zero_base, u))
     integ, aba, dint = pin.integrate, pin.aba, pin.dIntegrate
     hh = 0.5 * dt
     a1 = aba(model, data, q, v, tau)
-    o2 = hh * v
-    v2 = v + hh * a1
+    o2, v2 = _rk4_first(v, a1, hh)
     a2 = aba(model, data, integ(model, q, o2), v2, tau)
-    k2 = v2.copy()
-    k2[:nb] = _solve(dint(model, q, o2, _ARG1)[:nb, :nb], v2[:nb])
-    o3 = hh * k2
-    v3 = v + hh * a2
+    k2, o3, v3 = _rk4_next(dint(model, q, o2, _ARG1), nb, v2, v, a2, hh)
     a3 = aba(model, data, integ(model, q, o3), v3, tau)
-    k3 = v3.copy()
-    k3[:nb] = _solve(dint(model, q, o3, _ARG1)[:nb, :nb], v3[:nb])
-    o4 = dt * k3
-    v4 = v + dt * a3
+    k3, o4, v4 = _rk4_next(dint(model, q, o3, _ARG1), nb, v3, v, a3, dt)
     a4 = aba(model, data, integ(model, q, o4), v4, tau)
-    k4 = v4.copy()
-    k4[:nb] = _solve(dint(model, q, o4, _ARG1)[:nb, :nb], v4[:nb])
-    dq = np.empty_like(v)
-    v_next = np.empty_like(v)
-    _rk4_combine(v, k2, k3, k4, a1, a2, a3, a4, dt, dq, v_next)
+    dq, v_next = _rk4_last(dint(model, q, o4, _ARG1), nb, v4, v, k2, k3, a1, a2, a3, a4, dt)
     return integ(model, q, dq), v_next

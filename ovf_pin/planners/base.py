@@ -299,19 +299,23 @@ class Planner(ABC):
         start = time.perf_counter()
         pre = self._precheck(p_t)
         if pre is not None:
-            status, message = pre
-            return PlanResult(
-                status,
-                self.name,
-                p_t,
-                None,
-                time.perf_counter() - start,
-                0,
-                self.scenario.checker.min_clearance(self.scenario.initial.q),
-                message,
-            )
+            return self._prechecked(p_t, pre, start)
         result = self._plan(p_t)
         return dataclasses.replace(result, planning_time_s=time.perf_counter() - start)
+
+    def _prechecked(self, target: np.ndarray, pre: tuple[Status, str], start: float) -> PlanResult:
+        """The result of a target that :meth:`_precheck` decided (``start``: perf_counter)."""
+        status, message = pre
+        return PlanResult(
+            status,
+            self.name,
+            target,
+            None,
+            time.perf_counter() - start,
+            0,
+            self.scenario.checker.min_clearance(self.scenario.initial.q),
+            message,
+        )
 
     def _precheck(self, target: np.ndarray) -> tuple[Status, str] | None:
         """Statuses decided before planning: target in an obstacle or out of reach."""

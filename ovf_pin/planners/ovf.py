@@ -544,8 +544,7 @@ class OVFPlanner(FieldPlanner):
 
     def _plan(self, target: np.ndarray) -> PlanResult:
         attempts: list[Attempt] = []
-        best: Any = None
-        best_gamma: tuple[int, ...] = ()
+        best: tuple[Any, tuple[int, ...]] | None = None
         success = None
         axes = self.axes(target)
         for gammas in self._gamma_order(target):
@@ -557,14 +556,49 @@ class OVFPlanner(FieldPlanner):
                 success = (run, gammas)
                 if not self.options.try_all:
                     break
-            if best is None or run.final_distance < best.final_distance:
-                best, best_gamma = run, gammas
+            if best is None or run.final_distance < best[0].final_distance:
+                best = (run, gammas)
+        return self._package(target, attempts, success, best, axes)
+
+    def _package(
+        self,
+        target: np.ndarray,
+        attempts: list[Attempt],
+        success: tuple[Any, Sequence[int]] | None,
+        best: tuple[Any, Sequence[int]],
+        axes: np.ndarray,
+    ) -> PlanResult:
+        """The result of a target from its attempts: the first success, else the closest run."""
         more: dict[str, Any] = {}
         if self.scenario.robot.dim == 3:
             more["axes"] = axes.tolist()
         if success is not None:
             run, gammas = success
             return self._result(target, run, attempts, {"gamma": list(gammas), **more})
+        run, gammas = best
         return self._result(
-            target, best, attempts, {"gamma": None, "closest_gamma": list(best_gamma), **more}
+            target, run, attempts, {"gamma": None, "closest_gamma": list(gammas), **more}
         )
+
+    def plan_many(self, targets: Any, slots: int | None = None) -> list[PlanResult]:
+        """Plan many targets in lock step (:mod:`ovf_pin.planners._lockstep`).
+
+        Each result is :meth:`plan`'s for that target (tested), but ``planning_time_s`` is
+        the target's share of the batch's wall time. Options the lock-step loop does not
+        run (``certify_steps``) plan the targets one by one.
+
+        Args:
+            targets: (k, dim) targets P_T [m], world frame.
+            slots: Runs advanced together; ``None`` chooses.
+
+        Returns:
+            One :class:`PlanResult` per target, in order.
+        """
+        if self.options.certify_steps and self.scenario.checker.n_obstacles > 0:
+            return [self.plan(t) for t in targets]
+        from ovf_pin.planners._lockstep import LockstepOVF
+
+        engine = self.__dict__.get("_lockstep")
+        if engine is None or engine._slots != slots:
+            engine = self._lockstep = LockstepOVF(self, slots)
+        return engine.plan_many(targets)

@@ -1,0 +1,753 @@
+"""Lock-step OVF: many (target, γ set) runs advanced together, one step at a time (issue 13).
+
+An effectiveness map plans thousands of targets, and a failing target tries all 2^m γ sets.
+Planned one by one, every step pays Python's overhead around a few short Pinocchio and Coal
+calls, and the machine spends most of its time between them. Here a batch of *slots* (one
+run of the OVF loop each: a target and one of its γ sets) advances together:
+
+* per step, each phase runs over all active slots in a row: ``computeJointJacobians`` and
+  ``crba`` for every slot, then ``computeDistances`` for every slot, then the reads of Coal's
+  results; each RK4 stage calls ``aba``, ``integrate`` and ``dIntegrate`` for every slot;
+* everything between those calls is one compiled pass over the batch: the Jacobian data, the
+  closest approaches, the stopping rules, the OVF field (eq. 32), the torques (eq. 33) and
+  the RKMK stages.
+
+Every slot does exactly the arithmetic of :meth:`FieldPlanner._run
+<ovf_pin.planners._field.FieldPlanner._run>` with :class:`~ovf_pin.planners._kernel.FieldKernel`
+and :func:`~ovf_pin.planners._kernel.rk4_step`, in the same order, with its own Pinocchio data
+and Coal results, so a target's result does not depend on the batch it ran in (tested against
+the one-target planner). Where a slot needs what the batch does not do (the stiffness guard's
+sub-steps, a singular RKMK solve) that slot takes the one-target code for that step.
+
+A slot that stops (success, collision, ...) hands its target its next γ set, or, when the
+target is done (first success, or every set tried), takes the next target of the queue.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from numba import njit
+
+from ovf_pin.geometry import reset_warm_start
+from ovf_pin.model import _ARG1
+from ovf_pin.planners._field import (
+    MAX_SUBSTEPS,
+    STIFF_RATIO,
+    _inside,
+    _Run,
+    advance,
+    collision_message,
+    diverged_message,
+    joint_limit_message,
+    stiff_message,
+    substeps_note,
+)
+from ovf_pin.planners._kernel import (
+    _dexpinv_into,
+    _frame_algebra,
+    _project_points,
+    norm,
+    segment_blocks,
+)
+from ovf_pin.planners.base import Attempt, PlanResult, Status
+from ovf_pin.planners.ovf import _ovf_rates
+
+__all__ = ["LockstepOVF", "auto_slots"]
+
+# Per-slot step codes of the compiled pass (what _step_slots decided for the slot).
+_GO, _HIT, _CONTACT, _LIMIT, _SUCCESS, _MAX, _STIFF, _SUBSTEP = range(8)
+
+
+def auto_slots(n_targets: int, m: int) -> int:
+    """Slots of one batch: enough runs in a row to amortise the per-step overhead.
+
+    Gains flatten beyond ~16-32 runs per step (the per-slot Pinocchio and Coal calls remain);
+    more slots only cost memory (each holds a trajectory buffer of k_step + 1 states).
+
+    Args:
+        n_targets: Targets to plan.
+        m: Obstacles (a target has 2^m γ sets).
+    """
+    return max(1, min(32, n_targets * (2**m)))
+
+
+# ---------------------------------------------------------------------- compiled passes
+@njit(cache=True)
+def _select(
+    act: np.ndarray, dist_all: np.ndarray, first: np.ndarray, count: np.ndarray, best: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """Per slot and obstacle, the field pair with the smallest distance (first strict min)."""
+    for s in act:
+        for i in range(first.shape[0]):
+            k0 = first[i]
+            b, bd = k0, math.inf
+            for k in range(k0, k0 + count[i]):
+                d = dist_all[s, k]
+                if d < bd:
+                    b, bd = k, d
+            best[s, i] = b
+
+
+@njit(cache=True)
+def _frames(
+    act: np.ndarray,
+    jfull: np.ndarray,
+    mass: np.ndarray,
+    nb: int,
+    rows: np.ndarray,
+    jac: np.ndarray,
+    gmap: np.ndarray,
+    inertia: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """:func:`_frame_algebra` per slot: jac[s, 0], G and λ_min(H*)."""
+    for s in act:
+        g, lam = _frame_algebra(jfull[s], mass[s], nb, rows, jac[s])
+        gmap[s] = g
+        inertia[s] = lam
+
+
+@njit(cache=True)
+def _step_slots(
+    act: np.ndarray,
+    j: np.ndarray,
+    q: np.ndarray,
+    v: np.ndarray,
+    ee: np.ndarray,
+    target: np.ndarray,
+    dist_all: np.ndarray,
+    best: np.ndarray,
+    p1: np.ndarray,
+    p_d: np.ndarray,
+    pair_columns: np.ndarray,
+    pair_link: np.ndarray,
+    ends: np.ndarray,
+    contact: np.ndarray,
+    jac: np.ndarray,
+    inertia: np.ndarray,
+    gammas: np.ndarray,
+    axes: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    centers: np.ndarray,
+    rotations: np.ndarray,
+    halves: np.ndarray,
+    ipar: np.ndarray,
+    fpar: np.ndarray,
+    par: np.ndarray,
+    rec_t: np.ndarray,
+    rec_q: np.ndarray,
+    rec_v: np.ndarray,
+    rec_ee: np.ndarray,
+    min_clear: np.ndarray,
+    code: np.ndarray,
+    aux: np.ndarray,
+    rates: np.ndarray,
+    tau: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """Record the state, apply the stopping rules and evaluate the OVF torques, per slot.
+
+    The order of :meth:`FieldPlanner._run`: record, obstacle contact, other contact, joint
+    limits, success, k_step, then the field (eq. 32), the stiffness guard and u (eq. 33).
+    ipar: nbq, nb, k_step, ee_columns, m. fpar: ε, g_u, t_RK. par: the OVF gains.
+    code[s] gets one of the _GO.._SUBSTEP codes, aux[s] the number its message needs.
+    """
+    nbq, nb, k_step, ee_columns, m = ipar[0], ipar[1], ipar[2], ipar[3], ipar[4]
+    eps, g_u, dt = fpar[0], fpar[1], fpar[2]
+    dim = ee.shape[1]
+    n = rates.shape[1]
+    m_d = np.empty(m)
+    cols = np.empty(m, dtype=np.int64)
+    links = np.empty(m, dtype=np.int64)
+    p_r = np.empty((m, dim))
+    error = np.empty(dim)
+    blocks = np.empty(m, dtype=np.bool_)
+    out = np.empty(n)
+    for s in act:
+        js = j[s]
+        rec_t[s, js] = js * dt
+        rec_q[s, js] = q[s]
+        rec_v[s, js] = v[s]
+        rec_ee[s, js] = ee[s]
+        step_min = math.inf
+        hit = 0
+        for i in range(m):
+            b = best[s, i]
+            m_d[i] = dist_all[s, b]
+            cols[i] = pair_columns[b]
+            links[i] = pair_link[b]
+            if i == 0 or m_d[i] < step_min:  # numpy's min and (first) argmin
+                step_min = m_d[i]
+                hit = i
+        if step_min < min_clear[s]:
+            min_clear[s] = step_min
+        if step_min <= 0.0:
+            code[s] = _HIT
+            aux[s] = hit
+            continue
+        if contact[s] >= 0:
+            code[s] = _CONTACT
+            continue
+        if not _inside(q[s], nbq, lower, upper):
+            code[s] = _LIMIT
+            continue
+        for r in range(dim):
+            error[r] = target[s, r] - ee[s, r]
+        dist = norm(error)
+        aux[s] = dist
+        if dist < eps:
+            code[s] = _SUCCESS
+            continue
+        if js >= k_step:
+            code[s] = _MAX
+            continue
+        _project_points(p1[s], links, ends[s], dim, p_r)
+        segment_blocks(ee[s], target[s], centers, rotations, halves, blocks)
+        _ovf_rates(
+            jac[s],
+            ee[s],
+            error,
+            dist,
+            m_d,
+            p_r,
+            p_d[s],
+            cols,
+            blocks,
+            gammas[s],
+            axes[s],
+            ee_columns,
+            par,
+            out,
+        )
+        for c in range(n):
+            rates[s, c] = out[c]
+        ratio = g_u * dt / inertia[s]
+        aux[s] = ratio
+        if ratio > STIFF_RATIO:
+            code[s] = _STIFF if math.ceil(ratio) > MAX_SUBSTEPS else _SUBSTEP
+            continue
+        code[s] = _GO
+        for c in range(nb):
+            tau[s, c] = 0.0
+        for c in range(n):
+            tau[s, nb + c] = g_u * (out[c] - v[s, nb + c])
+
+
+@njit(cache=True)
+def _stage_first(
+    act: np.ndarray, v: np.ndarray, a1: np.ndarray, hh: float, o: np.ndarray, vs: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """Ω_2 = (h/2) v and v_2 = v + (h/2) a_1, per slot (see ``_kernel._rk4_first``)."""
+    for s in act:
+        for i in range(v.shape[1]):
+            o[s, i] = hh * v[s, i]
+            vs[s, i] = v[s, i] + hh * a1[s, i]
+
+
+@njit(cache=True)
+def _stage_next(
+    act: np.ndarray,
+    jr: np.ndarray,
+    nb: int,
+    vs: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    h: float,
+    k: np.ndarray,
+    o: np.ndarray,
+    bad: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """k_s, Ω = h k_s and v_s <- v + h a_s per slot (``_kernel._rk4_next``; vs is overwritten).
+
+    A singular RKMK solve marks the slot bad and gives it NaN rates (the one-target step's
+    outcome: ``diverged``).
+    """
+    for s in act:
+        if bad[s]:
+            continue
+        try:
+            ks = _dexpinv_into(jr[s], nb, vs[s])
+        except Exception:
+            bad[s] = True
+            for i in range(v.shape[1]):
+                o[s, i] = 0.0
+                vs[s, i] = math.nan
+            continue
+        for i in range(v.shape[1]):
+            k[s, i] = ks[i]
+            o[s, i] = h * ks[i]
+            vs[s, i] = v[s, i] + h * a[s, i]
+
+
+@njit(cache=True)
+def _stage_last(
+    act: np.ndarray,
+    jr: np.ndarray,
+    nb: int,
+    v4: np.ndarray,
+    v: np.ndarray,
+    k2: np.ndarray,
+    k3: np.ndarray,
+    a1: np.ndarray,
+    a2: np.ndarray,
+    a3: np.ndarray,
+    a4: np.ndarray,
+    h: float,
+    dq: np.ndarray,
+    v_next: np.ndarray,
+    bad: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """The RK4 weights per slot (``_kernel._rk4_last``)."""
+    w = h / 6.0
+    for s in act:
+        if not bad[s]:
+            try:
+                k4 = _dexpinv_into(jr[s], nb, v4[s])
+            except Exception:
+                bad[s] = True
+        if bad[s]:
+            for i in range(v.shape[1]):
+                dq[s, i] = 0.0
+                v_next[s, i] = math.nan
+            continue
+        for i in range(v.shape[1]):
+            dq[s, i] = w * ((v[s, i] + 2.0 * (k2[s, i] + k3[s, i])) + k4[i])
+            v_next[s, i] = v[s, i] + w * ((a1[s, i] + 2.0 * (a2[s, i] + a3[s, i])) + a4[s, i])
+
+
+@njit(cache=True)
+def _accept(
+    act: np.ndarray,
+    q_next: np.ndarray,
+    v_next: np.ndarray,
+    bad: np.ndarray,
+    max_rate2: float,
+    ok: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """Whether each slot's new state is finite with |v|^2 <= max_rate^2."""
+    for s in act:
+        vv = 0.0
+        for i in range(v_next.shape[1]):
+            vv += v_next[s, i] * v_next[s, i]
+        qs = 0.0
+        for i in range(q_next.shape[1]):
+            qs += q_next[s, i]
+        ok[s] = (not bad[s]) and vv <= max_rate2 and math.isfinite(qs)
+
+
+# ---------------------------------------------------------------------- the driver
+@dataclass
+class _Target:
+    """A target being planned: its γ sets and the outcomes of those tried."""
+
+    index: int
+    point: np.ndarray
+    sets: list[tuple[int, ...]]
+    axes: np.ndarray
+    attempts: list[Attempt] = field(default_factory=list)
+    next_set: int = 0
+    success: tuple[_Run, tuple[int, ...]] | None = None
+    best: tuple[_Run, tuple[int, ...]] | None = None
+    time_s: float = 0.0
+
+
+class LockstepOVF:
+    """Plans many targets with one :class:`~ovf_pin.planners.ovf.OVFPlanner`, in lock step.
+
+    Args:
+        planner: The OVF planner (its scenario, options and kernel are used as they are).
+        slots: Runs advanced together; ``None`` chooses (:func:`auto_slots`).
+
+    Raises:
+        PlanningInputError: From :meth:`plan_many` for a target of the wrong size.
+    """
+
+    def __init__(self, planner: Any, slots: int | None = None):
+        self.planner = planner
+        self._slots = slots
+        sc = planner.scenario
+        kernel = planner._kernel
+        self._robot = robot = sc.robot
+        self._model = robot.model
+        self._kernel = kernel
+        checker = sc.checker
+        self._gmodel = checker.geometry_model
+        pairs = checker.obstacle_pairs
+        self.m = m = len(pairs)
+        flat = [p for row in pairs for p in row]
+        self._flat = flat
+        self._first = np.array(
+            np.cumsum([0] + [len(r) for r in pairs])[:m], dtype=np.int64
+        ).reshape(m)
+        self._count = np.array([len(r) for r in pairs], dtype=np.int64).reshape(m)
+        self._pair_columns = np.array(
+            [c for row in kernel._columns for c in row], dtype=np.int64
+        ).reshape(len(flat))
+        self._pair_link = np.array(
+            [k for row in kernel._seg_link for k in row], dtype=np.int64
+        ).reshape(len(flat))
+        self._segments = bool((self._pair_link >= 0).any())
+        in_field = set(flat)
+        objects = self._gmodel.geometryObjects
+        self._other = [
+            (p, objects[cp.first].name, objects[cp.second].name)
+            for p, cp in enumerate(self._gmodel.collisionPairs)
+            if p not in in_field
+        ]
+        o = planner.options
+        self._ipar = np.array([robot.nbq, robot.nb, int(o.k_step), kernel.ee_columns, m], np.int64)
+        self._fpar = np.array([o.epsilon, o.g_u, o.t_RK], dtype=float)
+        self._alloc = 0
+
+    # ------------------------------------------------------------------ buffers
+    def _allocate(self, slots: int) -> None:
+        robot, model, kernel = self._robot, self._model, self._kernel
+        nq, nv, n, dim, m = robot.nq, robot.nv, robot.n_joints, robot.dim, self.m
+        k1 = int(self.planner.options.k_step) + 1
+        checker = self.planner.scenario.checker
+        self._data = [model.createData() for _ in range(slots)]
+        self._cdata = [model.createData() for _ in range(slots)]
+        self._gdata = [checker.geometry_data("all") for _ in range(slots)]
+        results = [list(g.distanceResults) for g in self._gdata]
+        self._res = [[res[p] for p in self._flat] for res in results]
+        self._res_other = [[(res[p], a, b) for p, a, b in self._other] for res in results]
+        self._oMi = [d.oMi for d in self._data]
+        r = kernel._rows.shape[0]
+        z = np.zeros
+        self.q, self.v = z((slots, nq)), z((slots, nv))
+        self.j = z(slots, dtype=np.int64)
+        self.target = z((slots, dim))
+        # J (6, nv) and G (nb, n) per slot, stored in Pinocchio's and LAPACK's column-major
+        # layout: numpy's product J_b G (OpenBLAS) then sees the strides of the one-target code.
+        self._jT, self._gT = z((slots, nv, 6)), z((slots, n, robot.nb))
+        self.jfull, self.gmap = self._jT.transpose(0, 2, 1), self._gT.transpose(0, 2, 1)
+        self.mass, self.jac = z((slots, nv, nv)), z((slots, 2, r, n))
+        self.inertia, self.ee = z(slots), z((slots, dim))
+        self.dist_all = z((slots, len(self._flat)))
+        self.best = z((slots, m), dtype=np.int64)
+        self.p1, self.p_d = z((slots, m, 3)), z((slots, m, dim))
+        self.ends = z((slots, n + 1, dim))
+        self.contact = np.full(slots, -1, dtype=np.int64)
+        self.gammas, self.axes = z((slots, m)), z((slots, m, 3))
+        self.rec_t, self.rec_q = z((slots, k1)), z((slots, k1, nq))
+        self.rec_v, self.rec_ee = z((slots, k1, nv)), z((slots, k1, dim))
+        self.min_clear = np.full(slots, math.inf)
+        self.code = z(slots, dtype=np.int64)
+        self.aux = z(slots)
+        self.rates, self.tau = z((slots, n)), z((slots, nv))
+        self.a = [z((slots, nv)) for _ in range(4)]
+        self.k2, self.k3 = z((slots, nv)), z((slots, nv))
+        self.o, self.vs = z((slots, nv)), z((slots, nv))
+        self.qs, self.jr = z((slots, nq)), z((slots, nv, nv))
+        self.dq, self.v_next, self.q_next = z((slots, nv)), z((slots, nv)), z((slots, nq))
+        self.bad = np.zeros(slots, dtype=np.bool_)
+        self.ok = np.zeros(slots, dtype=np.bool_)
+        self.substeps = [1] * slots  # the stiffness guard's largest split per slot
+        self._alloc = slots
+
+    # ------------------------------------------------------------------ planning
+    def plan_many(self, targets: Any) -> list[PlanResult]:
+        """Plan every target; results in the order of ``targets``.
+
+        Each result equals ``planner.plan(target)``'s but for ``planning_time_s``: a step's
+        wall time is shared equally by the runs that took it, so a target's time is its
+        share of the batch.
+
+        Args:
+            targets: (k, dim) targets P_T [m], world frame.
+        """
+        planner = self.planner
+        points = [planner.check_target(t) for t in targets]
+        todo: list[_Target] = []
+        results: list[PlanResult | None] = [None] * len(points)
+        for index, p_t in enumerate(points):
+            start = time.perf_counter()
+            pre = planner._precheck(p_t)
+            if pre is not None:
+                results[index] = planner._prechecked(p_t, pre, start)
+                continue
+            entry = _Target(index, p_t, planner._gamma_order(p_t), planner.axes(p_t))
+            entry.time_s = time.perf_counter() - start
+            todo.append(entry)
+        slots = self._slots or auto_slots(len(todo), self.m)
+        slots = max(1, min(slots, len(todo)))
+        if todo and self._alloc != slots:
+            self._allocate(slots)
+        owner: list[_Target | None] = [None] * slots
+        gamma_of: list[tuple[int, ...]] = [()] * slots
+        # A target runs its γ sets one after the other (the first success ends it, as in the
+        # one-target planner); slots go first to targets with a set left, then to new ones.
+        waiting: deque[_Target] = deque()
+        queue: deque[_Target] = deque(todo)
+
+        def fill() -> None:
+            for s in range(slots):
+                if owner[s] is None and (waiting or queue):
+                    entry = waiting.popleft() if waiting else queue.popleft()
+                    gamma_of[s] = entry.sets[entry.next_set]
+                    entry.next_set += 1
+                    self._start(s, entry, gamma_of[s])
+                    owner[s] = entry
+
+        fill()
+        while True:
+            act = np.array([s for s in range(slots) if owner[s] is not None], dtype=np.int64)
+            if act.size == 0:
+                break
+            start = time.perf_counter()
+            self._step(act)
+            share = (time.perf_counter() - start) / act.size
+            for s in act:
+                entry = owner[s]
+                entry.time_s += share
+                if self.code[s] == _GO:
+                    continue
+                self._close_run(entry, self._finish(s, entry.point), gamma_of[s])
+                owner[s] = None
+                if entry.next_set < len(entry.sets):
+                    waiting.append(entry)
+                else:
+                    results[entry.index] = self._close_target(entry)
+            fill()
+        return results
+
+    def _start(self, s: int, entry: _Target, gamma: tuple[int, ...]) -> None:
+        sc = self.planner.scenario
+        self.q[s] = np.asarray(sc.initial.q, dtype=float)
+        self.v[s] = np.asarray(sc.initial.v, dtype=float)
+        self.j[s] = 0
+        self.target[s] = entry.point
+        self.gammas[s] = np.asarray(gamma, dtype=float)
+        self.axes[s] = entry.axes
+        self.min_clear[s] = math.inf
+        self.substeps[s] = 1
+        reset_warm_start(self._gdata[s])  # as FieldPlanner._run: the run starts cold
+
+    def _close_run(self, entry: _Target, run: _Run, gamma: tuple[int, ...]) -> None:
+        entry.attempts.append(
+            Attempt(run.status, run.steps, run.final_distance, run.min_clearance, list(gamma))
+        )
+        try_all = self.planner.options.try_all
+        if run.status is Status.SUCCESS and entry.success is None:
+            entry.success = (run, gamma)
+            if not try_all:
+                entry.next_set = len(entry.sets)
+        if entry.best is None or run.final_distance < entry.best[0].final_distance:
+            entry.best = (run, gamma)
+
+    def _close_target(self, entry: _Target) -> PlanResult:
+        result = self.planner._package(
+            entry.point, entry.attempts, entry.success, entry.best, entry.axes
+        )
+        return dataclasses.replace(result, planning_time_s=entry.time_s)
+
+    # ------------------------------------------------------------------ one step
+    def _step(self, act: np.ndarray) -> None:
+        """One t_RK of every active slot (act: slot indices)."""
+        model, gmodel, kernel = self._model, self._gmodel, self._kernel
+        robot = self._robot
+        dim, nb = robot.dim, robot.nb
+        q, data, cdata, gdata = self.q, self._data, self._cdata, self._gdata
+        cjj, crba, dists = pin.computeJointJacobians, pin.crba, pin.computeDistances
+        for s in act:
+            cjj(model, data[s], q[s])
+        mass, jfull, ee = self.mass, self.jfull, self.ee
+        ee_joint, ee_local = kernel._ee_joint, kernel._ee_local
+        for s in act:
+            mass[s] = crba(model, data[s], q[s])
+            self._jT[s] = data[s].J.T
+            ee[s] = self._oMi[s][ee_joint].act(ee_local)[:dim]
+        if self._segments:
+            ends, ids = self.ends, kernel._joint_ids
+            for s in act:
+                oMi = self._oMi[s]
+                for k, jid in enumerate(ids):
+                    ends[s, k] = oMi[jid].translation[:dim]
+                ends[s, -1] = ee[s]
+        for s in act:
+            dists(model, cdata[s], gmodel, gdata[s], q[s])
+        dist_all, best, p1, p_d, contact = self.dist_all, self.best, self.p1, self.p_d, self.contact
+        for s in act:
+            row = dist_all[s]
+            for k, r in enumerate(self._res[s]):
+                row[k] = r.min_distance
+            contact[s] = -1
+            for c, (r, _, _) in enumerate(self._res_other[s]):
+                if r.min_distance <= 0.0:
+                    contact[s] = c
+                    break
+        _select(act, dist_all, self._first, self._count, best)
+        for s in act:
+            res = self._res[s]
+            for i in range(self.m):
+                r = res[best[s, i]]
+                p1[s, i] = r.getNearestPoint1()
+                p_d[s, i] = r.getNearestPoint2()[:dim]
+        rows = kernel._rows
+        _frames(act, jfull, mass, nb, rows, self.jac, self.gmap, self.inertia)
+        jac, gmap = self.jac, self.gmap
+        for s in act:  # J_b G as in FieldKernel.evaluate (same operands, same strides)
+            full = jfull[s]
+            jac[s, 1] = (full if dim == 3 else full[rows])[:, :nb] @ gmap[s]
+        planner = self.planner
+        _step_slots(
+            act,
+            self.j,
+            q,
+            self.v,
+            ee,
+            self.target,
+            dist_all,
+            best,
+            p1,
+            p_d,
+            self._pair_columns,
+            self._pair_link,
+            self.ends,
+            contact,
+            self.jac,
+            self.inertia,
+            self.gammas,
+            self.axes,
+            robot.lower_limits,
+            robot.upper_limits,
+            kernel.centers,
+            kernel.rotations,
+            kernel.halves,
+            self._ipar,
+            self._fpar,
+            planner._par,
+            self.rec_t,
+            self.rec_q,
+            self.rec_v,
+            self.rec_ee,
+            self.min_clear,
+            self.code,
+            self.aux,
+            self.rates,
+            self.tau,
+        )
+        go = act[self.code[act] == _GO]
+        sub = act[self.code[act] == _SUBSTEP]
+        if go.size:
+            self._rk4(go)
+        o = planner.options
+        for s in sub:  # the stiffness guard: this slot takes the one-target code
+            n_sub = math.ceil(self.aux[s])
+            self.substeps[s] = max(self.substeps[s], n_sub)
+            q_next, v_next = advance(robot, q[s], self.v[s], self.rates[s], o.g_u, o.t_RK, n_sub)
+            self.q_next[s], self.v_next[s] = q_next, v_next
+            self.bad[s] = False
+        if sub.size:
+            _accept(sub, self.q_next, self.v_next, self.bad, o.max_rate**2, self.ok)
+            self._commit(sub)
+
+    def _rk4(self, act: np.ndarray) -> None:
+        """:func:`~ovf_pin.planners._kernel.rk4_step` for every slot in act."""
+        robot, model = self._robot, self._model
+        data, nb = robot._data, robot.nb
+        dt = float(self.planner.options.t_RK)
+        hh = 0.5 * dt
+        q, v, tau, qs, jr, o, vs = self.q, self.v, self.tau, self.qs, self.jr, self.o, self.vs
+        a1, a2, a3, a4 = self.a
+        aba, integ, dint = pin.aba, pin.integrate, pin.dIntegrate
+        bad = self.bad
+        bad[act] = False
+        for s in act:
+            a1[s] = aba(model, data, q[s], v[s], tau[s])
+        _stage_first(act, v, a1, hh, o, vs)
+        for a_out, k_out, h in ((a2, self.k2, hh), (a3, self.k3, dt)):
+            for s in act:
+                qs[s] = integ(model, q[s], o[s])
+            for s in act:
+                a_out[s] = aba(model, data, qs[s], vs[s], tau[s])
+            for s in act:
+                jr[s] = dint(model, q[s], o[s], _ARG1)
+            _stage_next(act, jr, nb, vs, v, a_out, h, k_out, o, bad)
+        for s in act:
+            qs[s] = integ(model, q[s], o[s])
+        for s in act:
+            a4[s] = aba(model, data, qs[s], vs[s], tau[s])
+        for s in act:
+            jr[s] = dint(model, q[s], o[s], _ARG1)
+        _stage_last(
+            act, jr, nb, vs, v, self.k2, self.k3, a1, a2, a3, a4, dt, self.dq, self.v_next, bad
+        )
+        q_next, dq = self.q_next, self.dq
+        for s in act:
+            q_next[s] = q[s] if bad[s] else integ(model, q[s], dq[s])
+        _accept(act, q_next, self.v_next, bad, float(self.planner.options.max_rate) ** 2, self.ok)
+        self._commit(act)
+
+    def _commit(self, act: np.ndarray) -> None:
+        """Take the new states of the slots whose step was accepted; others diverged."""
+        ok = self.ok
+        for s in act:
+            if ok[s]:
+                self.q[s] = self.q_next[s]
+                self.v[s] = self.v_next[s]
+                self.j[s] += 1
+                self.code[s] = _GO
+            else:
+                self.code[s] = -1  # diverged after step j
+
+    # ------------------------------------------------------------------ a stopped run
+    def _finish(self, s: int, target: np.ndarray) -> _Run | None:
+        """The :class:`_Run` of slot s after a step that stopped it (None: not stopped)."""
+        code = int(self.code[s])
+        if code == _GO:
+            return None
+        sc, robot = self.planner.scenario, self._robot
+        o = self.planner.options
+        j = int(self.j[s])
+        extras: dict[str, Any] = {}
+        if code == _HIT:
+            hit = int(self.aux[s])
+            cols = int(self._pair_columns[self.best[s, hit]])
+            status, message = Status.COLLISION, collision_message(sc, cols, hit, j)
+        elif code == _CONTACT:
+            r, first, second = self._res_other[s][int(self.contact[s])]
+            status = Status.COLLISION
+            message = f"{first} touched {second} ({float(r.min_distance):.4f} m) at step {j}"
+        elif code == _LIMIT:
+            status, message = Status.JOINT_LIMIT, joint_limit_message(robot, self.q[s], j)
+        elif code == _SUCCESS:
+            dist = float(self.aux[s])
+            status = Status.SUCCESS
+            message = f"reached the target within {dist:.2e} m in {j} steps"
+        elif code == _MAX:
+            status = Status.MAX_STEPS
+            message = (
+                f"{int(o.k_step)} steps without reaching the target ({float(self.aux[s]):.4f} m "
+                "away)"
+            )
+        elif code == _STIFF:
+            ratio = float(self.aux[s])
+            status, message = Status.DIVERGED, stiff_message(ratio, math.ceil(ratio), j)
+        else:  # -1: the new state was not accepted
+            status, message = Status.DIVERGED, diverged_message(o.max_rate, j)
+        n_rec = j + 1
+        substeps = self.substeps[s]
+        if substeps > 1:
+            extras["substeps"] = substeps
+            message += substeps_note(substeps)
+        ees = self.rec_ee[s, :n_rec].copy()
+        return _Run(
+            status,
+            message,
+            n_rec - 1,
+            self.rec_t[s, :n_rec].copy(),
+            self.rec_q[s, :n_rec].copy(),
+            self.rec_v[s, :n_rec].copy(),
+            ees,
+            float(self.min_clear[s]),
+            float(np.linalg.norm(ees[-1] - target)),
+            extras,
+        )

@@ -1,0 +1,137 @@
+"""Lock-step OVF (planners/_lockstep.py) against the one-target planner, target by target.
+
+The lock-step loop must give every target the result ``OVFPlanner.plan`` gives it: the same
+status, steps, γ set and attempts, and the same end state within 1e-9 (issue 13). Every run
+starts its distance queries cold (``geometry.reset_warm_start``), so the results are in fact
+bit for bit the same, whatever ran before or beside a target, and that is what is asserted.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ovf_pin import FreeFloatingRobot, Scenario, State, load_scenario
+from ovf_pin.backends import LocalBackend, chunk_size, chunks, solve_targets
+from ovf_pin.planners import make_planner
+from ovf_pin.planners._lockstep import auto_slots
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _targets(scenario: Scenario, n: int, seed: int = 0) -> list[np.ndarray]:
+    """The default target and n - 1 others spread over the scenario's grid."""
+    rng = np.random.default_rng(seed)
+    t0 = scenario.default_target
+    if scenario.grid is None:
+        lo, hi = t0 - 0.15, t0 + 0.15
+    else:
+        lo, hi = scenario.grid.lower, scenario.grid.upper
+    return [t0] + [rng.uniform(lo, hi) for _ in range(n - 1)]
+
+
+def _assert_same(one, many, tol: float) -> None:
+    assert many.status == one.status, (one.message, many.message)
+    assert many.steps == one.steps
+    assert many.message == one.message
+    assert many.extras.get("gamma") == one.extras.get("gamma")
+    assert many.extras.get("closest_gamma") == one.extras.get("closest_gamma")
+    a = [(x["status"], x["steps"], x["label"]) for x in one.extras.get("attempts", [])]
+    b = [(x["status"], x["steps"], x["label"]) for x in many.extras.get("attempts", [])]
+    assert a == b
+    if one.trajectory is None:
+        assert many.trajectory is None
+        return
+    for name in ("q", "v", "ee", "t"):
+        x, y = getattr(one.trajectory, name), getattr(many.trajectory, name)
+        assert x.shape == y.shape
+        np.testing.assert_allclose(y, x, rtol=0.0, atol=tol, err_msg=name)
+
+
+@pytest.mark.parametrize(
+    ("source", "count", "slots"),
+    [("case1", 6, 4), ("case3", 2, 16), (ROOT / "scenarios" / "spatial_demo.toml", 4, 3)],
+)
+def test_lockstep_gives_each_target_the_one_target_result(source, count, slots):
+    scenario = load_scenario(source)
+    targets = _targets(scenario, count)
+    batch = make_planner("ovf", scenario).plan_many(targets, slots=slots)
+    assert len(batch) == count
+    statuses = set()
+    for target, many in zip(targets, batch, strict=True):
+        one = make_planner("ovf", scenario).plan(target)
+        _assert_same(one, many, tol=0.0)
+        np.testing.assert_array_equal(many.target, one.target)
+        statuses.add(one.status.value)
+    if source == "case1":  # the batch mixed runs that stop for different reasons
+        assert {"success", "collision"} <= statuses
+
+
+def test_one_target_batch_is_bit_for_bit_and_reused_slots_restart_clean():
+    """Bit for bit, also on a second call of the same engine (slots reused)."""
+    scenario = load_scenario("case1")
+    target = scenario.default_target
+    one = make_planner("ovf", scenario).plan(target)
+    planner = make_planner("ovf", scenario)
+    first = planner.plan_many([target])[0]
+    _assert_same(one, first, tol=0.0)
+    assert first.steps == 396
+    other = planner.plan_many([np.array([1.3, -0.4]), target], slots=2)
+    _assert_same(one, other[1], tol=0.0)
+
+
+def test_prechecked_targets_keep_their_place_and_status():
+    scenario = load_scenario("case1")
+    inside = scenario.obstacles[0].center
+    far = np.array([40.0, 0.0])
+    targets = [inside, scenario.default_target, far]
+    out = make_planner("ovf", scenario).plan_many(targets)
+    assert [r.status.value for r in out] == ["target_in_obstacle", "success", "unreachable"]
+    for r, t in zip(out, targets, strict=True):
+        np.testing.assert_array_equal(r.target, t)
+        assert r.planning_time_s >= 0.0
+
+
+def test_stiffness_guard_slot_takes_the_one_target_step():
+    """The 3-DoF arm at g_u = 50 needs sub-steps: that slot gets the one-target result."""
+    robot = FreeFloatingRobot(ROOT / "urdf" / "planar_3dof.urdf")
+    q0 = robot.configuration([0, 0, 0], [0.9, -2.3, 0.6])
+    sc = Scenario(robot, State(q0, np.zeros(robot.nv)), [], 0.0)
+    targets = [np.array([1.2, 0.3]), np.array([0.9, 0.6])]
+    batch = make_planner("ovf", sc).plan_many(targets, slots=2)
+    for target, many in zip(targets, batch, strict=True):
+        one = make_planner("ovf", sc).plan(target)
+        assert one.extras.get("substeps", 1) > 1
+        assert many.extras["substeps"] == one.extras["substeps"]
+        _assert_same(one, many, tol=0.0)
+
+
+def test_diverging_runs_stop_as_in_the_one_target_loop():
+    """A rate bound the field exceeds at once: every γ set ends as diverged, same message."""
+    scenario = load_scenario("case1")
+    targets = _targets(scenario, 3)
+    planner = make_planner("ovf", scenario, max_rate=0.05)
+    batch = planner.plan_many(targets, slots=3)
+    for target, many in zip(targets, batch, strict=True):
+        one = make_planner("ovf", scenario, max_rate=0.05).plan(target)
+        assert one.status.value == "diverged"
+        _assert_same(one, many, tol=0.0)
+
+
+def test_rows_of_a_chunk_and_the_automatic_sizes():
+    scenario = load_scenario("case1")
+    planner = make_planner("ovf", scenario)
+    tasks = [(7, (1.3, -0.4)), (2, tuple(scenario.default_target))]
+    rows = solve_targets(planner, tasks)
+    assert [r["index"] for r in rows] == [7, 2]
+    assert rows[1]["status"] == "success" and rows[1]["steps"] == 396
+    # APF has no lock-step loop: its rows come from plan(), one by one.
+    apf_rows = solve_targets(make_planner("apf", scenario), tasks)
+    assert [r["index"] for r in apf_rows] == [7, 2]
+    assert chunk_size(4096, 2) == 32 and chunk_size(10, 2) == 1 and chunk_size(0, 1) == 1
+    parts = chunks(list(range(10)), 4)
+    assert parts == [[0, 1, 2, 3], [4, 5, 6, 7], [8, 9]]
+    assert auto_slots(3, 3) == 24 and auto_slots(100, 6) == 32 and auto_slots(0, 2) == 1
+    assert LocalBackend(1).jobs == 1

@@ -7,6 +7,8 @@ In ONE process, for case 1 and the 3D scenario (``scenarios/spatial_demo.toml``)
   ``pin.computeDistances`` over the scenario's GeometryModel, ``pin.crba``,
   ``pin.computeJointJacobians`` and n + 1 frame Jacobians (the arm joints and the end
   effector), timed here at the initial state.
+* OVF lock step: 32 such runs advanced together (``OVFPlanner.plan_many``, what
+  ``ovf-pin map`` does), the time per run and step (same floor).
 * APF step: the same with the APF planner (same floor).
 * RRT extension: the growth of a tree divided by its samples (one sample = one extension
   attempt); floor: what one extension calls, per sub-step 2 x ``pin.crba`` (G at the middle
@@ -123,6 +125,29 @@ def field_step(name: str, scenario, repeats: int) -> tuple[float, int] | None:
     return statistics.median(times), result.steps
 
 
+def lockstep_step(scenario, repeats: int, slots: int = 32) -> float | None:
+    """Median time per run and step [s] of ``slots`` OVF runs advanced in lock step.
+
+    All go to the default target with γ forced as in :func:`field_step`
+    (``OVFPlanner.plan_many``).
+    """
+    target = scenario.default_target
+    try:
+        planner = make_planner("ovf", scenario, gamma=[-1] * len(scenario.obstacles))
+        first = planner.plan_many([target] * slots, slots=slots)
+    except OvfPinError:
+        return None
+    steps = sum(r.steps for r in first)
+    if steps <= 0:
+        return None
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        planner.plan_many([target] * slots, slots=slots)
+        times.append((time.perf_counter() - start) / steps)
+    return statistics.median(times)
+
+
 def rrt_extension(scenario, vertices: int, repeats: int) -> tuple[float, float]:
     """(median time per sample [s], mean sub-steps per sample) of a tree growth."""
     counter = make_planner("rrt", scenario, vertices=vertices, seed=0, goal_bias=0.0)
@@ -170,6 +195,8 @@ def main() -> None:
             out = field_step(name, scenario, args.repeats)
             note = f"{out[1]} steps" if out else "not available"
             rows.append((label, f"{name.upper()} step", out[0] if out else None, floor, note))
+        per_run = lockstep_step(scenario, max(1, args.repeats // 2))
+        rows.append((label, "OVF lock step", per_run, floor, "per run and step, 32 runs together"))
         per_sample, substeps = rrt_extension(scenario, args.vertices, args.repeats)
         rrt_floor = substeps * rrt_floor_per_substep(scenario)
         rows.append(

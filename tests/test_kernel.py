@@ -301,3 +301,34 @@ def test_geometry_contract_the_kernel_reads(scenario):
     for g in second_of_row:
         assert gmodel.geometryObjects[g].parentJoint == 0  # fixed in the world
     assert len(set(second_of_row)) == len(pairs)
+
+
+def _cpu_has_fma() -> bool:
+    try:
+        return " fma " in Path("/proc/cpuinfo").read_text().replace("\n", " ")
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not _cpu_has_fma(), reason="OpenBLAS uses FMA kernels on FMA CPUs only")
+def test_compiled_reaction_jacobian_is_numpys_product_bit_for_bit(scenario):
+    """J_b G of the compiled frame algebra equals numpy's ``@`` (OpenBLAS) bit for bit.
+
+    The planar maps are chaotic at the last bit, so the kernel's fused multiply-adds must
+    round exactly as the product they replaced.
+    """
+    from ovf_pin.model import _solve
+    from ovf_pin.planners._kernel import _frame_algebra
+
+    robot = scenario.robot
+    model, data, nb = robot.model, robot.model.createData(), robot.nb
+    rows = np.array([0, 1, 5] if robot.dim == 2 else list(range(6)))
+    for q in _random_states(scenario, 40, seed=3):
+        pin.computeJointJacobians(model, data, q)
+        M = pin.crba(model, data, q)
+        g = -_solve(M[:nb, :nb], M[:nb, nb:])
+        want = data.J[rows][:, :nb] @ g
+        jac = np.empty((2, rows.size, robot.n_joints))
+        _frame_algebra(data.J, M, nb, rows, jac)
+        np.testing.assert_array_equal(jac[1], want)
+        np.testing.assert_array_equal(jac[0], data.J[rows][:, nb:])

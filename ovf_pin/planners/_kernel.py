@@ -53,7 +53,10 @@ from typing import Any, NamedTuple
 import coal
 import numpy as np
 import pinocchio as pin
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from ovf_pin.geometry import reset_warm_start
 from ovf_pin.model import _ARG1
@@ -63,6 +66,21 @@ __all__ = ["FieldKernel", "Frame", "jd_at", "norm", "pinv_add", "rk4_step", "seg
 
 
 # ---------------------------------------------------------------------- compiled algebra
+@intrinsic
+def _fma(typingctx, a, b, c):  # pragma: no cover - compiled
+    """a * b + c rounded once (LLVM's fma), for numba code."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        d = ir.DoubleType()
+        fn = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(d, [d, d, d]), "llvm.fma.f64"
+        )
+        return builder.call(fn, args)
+
+    return sig, codegen
+
+
 @njit(cache=True)
 def norm(x: np.ndarray) -> float:  # pragma: no cover - compiled
     """Euclidean norm of a short vector, summed in index order (no BLAS)."""
@@ -307,24 +325,30 @@ def _reduced_inertia_min(M: np.ndarray, g: np.ndarray, nb: int) -> float:  # pra
 @njit(cache=True)
 def _frame_algebra(
     full: np.ndarray, M: np.ndarray, nb: int, rows: np.ndarray, jac: np.ndarray
-) -> tuple[np.ndarray, float]:  # pragma: no cover - compiled
-    """G, the arm block of the Jacobian data of a :class:`Frame`, and λ_min(H*).
+) -> float:  # pragma: no cover - compiled
+    """The Jacobian data of a :class:`Frame` and λ_min(H*), in one compiled pass.
 
-    G = -M_bb^-1 M_bm (eq. 15, LAPACK dgesv as in ``ovf_pin.model._solve``) and
-    jac[0] = J_m, the rows ``rows`` of the arm columns of the spatial Jacobian ``full``
-    (6, nv). jac[1] = J_b G is left to the caller: numpy's product (OpenBLAS) rounds its sums
-    in an order of its own, and the planar maps are chaotic at that level.
+    G = -M_bb^-1 M_bm (eq. 15, LAPACK dgesv as in ``ovf_pin.model._solve``), then for the rows
+    ``rows`` of the spatial Jacobian ``full`` (6, nv): jac[0] = J_m and jac[1] = J_b G. The
+    sums of J_b G are fused multiply-adds in index order, (((a0 b0) + a1 b1) + a2 b2)... with
+    one rounding per term: the arithmetic of OpenBLAS's small-matrix DGEMM, which numpy's
+    ``@`` called here before (bit for bit on AVX2/AVX-512 machines, tested); the planar maps
+    are chaotic at that level.
 
     Returns:
-        (G (nb, n), λ_min(H*) [kg m^2] (see :func:`_reduced_inertia_min`)).
+        λ_min(H*) [kg m^2] (see :func:`_reduced_inertia_min`).
     """
     n = M.shape[0] - nb
+    g = -np.linalg.solve(np.ascontiguousarray(M[:nb, :nb]), np.ascontiguousarray(M[:nb, nb:]))
     for a in range(rows.shape[0]):
         row = rows[a]
         for c in range(n):
             jac[0, a, c] = full[row, nb + c]
-    g = -np.linalg.solve(np.ascontiguousarray(M[:nb, :nb]), np.ascontiguousarray(M[:nb, nb:]))
-    return g, _reduced_inertia_min(M, g, nb)
+            acc = full[row, 0] * g[0, c]
+            for b in range(1, nb):
+                acc = _fma(full[row, b], g[b, c], acc)
+            jac[1, a, c] = acc
+    return _reduced_inertia_min(M, g, nb)
 
 
 @njit(cache=True)
@@ -539,9 +563,7 @@ class FieldKernel:
         pin.computeJointJacobians(model, data, q)
         M = pin.crba(model, data, q)
         jac = np.empty((2, self._rows.shape[0], self._n))
-        full = data.J  # (6, nv) world frame, at the world origin
-        g, inertia_min = _frame_algebra(full, M, nb, self._rows, jac)
-        jac[1] = (full if dim == 3 else full[self._rows])[:, :nb] @ g
+        inertia_min = _frame_algebra(data.J, M, nb, self._rows, jac)
         ee = self._oMi[self._ee_joint].act(self._ee_local)[:dim]
         pin.computeDistances(model, self._cdata, self._gmodel, self._gdata, q)
         m = self.m

@@ -104,14 +104,11 @@ def _frames(
     nb: int,
     rows: np.ndarray,
     jac: np.ndarray,
-    gmap: np.ndarray,
     inertia: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
-    """:func:`_frame_algebra` per slot: jac[s, 0], G and λ_min(H*)."""
+    """:func:`_frame_algebra` per slot: jac[s] and λ_min(H*)."""
     for s in act:
-        g, lam = _frame_algebra(jfull[s], mass[s], nb, rows, jac[s])
-        gmap[s] = g
-        inertia[s] = lam
+        inertia[s] = _frame_algebra(jfull[s], mass[s], nb, rows, jac[s])
 
 
 @njit(cache=True)
@@ -342,6 +339,28 @@ def _accept(
         ok[s] = (not bad[s]) and vv <= max_rate2 and math.isfinite(qs)
 
 
+@njit(cache=True)
+def _commit_slots(
+    act: np.ndarray,
+    ok: np.ndarray,
+    q: np.ndarray,
+    v: np.ndarray,
+    q_next: np.ndarray,
+    v_next: np.ndarray,
+    j: np.ndarray,
+    code: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """Accepted slots take their new state and go on; the others end as diverged (-1)."""
+    for s in act:
+        if ok[s]:
+            q[s] = q_next[s]
+            v[s] = v_next[s]
+            j[s] += 1
+            code[s] = _GO
+        else:
+            code[s] = -1
+
+
 # ---------------------------------------------------------------------- the driver
 @dataclass
 class _Target:
@@ -424,11 +443,8 @@ class LockstepOVF:
         self.q, self.v = z((slots, nq)), z((slots, nv))
         self.j = z(slots, dtype=np.int64)
         self.target = z((slots, dim))
-        # J (6, nv) and G (nb, n) per slot, stored in Pinocchio's and LAPACK's column-major
-        # layout: numpy's product J_b G (OpenBLAS) then sees the strides of the one-target code.
-        self._jT, self._gT = z((slots, nv, 6)), z((slots, n, robot.nb))
-        self.jfull, self.gmap = self._jT.transpose(0, 2, 1), self._gT.transpose(0, 2, 1)
-        self.mass, self.jac = z((slots, nv, nv)), z((slots, 2, r, n))
+        self.jfull, self.mass = z((slots, 6, nv)), z((slots, nv, nv))
+        self.jac = z((slots, 2, r, n))
         self.inertia, self.ee = z(slots), z((slots, dim))
         self.dist_all = z((slots, len(self._flat)))
         self.best = z((slots, m), dtype=np.int64)
@@ -450,6 +466,15 @@ class LockstepOVF:
         self.bad = np.zeros(slots, dtype=np.bool_)
         self.ok = np.zeros(slots, dtype=np.bool_)
         self.substeps = [1] * slots  # the stiffness guard's largest split per slot
+        # Row views per slot, made once: the per-slot loops index lists, not arrays.
+        self._row = {
+            name: list(getattr(self, name))
+            for name in (
+                "q", "v", "tau", "qs", "o", "vs", "dq", "q_next", "jr", "mass", "jfull", "ee",
+                "ends", "dist_all", "p1", "p_d",
+            )
+        }  # fmt: skip
+        self._row_a = [list(a) for a in self.a]
         self._alloc = slots
 
     # ------------------------------------------------------------------ planning
@@ -554,48 +579,50 @@ class LockstepOVF:
         model, gmodel, kernel = self._model, self._gmodel, self._kernel
         robot = self._robot
         dim, nb = robot.dim, robot.nb
-        q, data, cdata, gdata = self.q, self._data, self._cdata, self._gdata
+        row = self._row
+        idx = act.tolist()
+        q, data, cdata, gdata = row["q"], self._data, self._cdata, self._gdata
         cjj, crba, dists = pin.computeJointJacobians, pin.crba, pin.computeDistances
-        for s in act:
+        for s in idx:
             cjj(model, data[s], q[s])
-        mass, jfull, ee = self.mass, self.jfull, self.ee
+        mass, jfull, ee = row["mass"], row["jfull"], row["ee"]
         ee_joint, ee_local = kernel._ee_joint, kernel._ee_local
-        for s in act:
-            mass[s] = crba(model, data[s], q[s])
-            self._jT[s] = data[s].J.T
-            ee[s] = self._oMi[s][ee_joint].act(ee_local)[:dim]
+        for s in idx:
+            mass[s][:] = crba(model, data[s], q[s])
+            jfull[s][:] = data[s].J
+            ee[s][:] = self._oMi[s][ee_joint].act(ee_local)[:dim]
         if self._segments:
-            ends, ids = self.ends, kernel._joint_ids
-            for s in act:
-                oMi = self._oMi[s]
+            ends, ids = row["ends"], kernel._joint_ids
+            for s in idx:
+                oMi, e = self._oMi[s], ends[s]
                 for k, jid in enumerate(ids):
-                    ends[s, k] = oMi[jid].translation[:dim]
-                ends[s, -1] = ee[s]
-        for s in act:
+                    e[k] = oMi[jid].translation[:dim]
+                e[-1] = ee[s]
+        for s in idx:
             dists(model, cdata[s], gmodel, gdata[s], q[s])
-        dist_all, best, p1, p_d, contact = self.dist_all, self.best, self.p1, self.p_d, self.contact
-        for s in act:
-            row = dist_all[s]
+        dist_all, p1, p_d, contact = row["dist_all"], row["p1"], row["p_d"], self.contact
+        for s in idx:
+            d = dist_all[s]
             for k, r in enumerate(self._res[s]):
-                row[k] = r.min_distance
+                d[k] = r.min_distance
             contact[s] = -1
             for c, (r, _, _) in enumerate(self._res_other[s]):
                 if r.min_distance <= 0.0:
                     contact[s] = c
                     break
-        _select(act, dist_all, self._first, self._count, best)
-        for s in act:
-            res = self._res[s]
-            for i in range(self.m):
-                r = res[best[s, i]]
-                p1[s, i] = r.getNearestPoint1()
-                p_d[s, i] = r.getNearestPoint2()[:dim]
+        best = self.best
+        _select(act, self.dist_all, self._first, self._count, best)
+        chosen = best[act].tolist()
+        for s, picks in zip(idx, chosen, strict=True):
+            res, a, b = self._res[s], p1[s], p_d[s]
+            for i, k in enumerate(picks):
+                r = res[k]
+                a[i] = r.getNearestPoint1()
+                b[i] = r.getNearestPoint2()[:dim]
+        q, ee, dist_all, p1, p_d = self.q, self.ee, self.dist_all, self.p1, self.p_d
+        jfull, mass = self.jfull, self.mass
         rows = kernel._rows
-        _frames(act, jfull, mass, nb, rows, self.jac, self.gmap, self.inertia)
-        jac, gmap = self.jac, self.gmap
-        for s in act:  # J_b G as in FieldKernel.evaluate (same operands, same strides)
-            full = jfull[s]
-            jac[s, 1] = (full if dim == 3 else full[rows])[:, :nb] @ gmap[s]
+        _frames(act, jfull, mass, nb, rows, self.jac, self.inertia)
         planner = self.planner
         _step_slots(
             act,
@@ -655,48 +682,47 @@ class LockstepOVF:
         data, nb = robot._data, robot.nb
         dt = float(self.planner.options.t_RK)
         hh = 0.5 * dt
-        q, v, tau, qs, jr, o, vs = self.q, self.v, self.tau, self.qs, self.jr, self.o, self.vs
-        a1, a2, a3, a4 = self.a
+        row = self._row
+        idx = act.tolist()
+        q, tau, qs, jr, o, vs = row["q"], row["tau"], row["qs"], row["jr"], row["o"], row["vs"]
+        v = row["v"]
+        a1, a2, a3, a4 = self._row_a
         aba, integ, dint = pin.aba, pin.integrate, pin.dIntegrate
         bad = self.bad
         bad[act] = False
-        for s in act:
-            a1[s] = aba(model, data, q[s], v[s], tau[s])
-        _stage_first(act, v, a1, hh, o, vs)
-        for a_out, k_out, h in ((a2, self.k2, hh), (a3, self.k3, dt)):
-            for s in act:
-                qs[s] = integ(model, q[s], o[s])
-            for s in act:
-                a_out[s] = aba(model, data, qs[s], vs[s], tau[s])
-            for s in act:
-                jr[s] = dint(model, q[s], o[s], _ARG1)
-            _stage_next(act, jr, nb, vs, v, a_out, h, k_out, o, bad)
-        for s in act:
-            qs[s] = integ(model, q[s], o[s])
-        for s in act:
-            a4[s] = aba(model, data, qs[s], vs[s], tau[s])
-        for s in act:
-            jr[s] = dint(model, q[s], o[s], _ARG1)
+        for s in idx:
+            a1[s][:] = aba(model, data, q[s], v[s], tau[s])
+        _stage_first(act, self.v, self.a[0], hh, self.o, self.vs)
+        for a_out, stage, k_out, h in ((a2, 1, self.k2, hh), (a3, 2, self.k3, dt)):
+            for s in idx:
+                qs[s][:] = integ(model, q[s], o[s])
+            for s in idx:
+                a_out[s][:] = aba(model, data, qs[s], vs[s], tau[s])
+            for s in idx:
+                jr[s][:] = dint(model, q[s], o[s], _ARG1)
+            _stage_next(act, self.jr, nb, self.vs, self.v, self.a[stage], h, k_out, self.o, bad)
+        for s in idx:
+            qs[s][:] = integ(model, q[s], o[s])
+        for s in idx:
+            a4[s][:] = aba(model, data, qs[s], vs[s], tau[s])
+        for s in idx:
+            jr[s][:] = dint(model, q[s], o[s], _ARG1)
         _stage_last(
-            act, jr, nb, vs, v, self.k2, self.k3, a1, a2, a3, a4, dt, self.dq, self.v_next, bad
+            act, self.jr, nb, self.vs, self.v, self.k2, self.k3, *self.a, dt, self.dq,
+            self.v_next, bad,
+        )  # fmt: skip
+        q_next, dq = row["q_next"], row["dq"]
+        bad_list = bad.tolist()
+        for s in idx:
+            q_next[s][:] = q[s] if bad_list[s] else integ(model, q[s], dq[s])
+        _accept(
+            act, self.q_next, self.v_next, bad, float(self.planner.options.max_rate) ** 2, self.ok
         )
-        q_next, dq = self.q_next, self.dq
-        for s in act:
-            q_next[s] = q[s] if bad[s] else integ(model, q[s], dq[s])
-        _accept(act, q_next, self.v_next, bad, float(self.planner.options.max_rate) ** 2, self.ok)
         self._commit(act)
 
     def _commit(self, act: np.ndarray) -> None:
         """Take the new states of the slots whose step was accepted; others diverged."""
-        ok = self.ok
-        for s in act:
-            if ok[s]:
-                self.q[s] = self.q_next[s]
-                self.v[s] = self.v_next[s]
-                self.j[s] += 1
-                self.code[s] = _GO
-            else:
-                self.code[s] = -1  # diverged after step j
+        _commit_slots(act, self.ok, self.q, self.v, self.q_next, self.v_next, self.j, self.code)
 
     # ------------------------------------------------------------------ a stopped run
     def _finish(self, s: int, target: np.ndarray) -> _Run | None:

@@ -364,17 +364,29 @@ def _commit_slots(
 # ---------------------------------------------------------------------- the driver
 @dataclass
 class _Target:
-    """A target being planned: its γ sets and the outcomes of those tried."""
+    """A target being planned: its γ sets and the runs finished so far, by set."""
 
     index: int
     point: np.ndarray
     sets: list[tuple[int, ...]]
     axes: np.ndarray
-    attempts: list[Attempt] = field(default_factory=list)
+    finished: dict[int, _Run] = field(default_factory=dict)
+    running: set[int] = field(default_factory=set)
     next_set: int = 0
-    success: tuple[_Run, tuple[int, ...]] | None = None
-    best: tuple[_Run, tuple[int, ...]] | None = None
     time_s: float = 0.0
+
+    def outcome(self, try_all: bool) -> int | None:
+        """How many sets the result is made of (the one-target planner's attempts), or None.
+
+        Sets are tried in order and the first success ends the target (unless try_all):
+        the result is known once every set up to the first success has finished.
+        """
+        k = 0
+        while k in self.finished:
+            if self.finished[k].status is Status.SUCCESS and not try_all:
+                return k + 1
+            k += 1
+        return k if k == len(self.sets) else None
 
 
 class LockstepOVF:
@@ -502,24 +514,46 @@ class LockstepOVF:
             entry.time_s = time.perf_counter() - start
             todo.append(entry)
         slots = self._slots or auto_slots(len(todo), self.m)
-        slots = max(1, min(slots, len(todo)))
+        slots = max(1, min(slots, sum(len(e.sets) for e in todo)))
         if todo and self._alloc != slots:
             self._allocate(slots)
         owner: list[_Target | None] = [None] * slots
-        gamma_of: list[tuple[int, ...]] = [()] * slots
-        # A target runs its γ sets one after the other (the first success ends it, as in the
-        # one-target planner); slots go first to targets with a set left, then to new ones.
-        waiting: deque[_Target] = deque()
+        set_of = [0] * slots  # the γ set (index into its target's sets) a slot runs
+        try_all = bool(planner.options.try_all)
+        # A free slot goes to an active target with nothing running, else to a new target,
+        # else (no new targets left) to the next set of an active target, ahead of its turn:
+        # a failing target then tries its sets side by side instead of one after the other.
+        # Results are those of trying the sets in order: the result of a target is taken
+        # when every set up to its first success has finished; runs beyond it are dropped.
+        active: list[_Target] = []
         queue: deque[_Target] = deque(todo)
+
+        def launch(s: int, entry: _Target) -> None:
+            k = entry.next_set
+            entry.next_set += 1
+            entry.running.add(k)
+            set_of[s] = k
+            owner[s] = entry
+            self._start(s, entry, entry.sets[k])
+
+        def pick() -> _Target | None:
+            for entry in active:
+                if not entry.running and entry.next_set < len(entry.sets):
+                    return entry
+            if queue:
+                entry = queue.popleft()
+                active.append(entry)
+                return entry
+            ahead = [e for e in active if e.next_set < len(e.sets)]
+            return min(ahead, key=lambda e: len(e.running)) if ahead else None
 
         def fill() -> None:
             for s in range(slots):
-                if owner[s] is None and (waiting or queue):
-                    entry = waiting.popleft() if waiting else queue.popleft()
-                    gamma_of[s] = entry.sets[entry.next_set]
-                    entry.next_set += 1
-                    self._start(s, entry, gamma_of[s])
-                    owner[s] = entry
+                if owner[s] is None:
+                    entry = pick()
+                    if entry is None:
+                        return
+                    launch(s, entry)
 
         fill()
         while True:
@@ -529,17 +563,25 @@ class LockstepOVF:
             start = time.perf_counter()
             self._step(act)
             share = (time.perf_counter() - start) / act.size
-            for s in act:
+            for s in act.tolist():
                 entry = owner[s]
+                if entry is None:  # freed this step: its target's result was taken
+                    continue
                 entry.time_s += share
                 if self.code[s] == _GO:
                     continue
-                self._close_run(entry, self._finish(s, entry.point), gamma_of[s])
+                k = set_of[s]
+                entry.finished[k] = self._finish(s, entry.point)
+                entry.running.discard(k)
                 owner[s] = None
-                if entry.next_set < len(entry.sets):
-                    waiting.append(entry)
-                else:
-                    results[entry.index] = self._close_target(entry)
+                used = entry.outcome(try_all)
+                if used is None:
+                    continue
+                results[entry.index] = self._close_target(entry, used)
+                active.remove(entry)
+                for other in range(slots):  # drop the runs ahead of the result
+                    if owner[other] is entry:
+                        owner[other] = None
             fill()
         return results
 
@@ -555,22 +597,20 @@ class LockstepOVF:
         self.substeps[s] = 1
         reset_warm_start(self._gdata[s])  # as FieldPlanner._run: the run starts cold
 
-    def _close_run(self, entry: _Target, run: _Run, gamma: tuple[int, ...]) -> None:
-        entry.attempts.append(
-            Attempt(run.status, run.steps, run.final_distance, run.min_clearance, list(gamma))
-        )
-        try_all = self.planner.options.try_all
-        if run.status is Status.SUCCESS and entry.success is None:
-            entry.success = (run, gamma)
-            if not try_all:
-                entry.next_set = len(entry.sets)
-        if entry.best is None or run.final_distance < entry.best[0].final_distance:
-            entry.best = (run, gamma)
-
-    def _close_target(self, entry: _Target) -> PlanResult:
-        result = self.planner._package(
-            entry.point, entry.attempts, entry.success, entry.best, entry.axes
-        )
+    def _close_target(self, entry: _Target, used: int) -> PlanResult:
+        """The result from the first ``used`` sets, as :meth:`OVFPlanner._plan` packs it."""
+        attempts: list[Attempt] = []
+        success = best = None
+        for k in range(used):
+            run, gamma = entry.finished[k], entry.sets[k]
+            attempts.append(
+                Attempt(run.status, run.steps, run.final_distance, run.min_clearance, list(gamma))
+            )
+            if run.status is Status.SUCCESS and success is None:
+                success = (run, gamma)
+            if best is None or run.final_distance < best[0].final_distance:
+                best = (run, gamma)
+        result = self.planner._package(entry.point, attempts, success, best, entry.axes)
         return dataclasses.replace(result, planning_time_s=entry.time_s)
 
     # ------------------------------------------------------------------ one step

@@ -77,6 +77,10 @@ class FieldOptions(PlannerOptions):
             attempt ends as ``collision`` ("not certified": lower t_RK). Off by default: the
             paper's loop checks the states only, and its numbers depend on that (case 1's
             points move up to 15.6 mm per step against a 5.6 mm clearance).
+        rest_rate: Success also needs every joint rate |θ̇_i| at or below this [rad/s]: the
+            plan then ends at rest within ε. ``None``: the paper's rule (|P_ee - P_T| < ε
+            alone, declared in mid-flight). OVF's smooth end game supplies a default
+            (:meth:`rest_tolerance`).
     """
 
     g_A1: float = 10.0
@@ -92,11 +96,18 @@ class FieldOptions(PlannerOptions):
     damping_sigma: float = 1.0e-6
     damping_lambda: float = 1.0e-6
     certify_steps: bool = False
+    rest_rate: float | None = None
 
     def validate(self) -> None:
         """Positive gains, steps and tolerances."""
         self._positive("g_u", "t_RK", "k_step", "epsilon", "t_f", "max_rate")
         self._nonnegative("g_v", "damping_sigma", "damping_lambda")
+        if self.rest_rate is not None:
+            self._positive("rest_rate")
+
+    def rest_tolerance(self) -> float | None:
+        """The joint-rate bound of the success test [rad/s], or ``None`` (the paper's rule)."""
+        return self.rest_rate
 
 
 @dataclass
@@ -174,6 +185,7 @@ class FieldPlanner(Planner):
         lower, upper = robot.lower_limits, robot.upper_limits
         nbq = robot.nbq
         eps, g_u, dt, max_rate = opts.epsilon, opts.g_u, opts.t_RK, opts.max_rate
+        rest = opts.rest_tolerance()  # None: success on the distance alone (the paper)
         max_rate2 = max_rate * max_rate
         target = np.array(target, dtype=float)
         q = np.array(sc.initial.q, dtype=float)
@@ -216,13 +228,17 @@ class FieldPlanner(Planner):
                 break
             error = target - ee
             dist = norm(error)
-            if dist < eps:
+            if dist < eps and (rest is None or float(np.abs(v[nb:]).max()) <= rest):
                 status = Status.SUCCESS
                 message = f"reached the target within {dist:.2e} m in {j} steps"
+                if rest is not None:
+                    message += f", at rest (|θ̇| <= {rest:g} rad/s)"
                 break
             if j >= k_step:
                 status = Status.MAX_STEPS
                 message = f"{k_step} steps without reaching the target ({dist:.4f} m away)"
+                if dist < eps:
+                    message += f"; within ε, but joint rates above rest_rate = {rest:g} rad/s"
                 break
             blocks = kernel.blocks(ee, target)
             out = field(StepContext(j, frame, blocks, ee, error, dist, v))

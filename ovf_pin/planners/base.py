@@ -177,6 +177,8 @@ class PlannerOptions:
         hints = typing.get_type_hints(type(self))
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
+            if value is None and _optional(hints[f.name]):
+                continue
             kind = _base_type(hints[f.name])
             if kind is float:
                 if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -231,6 +233,13 @@ class PlannerOptions:
                 raise PlanningInputError(
                     f"option {name} must be non-negative, got {getattr(self, name)!r}"
                 )
+
+
+def _optional(hint: Any) -> bool:
+    """Whether a type hint admits ``None`` (``float | None``)."""
+    return typing.get_origin(hint) in (typing.Union, types.UnionType) and type(None) in (
+        typing.get_args(hint)
+    )
 
 
 def _base_type(hint: Any) -> Any:

@@ -26,6 +26,40 @@ so the tangential term of eq. (30) is g_h γ_i (â_i × η̂_i) and vanishes whe
 â_i is fixed per obstacle for one attempt (:func:`rotation_axes`): the unit normal of the
 plane through P_ee(0), P_T and the obstacle's centre, oriented along the satellite's z axis
 at t = 0. In the plane â = ẑ and this is eq. (27) exactly: ẑ × η̂ is η̂ turned by +90°.
+
+End game (issue 12, beyond the paper). With eq. (24) |F_A| never drops below g_A1 g_A3, so the
+end effector, whose joint rates lag the command by τ = λ(H*)/g_u (up to ~10 ms here), reaches
+P_T at speed and orbits it; success is declared in mid-flight and the end state is chaotic.
+``end_game="smooth"`` (off by default) replaces F_A inside a ball of radius r_s around P_T,
+with e = P_T - P_ee, ρ = |e|, F(r) = g_A1 (e^(-g_A2 r) + g_A3) the paper's magnitude and
+ẋ_ee = J_D(P_ee) θ̇ the end-effector velocity at zero momentum:
+
+    F_A = F(ρ) e / ρ                                     ρ >= r_s   (eq. 24)
+    F_A = K (e - w T_d ẋ_ee),   K = F(r_s) / r_s,   w = 1 - ρ / r_s,    ρ < r_s
+
+(the switch of eq. 24 to zero still applies), and every (F_R)_i of eq. (31) is multiplied by
+ρ / r_s inside the ball. F_A is continuous at ρ = r_s (w = 0 there) and zero at rest at P_T;
+without the velocity term the field inside the ball is the paper's (with |F_A| frozen at
+F(r_s)) slowed by ρ / r_s: the same directions, a speed that falls to zero. Slowing the
+repulsions too keeps the attraction dominant near P_T as in the paper, where F_A stays >= 10
+while F_R vanishes like ρ; with F_A alone slowed, repulsions of nearby obstacles balanced it
+1-3 cm short of targets the paper reaches. J_D(P_ee)^# is damped with σ_ε = ``end_sigma``,
+λ_max = ``end_lambda`` (the repulsions keep ``damping_sigma``), and success needs ρ < ε and
+every |θ̇_i| <= ``rest_rate`` (default :data:`SMOOTH_REST_RATE`): the plan ends at rest.
+
+Why these defaults (case 1, t_RK = 1 ms, g_u = 50). Along one direction the end game is
+τ ẍ + (1 + c) ẋ + K x = 0 with c = K T_d w; the proportional law alone (T_d = 0) is
+underdamped where K τ > 1/4, and with r_s = 0.05 m (K = 206 1/s) it still overshot five
+times in case 1. T_d = 0.02 s gives c = 4.1 at P_T, ζ = (1 + c) / (2 sqrt(K τ)) ≈ 2 for
+τ = 8 ms: no overshoot, and 1e-12 rad perturbations of θ(0) no longer change the end state
+beyond 1e-11. A larger r_s (0.1 m, K = 100 1/s) lowers K against the repulsions, which also
+vanish only linearly at P_T (eq. 31): the UR5 then crept for 1 800 steps near an obstacle.
+The velocity term feeds the measured rate back into the torque loop, whose per-step factor
+in its fastest direction becomes a - (1 - a) c, a = (1 - r/n)^n, r = g_u t_RK / λ_min(H*),
+n the RK4 sub-steps of the stiffness guard: c is capped at a / (1 - a) so that it never
+changes sign (T_d = 0.03 s without the cap diverged in case 1). On arms the guard sub-steps
+(UR5, Panda: a ≈ 0) the cap removes the velocity term, and their rates follow the command
+within a step anyway. The rest tolerance 0.05 rad/s is reached a few tens of steps after ε.
 """
 
 from __future__ import annotations
@@ -39,13 +73,19 @@ import numpy as np
 from numba import njit
 
 from ovf_pin.errors import PlanningInputError
-from ovf_pin.planners._field import Field, FieldOptions, FieldPlanner, StepContext
+from ovf_pin.planners._field import STIFF_RATIO, Field, FieldOptions, FieldPlanner, StepContext
 from ovf_pin.planners._gamma import geometric_gamma_order
 from ovf_pin.planners._kernel import jd_at, norm, pinv_add
 from ovf_pin.planners.base import Attempt, PlanResult, Status
 
 __all__ = [
     "COLLINEAR_SINE",
+    "END_GAMES",
+    "SMOOTH_DAMPING",
+    "SMOOTH_LAMBDA",
+    "SMOOTH_RADIUS",
+    "SMOOTH_REST_RATE",
+    "SMOOTH_SIGMA",
     "OVFOptions",
     "OVFPlanner",
     "attraction_blocked",
@@ -59,7 +99,23 @@ __all__ = [
     "repulsive_direction",
     "repulsive_gain",
     "rotation_axes",
+    "smooth_attractive_force",
 ]
+
+
+#: The end games of :attr:`OVFOptions.end_game`.
+END_GAMES = ("paper", "smooth")
+#: Default r_s of the smooth end game [m] (module docstring).
+SMOOTH_RADIUS = 0.05
+#: Default T_d of the smooth end game [s].
+SMOOTH_DAMPING = 0.02
+#: Default σ_ε of the smooth end game's J_D(P_ee)^# [m/rad].
+SMOOTH_SIGMA = 0.01
+#: Default λ_max of the smooth end game's J_D(P_ee)^# [m/rad].
+SMOOTH_LAMBDA = 0.01
+#: Default rest tolerance of the smooth end game: success needs max |θ̇_i| at or below it
+#: [rad/s].
+SMOOTH_REST_RATE = 0.05
 
 
 @dataclass(frozen=True)
@@ -82,6 +138,16 @@ class OVFOptions(FieldOptions):
         gamma_order: Order in which the 2^m sets are tried: ``"paper"`` (eq. 29) or
             ``"geometric"`` (see :func:`geometric_gamma_order`). Which targets are solved
             does not depend on it, only how many sets are tried first.
+        end_game: ``"paper"`` (eq. 24 up to the target, success on the distance alone) or
+            ``"smooth"`` (module docstring: inside ``end_radius`` an attraction that falls to
+            zero at P_T, damped by the end-effector velocity, through a damped J_D^#;
+            success only at rest, see ``rest_rate``). The other ``end_*`` options only act
+            with ``"smooth"``.
+        end_radius: r_s, radius of the ball around P_T where F_A = K (e - w T_d ẋ_ee) [m].
+        end_damping: T_d, derivative time of that law [s] (0: proportional only).
+        end_sigma: σ_ε of the damped pseudo-inverse of J_D(P_ee) in the smooth end game
+            [m/rad] (the repulsions keep ``damping_sigma``).
+        end_lambda: λ_max of that pseudo-inverse [m/rad].
     """
 
     d_a: float = 0.1
@@ -96,14 +162,25 @@ class OVFOptions(FieldOptions):
     gamma: tuple[int, ...] | None = None
     try_all: bool = False
     gamma_order: str = "paper"
+    end_game: str = "paper"
+    end_radius: float = SMOOTH_RADIUS
+    end_damping: float = SMOOTH_DAMPING
+    end_sigma: float = SMOOTH_SIGMA
+    end_lambda: float = SMOOTH_LAMBDA
 
     def validate(self) -> None:
-        """Check ranges, the forced γ set and the γ order."""
+        """Check ranges, the forced γ set, the γ order and the end game."""
         super().validate()
         if self.gamma_order not in ("paper", "geometric"):
             raise PlanningInputError(
                 f"option gamma_order must be 'paper' or 'geometric', got {self.gamma_order!r}"
             )
+        if self.end_game not in END_GAMES:
+            raise PlanningInputError(
+                f"option end_game must be 'paper' or 'smooth', got {self.end_game!r}"
+            )
+        self._positive("end_radius")
+        self._nonnegative("end_damping", "end_sigma", "end_lambda")
         self._positive("d_0", "g_P")
         self._nonnegative("d_a", "g_h", "g_w")
         if self.gamma is not None:
@@ -117,6 +194,12 @@ class OVFOptions(FieldOptions):
                     f"got {self.gamma!r}"
                 )
             object.__setattr__(self, "gamma", tuple(int(g) for g in values))
+
+    def rest_tolerance(self) -> float | None:
+        """``rest_rate``, or :data:`SMOOTH_REST_RATE` for the smooth end game without one."""
+        if self.rest_rate is None and self.end_game == "smooth":
+            return SMOOTH_REST_RATE
+        return self.rest_rate
 
 
 # ---------------------------------------------------------------------- the field, eqs. 24-31
@@ -256,6 +339,60 @@ def attractive_force(
     out = np.zeros_like(e)
     if not blocked_near:
         _attractive_force(e, norm(e), float(g_A1), float(g_A2), float(g_A3), out)
+    return out
+
+
+@njit(cache=True)
+def _smooth_attractive_force(
+    error: np.ndarray,
+    dist: float,
+    g_A1: float,
+    g_A2: float,
+    g_A3: float,
+    radius: float,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    if dist >= radius:
+        _attractive_force(error, dist, g_A1, g_A2, g_A3, out)
+        return
+    mag = g_A1 * (math.exp(-g_A2 * radius) + g_A3) / radius  # |F_A| = F(r_s) |e| / r_s
+    for r in range(error.shape[0]):
+        out[r] = mag * error[r]
+
+
+def smooth_attractive_force(
+    error: Sequence[float],
+    blocked_near: bool,
+    g_A1: float,
+    g_A2: float,
+    g_A3: float,
+    radius: float,
+) -> np.ndarray:
+    """The smooth end game's attraction without its velocity term (module docstring).
+
+    Eq. (24) outside the ball of radius r_s around P_T; inside it F_A = F(r_s) e / r_s, with
+    F(r) = g_A1 (e^(-g_A2 r) + g_A3) the paper's magnitude: continuous at |e| = r_s and zero
+    at P_T.
+
+    Args:
+        error: P_T - P_ee (dim,) [m].
+        blocked_near: Whether some obstacle is within d_a of the arm and meets P_ee -> P_T.
+        g_A1: Gain.
+        g_A2: Exponent rate [1/m].
+        g_A3: Offset.
+        radius: r_s [m], positive.
+
+    Returns:
+        (dim,) F_A; zero if ``blocked_near``.
+    """
+    if not radius > 0.0:
+        raise PlanningInputError(f"end_radius r_s must be positive, got {radius!r}")
+    e = np.asarray(error, dtype=float)
+    out = np.zeros_like(e)
+    if not blocked_near:
+        _smooth_attractive_force(
+            e, norm(e), float(g_A1), float(g_A2), float(g_A3), float(radius), out
+        )
     return out
 
 
@@ -405,11 +542,15 @@ def _ovf_rates(
     axes: np.ndarray,
     ee_columns: int,
     par: np.ndarray,
+    theta_dot: np.ndarray,
+    damp_cap: float,
     out: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
     """Eq. (32) with F_A (eq. 24) and the (F_R)_i (eqs. 25-31); see :meth:`OVFPlanner._field`.
 
-    par: g_A1, g_A2, g_A3, g_v, d_a, g_P, d_0, g_w, g_h, d_v, g_R1, g_R2, g_R3, σ_ε, λ_max.
+    par: g_A1, g_A2, g_A3, g_v, d_a, g_P, d_0, g_w, g_h, d_v, g_R1, g_R2, g_R3, σ_ε, λ_max,
+    then for the smooth end game r_s (0: the paper's end game), T_d, its σ_ε and λ_max.
+    theta_dot: the current joint rates (n,) [rad/s] (read by the smooth end game only).
     """
     dim = ee.shape[0]
     n = out.shape[0]
@@ -418,12 +559,29 @@ def _ovf_rates(
     jd = np.empty((dim, n))
     f = np.empty(dim)
     if not _attraction_blocked(distance, blocks, par[4]):
-        _attractive_force(error, dist, par[0], par[1], par[2], f)
-        for r in range(dim):
-            f[r] = g_v * f[r]
         jd_at(jac, ee, ee_columns, jd)
-        pinv_add(jd, ee_columns, f, sig, lam, out)
+        if par[15] > 0.0:  # the smooth end game
+            _smooth_attractive_force(error, dist, par[0], par[1], par[2], par[15], f)
+            if dist < par[15] and par[16] > 0.0:  # - K T_d w ẋ_ee, ẋ_ee = J_D θ̇
+                k_d = par[16] * par[0] * (math.exp(-par[1] * par[15]) + par[2]) / par[15]
+                k_d *= 1.0 - dist / par[15]  # w: zero at r_s, so F_A stays continuous
+                k_d = min(k_d, damp_cap)
+                for r in range(dim):
+                    acc = 0.0
+                    for c in range(n):
+                        acc += jd[r, c] * theta_dot[c]
+                    f[r] -= k_d * acc
+            for r in range(dim):
+                f[r] = g_v * f[r]
+            pinv_add(jd, ee_columns, f, par[17], par[18], out)
+        else:
+            _attractive_force(error, dist, par[0], par[1], par[2], f)
+            for r in range(dim):
+                f[r] = g_v * f[r]
+            pinv_add(jd, ee_columns, f, sig, lam, out)
     scale = _repulsive_gain(dist, par[10], par[11], par[12])  # eq. (31)
+    if dist < par[15]:  # the smooth end game slows the repulsions as it slows F_A
+        scale *= dist / par[15]
     eta = np.empty(dim)
     zeta = np.empty(dim)
     vhat = np.empty(dim)
@@ -486,6 +644,10 @@ class OVFPlanner(FieldPlanner):
                 o.g_R3,
                 o.damping_sigma,
                 o.damping_lambda,
+                o.end_radius if o.end_game == "smooth" else 0.0,
+                o.end_damping,
+                o.end_sigma,
+                o.end_lambda,
             ],
             dtype=float,
         )
@@ -518,6 +680,17 @@ class OVFPlanner(FieldPlanner):
         g = np.array(gammas, dtype=float)
         a = np.tile(_Z, (m, 1)) if axes is None else np.asarray(axes, dtype=float)
         par = self._par
+        nb = self.scenario.robot.nb
+        gdt = self.options.g_u * self.options.t_RK
+
+        def cap(inertia_min: float) -> float:
+            """Largest c = K T_d w that keeps the torque loop's factor non-negative."""
+            r = gdt / inertia_min
+            n_sub = 1 if r <= STIFF_RATIO else math.ceil(r)  # as the stiffness guard splits
+            a = (1.0 - r / n_sub) ** n_sub
+            if not a > 0.0:
+                return 0.0
+            return a / (1.0 - a) if a < 1.0 else math.inf
 
         def rates(ctx: StepContext) -> np.ndarray:
             frame = ctx.frame
@@ -536,6 +709,8 @@ class OVFPlanner(FieldPlanner):
                 a,
                 frame.ee_columns,
                 par,
+                ctx.v[nb:],
+                cap(frame.inertia_min),
                 out,
             )
             return out

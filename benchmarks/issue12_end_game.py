@@ -54,23 +54,33 @@ END_GAMES = ("paper", "smooth")
 GRIDS = {
     "case1": (12, 12),
     "case2": (12, 12),
-    "case3": (8, 8),
-    "spatial_demo": (4, 4, 2),
-    "spatial_wall": (4, 4, 2),
-    "ur5_satellite": (4, 4, 2),
-    "panda_satellite": (4, 4, 2),
+    "case3": (6, 6),  # 2^6 γ sets per failing target
+    "spatial_demo": (3, 3, 2),
+    "spatial_wall": (3, 3, 2),
+    "ur5_satellite": (3, 3, 2),
+    "panda_satellite": (3, 3, 2),
 }
 DISTINCT_TOL = 1e-9  # [rad]
 PERTURBATION = 1e-12  # [rad]
 SEED = 12
 
 
-def _grid(scenario: Any, name: str) -> TargetGrid | None:
-    """The scenario's grid area with the small shape of :data:`GRIDS` (or ``None``)."""
+#: Half sizes of the map area around the default target of a scenario without a [grid] [m].
+AROUND_TARGET = np.array([0.15, 0.15, 0.1])
+
+
+def _grid(scenario: Any, name: str) -> TargetGrid:
+    """The scenario's grid area, or a box around its default target, with a small shape."""
     grid = scenario.grid
     if grid is None:
-        return None
+        p_t = np.asarray(scenario.default_target, dtype=float)
+        half = AROUND_TARGET[: p_t.shape[0]]
+        return TargetGrid(p_t - half, p_t + half, GRIDS[name])
     return TargetGrid(grid.lower, grid.upper, GRIDS[name])
+
+
+def _area(grid: TargetGrid) -> str:
+    return " x ".join(f"[{lo:g}, {hi:g}]" for lo, hi in zip(grid.lower, grid.upper, strict=True))
 
 
 def _raw_peaks(planner: Any, result: Any) -> tuple[float, float]:
@@ -173,7 +183,7 @@ def _plan_row(name: str, end_game: str, samples: int, maps: bool) -> dict[str, A
         flush=True,
     )
     grid = _grid(sc, name)
-    if maps and grid is not None:
+    if maps:
         out = OUT / "end_game_maps" / f"{name}_{end_game}"
         if out.exists():
             shutil.rmtree(out)
@@ -190,6 +200,8 @@ def _plan_row(name: str, end_game: str, samples: int, maps: bool) -> dict[str, A
         )
         row["map_time_s"] = time.perf_counter() - t0
         row["map_grid"] = "x".join(str(s) for s in grid.shape)
+        row["map_area_m"] = _area(grid)
+        row["map_area_source"] = "scenario [grid]" if sc.grid is not None else "around P_T"
         row["delta"] = summary["delta"]
         row["solved"] = summary["solved"]
         row["free_targets"] = summary["targets"] - summary["inside_safe_zones"]
@@ -231,6 +243,16 @@ def _table(rows: list[dict[str, Any]], samples: int) -> list[str]:
     return lines
 
 
+def _areas(rows: list[dict[str, Any]]) -> list[str]:
+    seen: dict[str, str] = {}
+    for r in rows:
+        if "map_area_m" in r:
+            seen[r["scenario"]] = (
+                f"{r['map_grid']} over {r['map_area_m']} m ({r['map_area_source']})"
+            )
+    return ["Map grids (δ):", ""] + [f"- {k}: {v}" for k, v in seen.items()] if seen else []
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--scenarios", nargs="+", default=list(SCENARIOS))
@@ -266,6 +288,8 @@ def main() -> None:
         "free targets).",
         "",
         *_table(rows, args.samples),
+        "",
+        *_areas(rows),
         "",
         f"Machine: {machine}.",
         "",

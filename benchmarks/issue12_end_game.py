@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import platform
 import shutil
 import time
@@ -29,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from ovf_pin import __version__, load_scenario
 from ovf_pin.backends import LocalBackend
@@ -55,10 +57,10 @@ GRIDS = {
     "case1": (12, 12),
     "case2": (12, 12),
     "case3": (6, 6),  # 2^6 γ sets per failing target
-    "spatial_demo": (3, 3, 2),
-    "spatial_wall": (3, 3, 2),
-    "ur5_satellite": (3, 3, 2),
-    "panda_satellite": (3, 3, 2),
+    "spatial_demo": (4, 4, 2),
+    "spatial_wall": (4, 4, 2),
+    "ur5_satellite": (4, 4, 2),
+    "panda_satellite": (4, 4, 2),
 }
 DISTINCT_TOL = 1e-9  # [rad]
 PERTURBATION = 1e-12  # [rad]
@@ -214,6 +216,16 @@ def _plan_row(name: str, end_game: str, samples: int, maps: bool) -> dict[str, A
     return row
 
 
+def _cpu() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def _fmt(x: Any, spec: str) -> str:
     return "-" if x is None else format(x, spec)
 
@@ -268,8 +280,9 @@ def main() -> None:
             rows.append(_plan_row(name, end_game, args.samples, not args.no_maps))
     wall = time.perf_counter() - start
     machine = (
-        f"{platform.machine()}, {platform.processor() or 'cpu'}, Python "
-        f"{platform.python_version()}, ovf_pin {__version__}; one process; {wall:.0f} s in all"
+        f"{_cpu()} ({os.cpu_count()} cores, shared with other jobs), Python "
+        f"{platform.python_version()}, ovf_pin {__version__}, pin {pin.__version__}; one "
+        f"process; {wall:.0f} s in all"
     )
     cmd = "python benchmarks/issue12_end_game.py" + (
         "" if args.scenarios == list(SCENARIOS) else " --scenarios " + " ".join(args.scenarios)
@@ -285,7 +298,10 @@ def main() -> None:
         "Peak torque raw: u = g_u (θ̇_des - θ̇) of eq. (33) at every step of the plan;",
         "retimed: time-optimal rest-to-rest within the URDF limits (`ovf_pin.retime`). δ on a",
         "small grid over the scenario's map area, the same grid for both end games (solved /",
-        "free targets).",
+        "free targets). The paper's full 64 x 64 grids of cases 1-3 (Table 3, end game",
+        '"paper") are in results/paper/table3.md; a small grid\'s δ is a sample of those.',
+        "Where both end games show the same peak rate or torque, it occurs on the approach,",
+        "before the end effector enters the ball r_s.",
         "",
         *_table(rows, args.samples),
         "",

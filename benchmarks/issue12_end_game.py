@@ -63,6 +63,7 @@ GRIDS = {
     "panda_satellite": (4, 4, 2),
 }
 DISTINCT_TOL = 1e-9  # [rad]
+BALL = 0.05  # [m]: passes by P_T are counted inside this distance (r_s of the smooth end game)
 PERTURBATION = 1e-12  # [rad]
 SEED = 12
 
@@ -107,6 +108,22 @@ def _raw_peaks(planner: Any, result: Any) -> tuple[float, float]:
             break
         peak_u = max(peak_u, float(np.abs(g_u * (out - v[nb:])).max()))
     return rates, peak_u
+
+
+def _passes(result: Any) -> tuple[int, float]:
+    """Passes by P_T once within :data:`BALL` of it, and the largest distance after the first.
+
+    A pass is a local minimum of |P_T - P_ee| (the end effector went by and turned back); the
+    distance is in [m], 0 without a pass.
+    """
+    d = np.linalg.norm(result.trajectory.ee - result.target, axis=1)
+    if not np.any(d < BALL):
+        return 0, 0.0
+    inside = d[int(np.argmax(d < BALL)) :]
+    minima = np.flatnonzero((inside[1:-1] < inside[:-2]) & (inside[1:-1] <= inside[2:])) + 1
+    if minima.size == 0:
+        return 0, 0.0
+    return int(minima.size), float(inside[minima[0] :].max())
 
 
 def _perturbed(scenario: Any, delta: np.ndarray) -> Any:
@@ -163,6 +180,7 @@ def _plan_row(name: str, end_game: str, samples: int, maps: bool) -> dict[str, A
         "plan_time_s": time.perf_counter() - t0,
     }
     row["peak_rate_raw"], row["peak_torque_raw"] = _raw_peaks(planner, res)
+    row["passes"], row["overshoot_m"] = _passes(res)
     t0 = time.perf_counter()
     timed = retime(sc.robot, res.trajectory)
     row["retime_time_s"] = time.perf_counter() - t0
@@ -232,10 +250,11 @@ def _fmt(x: Any, spec: str) -> str:
 
 def _table(rows: list[dict[str, Any]], samples: int) -> list[str]:
     lines = [
-        "| scenario | end game | status, steps | final dist [mm], max rate [rad/s] | distinct "
+        "| scenario | end game | status, steps | final dist [mm], max rate [rad/s] | passes, "
+        "overshoot [mm] | distinct "
         f"end states / {samples} (>1e-9; >1e-6) | θ_end spread [rad] | steps (perturbed) | "
         "peak rate raw / retimed [rad/s] | peak torque raw / retimed [N m] | δ (grid) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         p = r["perturbations"]
@@ -247,6 +266,7 @@ def _table(rows: list[dict[str, Any]], samples: int) -> list[str]:
         lines.append(
             f"| {r['scenario']} | {r['end_game']} | {r['status']}, {r['steps']} | "
             f"{r['final_distance_m'] * 1e3:.2f}, {r['final_rate_rad_s']:.3f} | "
+            f"{r['passes']}, {r['overshoot_m'] * 1e3:.1f} | "
             f"{p['distinct_end_states']}; {p['distinct_end_states_1e-6']} | "
             f"{p['theta_end_spread_rad']:.1e} | {p['steps_min']}-{p['steps_max']} | "
             f"{r['peak_rate_raw']:.1f} / {_fmt(r['peak_rate_retimed'], '.1f')} | "
@@ -295,6 +315,8 @@ def main() -> None:
         "σ_ε = λ_max = 0.01 m/rad on J_D(P_ee), rest at 0.05 rad/s; ovf_pin/planners/ovf.py).",
         f"Perturbations: {args.samples} runs with θ(0) + U(±{PERTURBATION:g}) rad per joint "
         f"(seed {SEED}); end states distinct beyond {DISTINCT_TOL:g} rad (and 1e-6 rad) in θ.",
+        "Passes: local minima of |P_T - P_ee| once it is below 5 cm (the end effector went by",
+        "the target and turned back); overshoot: the largest |P_T - P_ee| after the first pass.",
         "Peak torque raw: u = g_u (θ̇_des - θ̇) of eq. (33) at every step of the plan;",
         "retimed: time-optimal rest-to-rest within the URDF limits (`ovf_pin.retime`). δ on a",
         "small grid over the scenario's map area, the same grid for both end games (solved /",

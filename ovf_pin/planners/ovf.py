@@ -49,17 +49,21 @@ every |θ̇_i| <= ``rest_rate`` (default :data:`SMOOTH_REST_RATE`): the plan end
 
 Why these defaults (case 1, t_RK = 1 ms, g_u = 50). Along one direction the end game is
 τ ẍ + (1 + c) ẋ + K x = 0 with c = K T_d w; the proportional law alone (T_d = 0) is
-underdamped where K τ > 1/4, and with r_s = 0.05 m (K = 206 1/s) it still overshot five
-times in case 1. T_d = 0.02 s gives c = 4.1 at P_T, ζ = (1 + c) / (2 sqrt(K τ)) ≈ 2 for
-τ = 8 ms: no overshoot, and 1e-12 rad perturbations of θ(0) no longer change the end state
-beyond 1e-11. A larger r_s (0.1 m, K = 100 1/s) lowers K against the repulsions, which also
-vanish only linearly at P_T (eq. 31): the UR5 then crept for 1 800 steps near an obstacle.
-The velocity term feeds the measured rate back into the torque loop, whose per-step factor
-in its fastest direction becomes a - (1 - a) c, a = (1 - r/n)^n, r = g_u t_RK / λ_min(H*),
-n the RK4 sub-steps of the stiffness guard: c is capped at a / (1 - a) so that it never
-changes sign (T_d = 0.03 s without the cap diverged in case 1). On arms the guard sub-steps
-(UR5, Panda: a ≈ 0) the cap removes the velocity term, and their rates follow the command
-within a step anyway. The rest tolerance 0.05 rad/s is reached a few tens of steps after ε.
+underdamped where K τ > 1/4: case 1 still passed the target 4 times with r_s = 0.05 m
+(K = 206 1/s) and 3 times with r_s = 0.1 m (K = 100 1/s). T_d = 0.02 s gives c = 4.1 at P_T,
+ζ = (1 + c) / (2 sqrt(K τ)) ≈ 2 for τ = 8 ms: no pass, and 1e-12 rad perturbations of θ(0)
+no longer change the end state beyond 1e-11 rad. r_s = 0.05 m leaves the paper's field
+unchanged wherever P_ee is farther than 5 cm from P_T and costs case 1 five steps (401 for
+396); r_s = 0.1 m works as well (452 steps, no pass). The velocity term feeds the measured
+rate back into the torque loop, whose per-step factor in its fastest direction becomes
+a - (1 - a) c, a = (1 - r/n)^n, r = g_u t_RK / λ_min(H*), n the RK4 sub-steps of the
+stiffness guard: c is capped at a / (1 - a) so that the factor never changes sign (an early
+trial without the cap diverged in case 1 at T_d = 0.03 s). The cap binds on the 3D arms
+(r = 0.68 for the 3-DoF arm; the UR5 and Panda are sub-stepped, a ≈ 0, and lose the velocity
+term): there the slow, heavy directions still lag and the end effector can pass P_T a few
+times before it settles (results/issue12/end_game.md); a damping that knows H* per
+direction would be needed. The rest tolerance 0.05 rad/s is reached a few to a few tens of
+steps after ε.
 """
 
 from __future__ import annotations

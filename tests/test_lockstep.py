@@ -135,3 +135,14 @@ def test_rows_of_a_chunk_and_the_automatic_sizes():
     assert parts == [[0, 1, 2, 3], [4, 5, 6, 7], [8, 9]]
     assert auto_slots(3, 3) == 24 and auto_slots(100, 6) == 32 and auto_slots(0, 2) == 1
     assert LocalBackend(1).jobs == 1
+
+
+def test_smooth_end_game_in_lock_step():
+    """The smooth end game (rest rule, velocity damping with its cap) runs in lock step too."""
+    scenario = load_scenario("case1")
+    targets = _targets(scenario, 3, seed=4)
+    batch = make_planner("ovf", scenario, end_game="smooth").plan_many(targets, slots=3)
+    for target, many in zip(targets, batch, strict=True):
+        one = make_planner("ovf", scenario, end_game="smooth").plan(target)
+        _assert_same(one, many, tol=0.0)
+    assert batch[0].success and "at rest" in batch[0].message

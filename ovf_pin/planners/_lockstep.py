@@ -112,6 +112,20 @@ def _frames(
 
 
 @njit(cache=True)
+def _damping_cap(ratio: float) -> float:  # pragma: no cover - compiled
+    """The smooth end game's cap on K T_d w for g_u t_RK / λ_min(H*) = ratio.
+
+    The arithmetic of ``cap`` in :meth:`OVFPlanner._field <ovf_pin.planners.ovf.OVFPlanner>`
+    (libm's pow, as Python's float ** int).
+    """
+    n_sub = 1 if ratio <= STIFF_RATIO else math.ceil(ratio)
+    a = math.pow(1.0 - ratio / n_sub, float(n_sub))
+    if not a > 0.0:
+        return 0.0
+    return a / (1.0 - a) if a < 1.0 else math.inf
+
+
+@njit(cache=True)
 def _step_slots(
     act: np.ndarray,
     j: np.ndarray,
@@ -153,11 +167,12 @@ def _step_slots(
 
     The order of :meth:`FieldPlanner._run`: record, obstacle contact, other contact, joint
     limits, success, k_step, then the field (eq. 32), the stiffness guard and u (eq. 33).
-    ipar: nbq, nb, k_step, ee_columns, m. fpar: ε, g_u, t_RK. par: the OVF gains.
+    ipar: nbq, nb, k_step, ee_columns, m. fpar: ε, g_u, t_RK, rest_rate (-1: none).
+    par: the OVF gains.
     code[s] gets one of the _GO.._SUBSTEP codes, aux[s] the number its message needs.
     """
     nbq, nb, k_step, ee_columns, m = ipar[0], ipar[1], ipar[2], ipar[3], ipar[4]
-    eps, g_u, dt = fpar[0], fpar[1], fpar[2]
+    eps, g_u, dt, rest = fpar[0], fpar[1], fpar[2], fpar[3]
     dim = ee.shape[1]
     n = rates.shape[1]
     m_d = np.empty(m)
@@ -200,13 +215,21 @@ def _step_slots(
         dist = norm(error)
         aux[s] = dist
         if dist < eps:
-            code[s] = _SUCCESS
-            continue
+            at_rest = True
+            if rest >= 0.0:  # FieldOptions.rest_rate: success also needs small joint rates
+                top = 0.0
+                for c in range(n):
+                    top = max(top, abs(v[s, nb + c]))
+                at_rest = top <= rest
+            if at_rest:
+                code[s] = _SUCCESS
+                continue
         if js >= k_step:
             code[s] = _MAX
             continue
         _project_points(p1[s], links, ends[s], dim, p_r)
         segment_blocks(ee[s], target[s], centers, rotations, halves, blocks)
+        ratio = g_u * dt / inertia[s]
         _ovf_rates(
             jac[s],
             ee[s],
@@ -221,11 +244,12 @@ def _step_slots(
             axes[s],
             ee_columns,
             par,
+            v[s, nb:],
+            _damping_cap(ratio),
             out,
         )
         for c in range(n):
             rates[s, c] = out[c]
-        ratio = g_u * dt / inertia[s]
         aux[s] = ratio
         if ratio > STIFF_RATIO:
             code[s] = _STIFF if math.ceil(ratio) > MAX_SUBSTEPS else _SUBSTEP
@@ -434,7 +458,9 @@ class LockstepOVF:
         ]
         o = planner.options
         self._ipar = np.array([robot.nbq, robot.nb, int(o.k_step), kernel.ee_columns, m], np.int64)
-        self._fpar = np.array([o.epsilon, o.g_u, o.t_RK], dtype=float)
+        rest = o.rest_tolerance()
+        self._rest = rest
+        self._fpar = np.array([o.epsilon, o.g_u, o.t_RK, -1.0 if rest is None else rest], float)
         self._alloc = 0
 
     # ------------------------------------------------------------------ buffers
@@ -788,12 +814,14 @@ class LockstepOVF:
             dist = float(self.aux[s])
             status = Status.SUCCESS
             message = f"reached the target within {dist:.2e} m in {j} steps"
+            if self._rest is not None:
+                message += f", at rest (|θ̇| <= {self._rest:g} rad/s)"
         elif code == _MAX:
+            dist = float(self.aux[s])
             status = Status.MAX_STEPS
-            message = (
-                f"{int(o.k_step)} steps without reaching the target ({float(self.aux[s]):.4f} m "
-                "away)"
-            )
+            message = f"{int(o.k_step)} steps without reaching the target ({dist:.4f} m away)"
+            if dist < o.epsilon:
+                message += f"; within ε, but joint rates above rest_rate = {self._rest:g} rad/s"
         elif code == _STIFF:
             ratio = float(self.aux[s])
             status, message = Status.DIVERGED, stiff_message(ratio, math.ceil(ratio), j)

@@ -25,6 +25,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _common import cpu_model
+
 ROOT = Path(__file__).resolve().parents[1]
 #: main when issue 13 was filed (OVF maps one target at a time, 400-425 us per step).
 BASELINE = "2b0d847"
@@ -95,7 +97,7 @@ def main() -> None:
     solved = sum(s == "success" for s, _ in new_rows.values())
     print(f"  solved {solved} of {len(new_rows)} targets")
     print(
-        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"machine: {cpu_model()}, {os.cpu_count()} cores, "
         f"Python {platform.python_version()}, load average {os.getloadavg()[0]:.2f}"
     )
 

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
+from _common import cpu_model
 
 from ovf_pin import __version__, load_scenario
 from ovf_pin.backends import LocalBackend
@@ -38,19 +39,11 @@ from ovf_pin.planners import make_planner
 from ovf_pin.planners._field import StepContext
 from ovf_pin.planners._kernel import norm
 from ovf_pin.retime import retime
-from ovf_pin.scenario import TargetGrid
+from ovf_pin.scenario import BUNDLED_SCENARIOS, TargetGrid
 from ovf_pin.study import run_map
 
 OUT = Path(__file__).resolve().parent.parent / "results" / "issue12"
-SCENARIOS = (
-    "case1",
-    "case2",
-    "case3",
-    "spatial_demo",
-    "spatial_wall",
-    "ur5_satellite",
-    "panda_satellite",
-)
+SCENARIOS = BUNDLED_SCENARIOS
 END_GAMES = ("paper", "smooth")
 #: Map grid per scenario (points per axis): small, so that the whole run stays short.
 GRIDS = {
@@ -234,16 +227,6 @@ def _plan_row(name: str, end_game: str, samples: int, maps: bool) -> dict[str, A
     return row
 
 
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def _fmt(x: Any, spec: str) -> str:
     return "-" if x is None else format(x, spec)
 
@@ -300,7 +283,7 @@ def main() -> None:
             rows.append(_plan_row(name, end_game, args.samples, not args.no_maps))
     wall = time.perf_counter() - start
     machine = (
-        f"{_cpu()} ({os.cpu_count()} cores, shared with other jobs), Python "
+        f"{cpu_model()} ({os.cpu_count()} cores, shared with other jobs), Python "
         f"{platform.python_version()}, ovf_pin {__version__}, pin {pin.__version__}; one "
         f"process; {wall:.0f} s in all"
     )

@@ -33,6 +33,7 @@ from pathlib import Path
 import coal
 import numpy as np
 import pinocchio as pin
+from _common import cpu_model
 
 from ovf_pin import load_scenario, make_planner
 from ovf_pin.errors import OvfPinError
@@ -171,16 +172,6 @@ def rrt_extension(scenario, vertices: int, repeats: int) -> tuple[float, float]:
     return statistics.median(times), substeps
 
 
-def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=5)
@@ -211,7 +202,7 @@ def main() -> None:
         shown = "n/a" if step is None else f"{step * 1e6:8.1f}"
         print(f"  {label:6s} {what:14s} step {shown:>8s}  floor {floor * 1e6:7.1f}  ({note})")
     print(
-        f"machine: {_cpu_model()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+        f"machine: {cpu_model()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
         f"pin {pin.__version__}, coal {coal.__version__}, "
         f"load average {os.getloadavg()[0]:.2f}"
     )

@@ -502,11 +502,13 @@ class FieldKernel:
         # field acts on the arm's closest points to the obstacles), but touching is a collision.
         in_field = {p for row in pairs for p in row}
         objects = gmodel.geometryObjects
-        self._other = [
-            (results[p], objects[cp.first].name, objects[cp.second].name)
+        #: (pair index, first object name, second object name) of those pairs.
+        self.other_pairs = [
+            (p, objects[cp.first].name, objects[cp.second].name)
             for p, cp in enumerate(gmodel.collisionPairs)
             if p not in in_field
         ]
+        self._other = [(results[p], a, b) for p, a, b in self.other_pairs]
         # Joints that move a point of body `parentJoint` directly: 2..parentJoint on the
         # serial chain FreeFloatingRobot enforces (0 for the satellite, joint 1).
         self._columns = [

@@ -51,9 +51,11 @@ from ovf_pin.planners._field import (
     substeps_note,
 )
 from ovf_pin.planners._kernel import (
-    _dexpinv_into,
     _frame_algebra,
     _project_points,
+    _rk4_first,
+    _rk4_last,
+    _rk4_next,
     norm,
     segment_blocks,
 )
@@ -265,11 +267,11 @@ def _step_slots(
 def _stage_first(
     act: np.ndarray, v: np.ndarray, a1: np.ndarray, hh: float, o: np.ndarray, vs: np.ndarray
 ) -> None:  # pragma: no cover - compiled
-    """Ω_2 = (h/2) v and v_2 = v + (h/2) a_1, per slot (see ``_kernel._rk4_first``)."""
+    """Ω_2 and v_2 per slot: ``_kernel._rk4_first``."""
     for s in act:
-        for i in range(v.shape[1]):
-            o[s, i] = hh * v[s, i]
-            vs[s, i] = v[s, i] + hh * a1[s, i]
+        o2, v2 = _rk4_first(v[s], a1[s], hh)
+        o[s] = o2
+        vs[s] = v2
 
 
 @njit(cache=True)
@@ -285,7 +287,7 @@ def _stage_next(
     o: np.ndarray,
     bad: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
-    """k_s, Ω = h k_s and v_s <- v + h a_s per slot (``_kernel._rk4_next``; vs is overwritten).
+    """k_s, Ω = h k_s and v_s <- v + h a_s per slot: ``_kernel._rk4_next`` (vs is overwritten).
 
     A singular RKMK solve marks the slot bad and gives it NaN rates (the one-target step's
     outcome: ``diverged``).
@@ -293,18 +295,19 @@ def _stage_next(
     for s in act:
         if bad[s]:
             continue
+        ok = True
         try:
-            ks = _dexpinv_into(jr[s], nb, vs[s])
+            ks, os, vn = _rk4_next(jr[s], nb, vs[s], v[s], a[s], h)
         except Exception:
+            ok = False
+        if ok:
+            k[s] = ks
+            o[s] = os
+            vs[s] = vn
+        else:
             bad[s] = True
-            for i in range(v.shape[1]):
-                o[s, i] = 0.0
-                vs[s, i] = math.nan
-            continue
-        for i in range(v.shape[1]):
-            k[s, i] = ks[i]
-            o[s, i] = h * ks[i]
-            vs[s, i] = v[s, i] + h * a[s, i]
+            o[s] = 0.0
+            vs[s] = math.nan
 
 
 @njit(cache=True)
@@ -325,22 +328,21 @@ def _stage_last(
     v_next: np.ndarray,
     bad: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
-    """The RK4 weights per slot (``_kernel._rk4_last``)."""
-    w = h / 6.0
+    """The RK4 weights per slot: ``_kernel._rk4_last``; a bad slot gets NaN rates."""
     for s in act:
         if not bad[s]:
             try:
-                k4 = _dexpinv_into(jr[s], nb, v4[s])
+                d, vn = _rk4_last(
+                    jr[s], nb, v4[s], v[s], k2[s], k3[s], a1[s], a2[s], a3[s], a4[s], h
+                )
             except Exception:
                 bad[s] = True
         if bad[s]:
-            for i in range(v.shape[1]):
-                dq[s, i] = 0.0
-                v_next[s, i] = math.nan
-            continue
-        for i in range(v.shape[1]):
-            dq[s, i] = w * ((v[s, i] + 2.0 * (k2[s, i] + k3[s, i])) + k4[i])
-            v_next[s, i] = v[s, i] + w * ((a1[s, i] + 2.0 * (a2[s, i] + a3[s, i])) + a4[s, i])
+            dq[s] = 0.0
+            v_next[s] = math.nan
+        else:
+            dq[s] = d
+            v_next[s] = vn
 
 
 @njit(cache=True)
@@ -449,13 +451,6 @@ class LockstepOVF:
             [k for row in kernel._seg_link for k in row], dtype=np.int64
         ).reshape(len(flat))
         self._segments = bool((self._pair_link >= 0).any())
-        in_field = set(flat)
-        objects = self._gmodel.geometryObjects
-        self._other = [
-            (p, objects[cp.first].name, objects[cp.second].name)
-            for p, cp in enumerate(self._gmodel.collisionPairs)
-            if p not in in_field
-        ]
         o = planner.options
         self._ipar = np.array([robot.nbq, robot.nb, int(o.k_step), kernel.ee_columns, m], np.int64)
         rest = o.rest_tolerance()
@@ -474,7 +469,8 @@ class LockstepOVF:
         self._gdata = [checker.geometry_data("all") for _ in range(slots)]
         results = [list(g.distanceResults) for g in self._gdata]
         self._res = [[res[p] for p in self._flat] for res in results]
-        self._res_other = [[(res[p], a, b) for p, a, b in self._other] for res in results]
+        other = kernel.other_pairs
+        self._res_other = [[(res[p], a, b) for p, a, b in other] for res in results]
         self._oMi = [d.oMi for d in self._data]
         r = kernel._rows.shape[0]
         z = np.zeros

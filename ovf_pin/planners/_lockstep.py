@@ -36,6 +36,7 @@ import numpy as np
 import pinocchio as pin
 from numba import njit
 
+from ovf_pin import _native
 from ovf_pin.geometry import reset_warm_start
 from ovf_pin.model import _ARG1
 from ovf_pin.planners._field import (
@@ -96,6 +97,26 @@ def _select(
                 if d < bd:
                     b, bd = k, d
             best[s, i] = b
+
+
+@njit(cache=True)
+def _gather(
+    act: np.ndarray,
+    best: np.ndarray,
+    p1_all: np.ndarray,
+    p2_all: np.ndarray,
+    p1: np.ndarray,
+    p_d: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """The nearest points of the chosen pair per slot and obstacle (P_r on the arm, P_D)."""
+    dim = p_d.shape[2]
+    for s in act:
+        for i in range(best.shape[1]):
+            k = best[s, i]
+            for r in range(3):
+                p1[s, i, r] = p1_all[s, k, r]
+            for r in range(dim):
+                p_d[s, i, r] = p2_all[s, k, r]
 
 
 @njit(cache=True)
@@ -510,6 +531,25 @@ class LockstepOVF:
         }  # fmt: skip
         self._row_a = [list(a) for a in self.a]
         self._alloc = slots
+        self._batch = None
+        native = _native.load()
+        if native is not None:  # the same Pinocchio/Coal calls, one call per phase
+            self.p1_all = z((slots, len(self._flat), 3))
+            self.p2_all = z((slots, len(self._flat), 3))
+            self._batch = native.Batch(
+                model,
+                self._data,
+                self._cdata,
+                self._gmodel,
+                self._gdata,
+                robot._data,
+                self._flat,
+                [p for p, _, _ in other],
+                int(kernel._ee_joint),
+                np.ascontiguousarray(kernel._ee_local, dtype=float).reshape(3),
+                list(kernel._joint_ids) if self._segments else [],
+                dim,
+            )
 
     # ------------------------------------------------------------------ planning
     def plan_many(self, targets: Any) -> list[PlanResult]:
@@ -638,9 +678,22 @@ class LockstepOVF:
     # ------------------------------------------------------------------ one step
     def _step(self, act: np.ndarray) -> None:
         """One t_RK of every active slot (act: slot indices)."""
+        if self._batch is None:
+            self._kinematics(act)
+        else:
+            self._batch.frames(
+                act, self.q, self.mass, self.jfull, self.ee, self.ends, self.dist_all,
+                self.p1_all, self.p2_all, self.contact,
+            )  # fmt: skip
+            _select(act, self.dist_all, self._first, self._count, self.best)
+            _gather(act, self.best, self.p1_all, self.p2_all, self.p1, self.p_d)
+        self._field_step(act)
+
+    def _kinematics(self, act: np.ndarray) -> None:
+        """Jacobians, CRBA, distances and nearest points per slot, through the bindings."""
         model, gmodel, kernel = self._model, self._gmodel, self._kernel
         robot = self._robot
-        dim, nb = robot.dim, robot.nb
+        dim = robot.dim
         row = self._row
         idx = act.tolist()
         q, data, cdata, gdata = row["q"], self._data, self._cdata, self._gdata
@@ -681,6 +734,11 @@ class LockstepOVF:
                 r = res[k]
                 a[i] = r.getNearestPoint1()
                 b[i] = r.getNearestPoint2()[:dim]
+
+    def _field_step(self, act: np.ndarray) -> None:
+        """The compiled pass (stopping rules, field, torques), then RK4 or sub-steps."""
+        kernel, robot = self._kernel, self._robot
+        nb = robot.nb
         q, ee, dist_all, p1, p_d = self.q, self.ee, self.dist_all, self.p1, self.p_d
         jfull, mass = self.jfull, self.mass
         rows = kernel._rows
@@ -694,13 +752,13 @@ class LockstepOVF:
             ee,
             self.target,
             dist_all,
-            best,
+            self.best,
             p1,
             p_d,
             self._pair_columns,
             self._pair_link,
             self.ends,
-            contact,
+            self.contact,
             self.jac,
             self.inertia,
             self.gammas,
@@ -752,6 +810,31 @@ class LockstepOVF:
         aba, integ, dint = pin.aba, pin.integrate, pin.dIntegrate
         bad = self.bad
         bad[act] = False
+        batch = self._batch
+        if batch is not None:  # the same calls, one per phase for all slots
+            batch.aba(act, self.q, self.v, self.tau, self.a[0])
+            _stage_first(act, self.v, self.a[0], hh, self.o, self.vs)
+            for stage, k_out, h in ((1, self.k2, hh), (2, self.k3, dt)):
+                batch.stage(act, self.q, self.o, self.vs, self.tau, self.qs, self.a[stage], self.jr)
+                _stage_next(
+                    act, self.jr, nb, self.vs, self.v, self.a[stage], h, k_out, self.o, bad
+                )  # fmt: skip
+            batch.stage(act, self.q, self.o, self.vs, self.tau, self.qs, self.a[3], self.jr)
+            _stage_last(
+                act, self.jr, nb, self.vs, self.v, self.k2, self.k3, *self.a, dt, self.dq,
+                self.v_next, bad,
+            )  # fmt: skip
+            batch.integrate(act, self.q, self.dq, bad, self.q_next)
+            _accept(
+                act,
+                self.q_next,
+                self.v_next,
+                bad,
+                float(self.planner.options.max_rate) ** 2,
+                self.ok,
+            )
+            self._commit(act)
+            return
         for s in idx:
             a1[s][:] = aba(model, data, q[s], v[s], tau[s])
         _stage_first(act, self.v, self.a[0], hh, self.o, self.vs)

@@ -1,0 +1,192 @@
+"""Optional compiled batch of the Pinocchio/Coal calls of a lock-step step (issue 13).
+
+:mod:`ovf_pin.planners._lockstep` advances many OVF runs together; per step it makes ~20
+Pinocchio and Coal calls per run, and through the Python bindings each call costs more than
+the computation it asks for. ``batch.cpp`` makes the same calls (the same compiled code of
+the Pinocchio libraries: the argument types of their explicit instantiations) for every run
+of the batch in one call from Python. Results are bit for bit those of the Python calls
+(``tests/test_native.py``), so maps give the same numbers with or without it.
+
+The module is compiled on first use against the Pinocchio, Coal, Boost.Python and Eigen
+headers that the installed ``pin`` / ``cmeel-eigen`` wheels ship, with the C++ compiler of
+the machine (``$CXX``, else ``g++``), into a cache folder (``$OVF_PIN_CACHE``, else
+``$XDG_CACHE_HOME/ovf_pin``, else ``~/.cache/ovf_pin``) keyed by the source, the compiler
+flags and the versions; later processes load it from there. Environment ``OVF_PIN_NATIVE``:
+
+* unset or ``auto``: use it when it builds; otherwise warn once and use the Python loop;
+* ``0``: never use it (the Python loop);
+* ``1``: require it (a failed build raises :class:`NativeBuildError`).
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import importlib.util
+import os
+import re
+import shutil
+import subprocess
+import sys
+import sysconfig
+import warnings
+from pathlib import Path
+from types import ModuleType
+
+__all__ = ["NativeBuildError", "build_flags", "load", "mode"]
+
+_SOURCE = Path(__file__).with_name("batch.cpp")
+_CACHE: dict[str, ModuleType | None] = {}
+
+
+class NativeBuildError(RuntimeError):
+    """The compiled batch could not be built or loaded (the message says why)."""
+
+
+def mode() -> str:
+    """``OVF_PIN_NATIVE`` as ``"auto"``, ``"0"`` or ``"1"``.
+
+    Raises:
+        NativeBuildError: For another value.
+    """
+    value = os.environ.get("OVF_PIN_NATIVE", "auto").strip().lower() or "auto"
+    if value not in ("auto", "0", "1"):
+        raise NativeBuildError(f"OVF_PIN_NATIVE must be auto, 0 or 1, got {value!r}")
+    return value
+
+
+def _prefix() -> Path:
+    """The cmeel prefix of the installed ``pin`` wheel (include/, lib/)."""
+    import pinocchio
+
+    for parent in Path(pinocchio.__file__).resolve().parents:
+        if (parent / "include" / "pinocchio").is_dir() and (parent / "lib").is_dir():
+            return parent
+    raise NativeBuildError(
+        f"no Pinocchio headers next to {pinocchio.__file__}: the compiled batch needs the "
+        "pip wheel 'pin' (which ships them)"
+    )
+
+
+def _definitions(prefix: Path) -> list[str]:
+    """The compile definitions Pinocchio and Coal export to their users (their CMake targets).
+
+    They fix the layout of Pinocchio's types (e.g. BOOST_MPL_LIMIT_LIST_SIZE) and select its
+    explicit template instantiations, so they must match the libraries' own build.
+    """
+    found: list[str] = []
+    for name in ("pinocchio/pinocchioTargets.cmake", "coal/coalTargets.cmake"):
+        path = prefix / "lib" / "cmake" / name
+        if not path.is_file():
+            raise NativeBuildError(f"missing {path}: cannot tell how Pinocchio was built")
+        text = path.read_text()
+        for block in re.findall(r'INTERFACE_COMPILE_DEFINITIONS "([^"]*)"', text):
+            for item in block.split(";"):
+                if item and "$<" not in item and item not in found:
+                    found.append(item)
+    return found
+
+
+def build_flags() -> list[str]:
+    """The compiler command (without the output file) that builds ``batch.cpp``."""
+    prefix = _prefix()
+    eigen = prefix / "include" / "eigen3"
+    if not (eigen / "Eigen").is_dir():
+        raise NativeBuildError(
+            f"no Eigen headers in {eigen}: install the 'cmeel-eigen' wheel (a dependency of "
+            "ovf-pin)"
+        )
+    cxx = os.environ.get("CXX") or "g++"
+    if shutil.which(cxx) is None:
+        raise NativeBuildError(f"no C++ compiler: {cxx!r} is not on PATH (set CXX)")
+    py = f"{sys.version_info.major}{sys.version_info.minor}"
+    lib = prefix / "lib"
+    return [
+        cxx,
+        "-O3",
+        "-DNDEBUG",
+        "-std=c++17",
+        "-fPIC",
+        "-shared",
+        "-w",
+        *(f"-D{d}" for d in _definitions(prefix)),
+        f"-I{prefix / 'include'}",
+        f"-I{eigen}",
+        f"-I{sysconfig.get_paths()['include']}",
+        str(_SOURCE),
+        f"-L{lib}",
+        "-lpinocchio_collision",
+        "-lpinocchio_default",
+        "-lcoal",
+        f"-lboost_python{py}",
+        f"-Wl,-rpath,{lib}",
+    ]
+
+
+def _cache_dir() -> Path:
+    root = os.environ.get("OVF_PIN_CACHE")
+    if root:
+        return Path(root)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "ovf_pin"
+
+
+def _build() -> ModuleType:
+    import pinocchio
+
+    flags = build_flags()
+    key = hashlib.sha256()
+    key.update(_SOURCE.read_bytes())
+    key.update("\0".join(flags).encode())
+    key.update(f"{pinocchio.__version__} {sys.version}".encode())
+    suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
+    folder = _cache_dir() / key.hexdigest()[:16]
+    target = folder / f"_batch{suffix}"
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / "lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # one process compiles, the others wait for it
+        if not target.exists():
+            tmp = folder / f"_batch.{os.getpid()}.tmp{suffix}"
+            print("ovf_pin: compiling the native lock-step batch (once, ~1 min) ...",
+                  file=sys.stderr, flush=True)  # fmt: skip
+            done = subprocess.run(
+                [*flags, "-o", str(tmp)], capture_output=True, text=True, timeout=1200
+            )
+            if done.returncode != 0:
+                tmp.unlink(missing_ok=True)
+                tail = "\n".join((done.stderr or done.stdout).strip().splitlines()[-12:])
+                raise NativeBuildError(f"compiling {_SOURCE.name} failed:\n{tail}")
+            os.replace(tmp, target)
+    spec = importlib.util.spec_from_file_location("ovf_pin._native._batch", target)
+    if spec is None or spec.loader is None:
+        raise NativeBuildError(f"cannot load {target}")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def load() -> ModuleType | None:
+    """The compiled ``_batch`` module, or None (disabled, or the build failed under auto).
+
+    Raises:
+        NativeBuildError: When ``OVF_PIN_NATIVE=1`` and it cannot be built or loaded.
+    """
+    how = mode()
+    if how == "0":
+        return None
+    if how in _CACHE:
+        return _CACHE[how]
+    try:
+        module: ModuleType | None = _build()
+    except (NativeBuildError, OSError, ImportError, subprocess.TimeoutExpired) as exc:
+        if how == "1":
+            raise NativeBuildError(str(exc)) from exc
+        warnings.warn(
+            f"ovf_pin: the native lock-step batch is not available ({exc}); maps use the "
+            "Python loop (same results, slower). Set OVF_PIN_NATIVE=0 to silence this.",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+        module = None
+    _CACHE[how] = module
+    return module

@@ -15,6 +15,7 @@ import pytest
 
 from ovf_pin import FreeFloatingRobot, Scenario, State, load_scenario
 from ovf_pin.backends import LocalBackend, chunk_size, chunks, solve_targets
+from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners import make_planner
 from ovf_pin.planners._lockstep import auto_slots
 
@@ -61,7 +62,7 @@ def test_lockstep_gives_each_target_the_one_target_result(source, count, slots):
     assert len(batch) == count
     statuses = set()
     for target, many in zip(targets, batch, strict=True):
-        one = make_planner("ovf", scenario).plan(target)
+        one = make_planner("ovf", scenario, engine="loop").plan(target)
         _assert_same(one, many, tol=0.0)
         np.testing.assert_array_equal(many.target, one.target)
         statuses.add(one.status.value)
@@ -73,7 +74,7 @@ def test_one_target_batch_is_bit_for_bit_and_reused_slots_restart_clean():
     """Bit for bit, also on a second call of the same engine (slots reused)."""
     scenario = load_scenario("case1")
     target = scenario.default_target
-    one = make_planner("ovf", scenario).plan(target)
+    one = make_planner("ovf", scenario, engine="loop").plan(target)
     planner = make_planner("ovf", scenario)
     first = planner.plan_many([target])[0]
     _assert_same(one, first, tol=0.0)
@@ -102,7 +103,7 @@ def test_stiffness_guard_slot_takes_the_one_target_step():
     targets = [np.array([1.2, 0.3]), np.array([0.9, 0.6])]
     batch = make_planner("ovf", sc).plan_many(targets, slots=2)
     for target, many in zip(targets, batch, strict=True):
-        one = make_planner("ovf", sc).plan(target)
+        one = make_planner("ovf", sc, engine="loop").plan(target)
         assert one.extras.get("substeps", 1) > 1
         assert many.extras["substeps"] == one.extras["substeps"]
         _assert_same(one, many, tol=0.0)
@@ -115,7 +116,7 @@ def test_diverging_runs_stop_as_in_the_one_target_loop():
     planner = make_planner("ovf", scenario, max_rate=0.05)
     batch = planner.plan_many(targets, slots=3)
     for target, many in zip(targets, batch, strict=True):
-        one = make_planner("ovf", scenario, max_rate=0.05).plan(target)
+        one = make_planner("ovf", scenario, max_rate=0.05, engine="loop").plan(target)
         assert one.status.value == "diverged"
         _assert_same(one, many, tol=0.0)
 
@@ -143,6 +144,28 @@ def test_smooth_end_game_in_lock_step():
     targets = _targets(scenario, 3, seed=4)
     batch = make_planner("ovf", scenario, end_game="smooth").plan_many(targets, slots=3)
     for target, many in zip(targets, batch, strict=True):
-        one = make_planner("ovf", scenario, end_game="smooth").plan(target)
+        one = make_planner("ovf", scenario, end_game="smooth", engine="loop").plan(target)
         _assert_same(one, many, tol=0.0)
     assert batch[0].success and "at rest" in batch[0].message
+
+
+@pytest.mark.parametrize("engine", ["lockstep", "auto"])
+@pytest.mark.parametrize("source", ["case1", ROOT / "scenarios" / "spatial_demo.toml"])
+def test_plan_gives_the_reference_loop_result_with_every_engine(source, engine):
+    """plan() through the lock-step loop (one slot) is the reference loop's plan, bit for bit."""
+    scenario = load_scenario(source)
+    planner = make_planner("ovf", scenario, engine=engine)
+    reference = make_planner("ovf", scenario, engine="loop")
+    assert reference._engine() == "loop"
+    if engine == "lockstep":
+        assert planner._engine() == "lockstep"
+    for target in _targets(scenario, 3, seed=4):
+        _assert_same(reference.plan(target), planner.plan(target), tol=0.0)
+
+
+def test_engine_option_is_checked_and_certified_steps_use_the_loop():
+    scenario = load_scenario("case1")
+    with pytest.raises(PlanningInputError, match="option engine must be one of auto, loop"):
+        make_planner("ovf", scenario, engine="gpu")
+    certified = make_planner("ovf", scenario, engine="lockstep", certify_steps=True)
+    assert certified._engine() == "loop"

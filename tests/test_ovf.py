@@ -16,6 +16,7 @@ from ovf_pin.planners.ovf import (
     OVFOptions,
     attraction_blocked,
     attractive_force,
+    cross3,
     firas,
     firas_gradient,
     gamma_set,
@@ -427,3 +428,11 @@ def test_ovf_3d_reaches_the_default_target_safely_at_zero_momentum(name):
         np.testing.assert_allclose(robot.ee_position(q), ee, atol=1e-12)
     drift, scale = momentum_drift(robot, traj)
     assert drift < 1e-4 * max(scale, 1.0)
+
+
+def test_cross3_is_numpys_cross_bit_for_bit():
+    """rotation_axes' cross3 must not move the 3D axes by a bit (np.cross's arithmetic)."""
+    rng = np.random.default_rng(8)
+    for _ in range(2000):
+        a, b = rng.standard_normal(3) * 10.0 ** rng.integers(-8, 8), rng.standard_normal(3)
+        np.testing.assert_array_equal(cross3(a, b), np.cross(a, b))

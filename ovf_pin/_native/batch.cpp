@@ -104,6 +104,13 @@ std::vector<T *> pointers(const bp::object & seq, const char * what)
   return out;
 }
 
+bp::object item(const bp::dict & d, const char * key)
+{
+  if (!d.has_key(key))
+    throw BadArray(std::string("bind: missing array '") + key + "'");
+  return d[key];
+}
+
 std::vector<std::size_t> indices(const bp::object & seq)
 {
   std::vector<std::size_t> out;
@@ -177,187 +184,222 @@ public:
 
   std::size_t slots() const { return data_.size(); }
 
-  // Per slot: computeJointJacobians, crba (symmetrised, as the binding returns it), data.J,
-  // the end effector point, the segment ends, computeDistances, the obstacle pairs' distances
-  // and nearest points, and the first other pair in contact (-1: none).
-  void frames(
-    bp::object act_o,
-    bp::object q_o,
-    bp::object mass_o,
-    bp::object jfull_o,
-    bp::object ee_o,
-    bp::object ends_o,
-    bp::object dist_o,
-    bp::object p1_o,
-    bp::object p2_o,
-    bp::object contact_o)
+  // Bind the lock-step buffers once (arrays live as long as the Batch: references are kept),
+  // for the phase functions below that compiled code calls by address (no Python per call).
+  void bind(bp::dict arrays)
   {
     const Py_ssize_t S = static_cast<Py_ssize_t>(slots());
     const Py_ssize_t F = static_cast<Py_ssize_t>(flat_.size());
-    Array act(act_o, "act", {-1}, true);
-    Array q(q_o, "q", {S, nq_}, false);
-    Array mass(mass_o, "mass", {S, nv_, nv_}, false);
-    Array jfull(jfull_o, "jfull", {S, 6, nv_}, false);
-    Array ee(ee_o, "ee", {S, dim_}, false);
-    const bool segments = !joint_ids_.empty();
     const Py_ssize_t n_ends = static_cast<Py_ssize_t>(joint_ids_.size()) + 1;
-    Array ends(ends_o, "ends", {S, -1, dim_}, false);
-    if (segments && ends.dim(1) != n_ends)
-      throw BadArray("ends: dimension 1 must be len(joint_ids) + 1");
-    Array dist(dist_o, "dist", {S, F}, false);
-    Array p1(p1_o, "p1", {S, F, 3}, false);
-    Array p2(p2_o, "p2", {S, F, 3}, false);
-    Array contact(contact_o, "contact", {S}, true);
-    const Py_ssize_t n_act = act.dim(0);
-    for (Py_ssize_t k = 0; k < n_act; ++k)
+    bound_ = arrays;
+    auto f = [&](const char * name, std::vector<Py_ssize_t> shape) {
+      Array a(item(arrays, name), name, shape, false);
+      return a.d();  // the dict keeps the array (and so its buffer) alive
+    };
+    b_q = f("q", {S, nq_});
+    b_v = f("v", {S, nv_});
+    b_tau = f("tau", {S, nv_});
+    b_mass = f("mass", {S, nv_, nv_});
+    b_jfull = f("jfull", {S, 6, nv_});
+    b_ee = f("ee", {S, dim_});
+    b_ends = f("ends", {S, -1, dim_});
+    b_dist = f("dist_all", {S, F});
+    b_p1 = f("p1_all", {S, F, 3});
+    b_p2 = f("p2_all", {S, F, 3});
     {
-      const std::int64_t s = act.i()[k];
-      if (s < 0 || s >= S)
-        throw BadArray("act holds a slot out of range");
-      Data & data = *data_[s];
-      q_ = Eigen::Map<const Vec>(q.d() + s * nq_, nq_);
-      pinocchio::computeJointJacobians(*model_, data, CRef(q_));
-      data.M.fill(0.0);
-      pinocchio::crba(*model_, data, CRef(q_), pinocchio::Convention::LOCAL);
-      data.M.triangularView<Eigen::StrictlyLower>() =
-        data.M.transpose().triangularView<Eigen::StrictlyLower>();
-      Eigen::Map<Eigen::Matrix<double, -1, -1, Eigen::RowMajor>>(
-        mass.d() + s * nv_ * nv_, nv_, nv_) = data.M;
-      Eigen::Map<Eigen::Matrix<double, 6, -1, Eigen::RowMajor>>(jfull.d() + s * 6 * nv_, 6, nv_) =
-        data.J;
-      const Eigen::Vector3d p = data.oMi[ee_joint_].act(ee_local_);
-      double * e = ee.d() + s * dim_;
-      for (int r = 0; r < dim_; ++r)
-        e[r] = p[r];
-      if (segments)
+      Array c(item(arrays, "contact"), "contact", {S}, true);
+      b_contact = c.i();
+    }
+    for (int k = 0; k < 4; ++k)
+      b_a[k] = f(("a" + std::to_string(k)).c_str(), {S, nv_});
+    b_o = f("o", {S, nv_});
+    b_vs = f("vs", {S, nv_});
+    b_qs = f("qs", {S, nq_});
+    b_jr = f("jr", {S, nv_, nv_});
+    b_dq = f("dq", {S, nv_});
+    b_q_next = f("q_next", {S, nq_});
+    {
+      Py_buffer bv{};
+      if (PyObject_GetBuffer(item(arrays, "bad").ptr(), &bv, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0)
       {
-        double * row = ends.d() + s * n_ends * dim_;
-        for (std::size_t k2 = 0; k2 < joint_ids_.size(); ++k2)
-          for (int r = 0; r < dim_; ++r)
-            row[k2 * dim_ + r] = data.oMi[joint_ids_[k2]].translation()[r];
-        for (int r = 0; r < dim_; ++r)
-          row[(n_ends - 1) * dim_ + r] = e[r];
+        PyErr_Clear();
+        throw BadArray("bad: expected a C-contiguous bool array");
       }
-      GeometryData & gdata = *gdata_[s];
-      pinocchio::computeDistances(*model_, *cdata_[s], *gmodel_, gdata, q_);
-      for (Py_ssize_t f = 0; f < F; ++f)
-      {
-        const auto & res = gdata.distanceResults[flat_[f]];
-        dist.d()[s * F + f] = res.min_distance;
-        for (int r = 0; r < 3; ++r)
-        {
-          p1.d()[(s * F + f) * 3 + r] = res.nearest_points[0][r];
-          p2.d()[(s * F + f) * 3 + r] = res.nearest_points[1][r];
-        }
-      }
-      std::int64_t hit = -1;
-      for (std::size_t c = 0; c < other_.size(); ++c)
-        if (gdata.distanceResults[other_[c]].min_distance <= 0.0)
-        {
-          hit = static_cast<std::int64_t>(c);
-          break;
-        }
-      contact.i()[s] = hit;
-    }
-  }
-
-  // out[s] = aba(q[s], v[s], tau[s]) (LOCAL convention, the binding's default).
-  void aba(bp::object act_o, bp::object q_o, bp::object v_o, bp::object tau_o, bp::object out_o)
-  {
-    Array act(act_o, "act", {-1}, true);
-    Array q(q_o, "q", {-1, nq_}, false);
-    Array v(v_o, "v", {q.dim(0), nv_}, false);
-    Array tau(tau_o, "tau", {q.dim(0), nv_}, false);
-    Array out(out_o, "out", {q.dim(0), nv_}, false);
-    for (Py_ssize_t k = 0; k < act.dim(0); ++k)
-    {
-      const std::int64_t s = slot(act, k, q.dim(0));
-      one_aba(q.d() + s * nq_, v.d() + s * nv_, tau.d() + s * nv_, out.d() + s * nv_);
-    }
-  }
-
-  // One RK4 stage: qs[s] = integrate(q[s], o[s]); a[s] = aba(qs[s], vs[s], tau[s]);
-  // jr[s] = dIntegrate(q[s], o[s], ARG1).
-  void stage(
-    bp::object act_o,
-    bp::object q_o,
-    bp::object o_o,
-    bp::object vs_o,
-    bp::object tau_o,
-    bp::object qs_o,
-    bp::object a_o,
-    bp::object jr_o)
-  {
-    Array act(act_o, "act", {-1}, true);
-    Array q(q_o, "q", {-1, nq_}, false);
-    const Py_ssize_t S = q.dim(0);
-    Array o(o_o, "o", {S, nv_}, false);
-    Array vs(vs_o, "vs", {S, nv_}, false);
-    Array tau(tau_o, "tau", {S, nv_}, false);
-    Array qs(qs_o, "qs", {S, nq_}, false);
-    Array a(a_o, "a", {S, nv_}, false);
-    Array jr(jr_o, "jr", {S, nv_, nv_}, false);
-    for (Py_ssize_t k = 0; k < act.dim(0); ++k)
-    {
-      const std::int64_t s = slot(act, k, S);
-      one_integrate(q.d() + s * nq_, o.d() + s * nv_, qs.d() + s * nq_);
-      one_aba(qs.d() + s * nq_, vs.d() + s * nv_, tau.d() + s * nv_, a.d() + s * nv_);
-      q_ = Eigen::Map<const Vec>(q.d() + s * nq_, nq_);
-      v_ = Eigen::Map<const Vec>(o.d() + s * nv_, nv_);
-      jr_.setZero();
-      pinocchio::dIntegrate(*model_, q_, v_, jr_, pinocchio::ARG1);
-      Eigen::Map<Eigen::Matrix<double, -1, -1, Eigen::RowMajor>>(jr.d() + s * nv_ * nv_, nv_, nv_) =
-        jr_;
-    }
-  }
-
-  // out[s] = q[s] if bad[s] else integrate(q[s], dq[s]).
-  void integrate(
-    bp::object act_o, bp::object q_o, bp::object dq_o, bp::object bad_o, bp::object out_o)
-  {
-    Array act(act_o, "act", {-1}, true);
-    Array q(q_o, "q", {-1, nq_}, false);
-    const Py_ssize_t S = q.dim(0);
-    Array dq(dq_o, "dq", {S, nv_}, false);
-    Py_buffer bv{};
-    if (PyObject_GetBuffer(bad_o.ptr(), &bv, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0)
-    {
-      PyErr_Clear();
-      throw BadArray("bad: expected a C-contiguous bool array");
-    }
-    const bool ok = bv.itemsize == 1 && bv.ndim == 1 && bv.shape[0] == S && bv.format
-                    && std::string(bv.format) == "?";
-    if (!ok)
-    {
+      const bool ok = bv.itemsize == 1 && bv.ndim == 1 && bv.shape[0] == S && bv.format
+                      && std::string(bv.format) == "?";
+      b_bad = static_cast<const bool *>(bv.buf);
       PyBuffer_Release(&bv);
-      throw BadArray("bad: expected a bool array of one entry per slot");
+      if (!ok)
+        throw BadArray("bad: expected a bool array of one entry per slot");
     }
-    const bool * bad = static_cast<const bool *>(bv.buf);
-    Array out(out_o, "out", {S, nq_}, false);
-    for (Py_ssize_t k = 0; k < act.dim(0); ++k)
+    if (!joint_ids_.empty())
     {
-      const std::int64_t s = slot(act, k, S);
-      if (bad[s])
-        std::copy(q.d() + s * nq_, q.d() + (s + 1) * nq_, out.d() + s * nq_);
-      else
-        one_integrate(q.d() + s * nq_, dq.d() + s * nv_, out.d() + s * nq_);
+      Array e(item(arrays, "ends"), "ends", {S, n_ends, dim_}, false);
     }
-    PyBuffer_Release(&bv);
+    is_bound_ = true;
+  }
+
+  std::uintptr_t address() const { return reinterpret_cast<std::uintptr_t>(this); }
+
+  // The phases from Python (tests, the lock-step loop when numba does not drive it).
+  void py_frames(bp::object act) { run(act, [&](auto p, auto n) { return phase_frames(p, n); }); }
+  void py_aba(bp::object act) { run(act, [&](auto p, auto n) { return phase_aba(p, n); }); }
+  void py_stage(bp::object act, std::int64_t st)
+  {
+    run(act, [&](auto p, auto n) { return phase_stage(p, n, st); });
+  }
+  void py_integrate(bp::object act)
+  {
+    run(act, [&](auto p, auto n) { return phase_integrate(p, n); });
+  }
+  std::string last_error() const { return error_; }
+
+  // The phases, on the bound arrays, for the slots act[0..n): return 0, or 1 with last_error.
+  int phase_frames(const std::int64_t * act, std::int64_t n) noexcept
+  {
+    return guarded([&] {
+      const std::size_t F = flat_.size();
+      const Py_ssize_t n_ends = static_cast<Py_ssize_t>(joint_ids_.size()) + 1;
+      for (std::int64_t k = 0; k < n; ++k)
+      {
+        const std::int64_t s = act[k];
+        Data & data = *data_[s];
+        q_ = Eigen::Map<const Vec>(b_q + s * nq_, nq_);
+        pinocchio::computeJointJacobians(*model_, data, CRef(q_));
+        data.M.fill(0.0);
+        pinocchio::crba(*model_, data, CRef(q_), pinocchio::Convention::LOCAL);
+        data.M.triangularView<Eigen::StrictlyLower>() =
+          data.M.transpose().triangularView<Eigen::StrictlyLower>();
+        Eigen::Map<Eigen::Matrix<double, -1, -1, Eigen::RowMajor>>(b_mass + s * nv_ * nv_, nv_, nv_) =
+          data.M;
+        Eigen::Map<Eigen::Matrix<double, 6, -1, Eigen::RowMajor>>(b_jfull + s * 6 * nv_, 6, nv_) =
+          data.J;
+        const Eigen::Vector3d p = data.oMi[ee_joint_].act(ee_local_);
+        double * e = b_ee + s * dim_;
+        for (int r = 0; r < dim_; ++r)
+          e[r] = p[r];
+        if (!joint_ids_.empty())
+        {
+          double * row = b_ends + s * n_ends * dim_;
+          for (std::size_t k2 = 0; k2 < joint_ids_.size(); ++k2)
+            for (int r = 0; r < dim_; ++r)
+              row[k2 * dim_ + r] = data.oMi[joint_ids_[k2]].translation()[r];
+          for (int r = 0; r < dim_; ++r)
+            row[(n_ends - 1) * dim_ + r] = e[r];
+        }
+        GeometryData & gdata = *gdata_[s];
+        pinocchio::computeDistances(*model_, *cdata_[s], *gmodel_, gdata, q_);
+        for (std::size_t f = 0; f < F; ++f)
+        {
+          const auto & res = gdata.distanceResults[flat_[f]];
+          b_dist[s * F + f] = res.min_distance;
+          for (int r = 0; r < 3; ++r)
+          {
+            b_p1[(s * F + f) * 3 + r] = res.nearest_points[0][r];
+            b_p2[(s * F + f) * 3 + r] = res.nearest_points[1][r];
+          }
+        }
+        std::int64_t hit = -1;
+        for (std::size_t c = 0; c < other_.size(); ++c)
+          if (gdata.distanceResults[other_[c]].min_distance <= 0.0)
+          {
+            hit = static_cast<std::int64_t>(c);
+            break;
+          }
+        b_contact[s] = hit;
+      }
+    });
+  }
+
+  // a0 = aba(q, v, tau).
+  int phase_aba(const std::int64_t * act, std::int64_t n) noexcept
+  {
+    return guarded([&] {
+      for (std::int64_t k = 0; k < n; ++k)
+      {
+        const std::int64_t s = act[k];
+        one_aba(b_q + s * nq_, b_v + s * nv_, b_tau + s * nv_, b_a[0] + s * nv_);
+      }
+    });
+  }
+
+  // Stage st (1..3): qs = integrate(q, o); a_st = aba(qs, vs, tau); jr = dIntegrate(q, o, ARG1).
+  int phase_stage(const std::int64_t * act, std::int64_t n, std::int64_t st) noexcept
+  {
+    return guarded([&] {
+      if (st < 1 || st > 3)
+        throw BadArray("stage must be 1, 2 or 3");
+      for (std::int64_t k = 0; k < n; ++k)
+      {
+        const std::int64_t s = act[k];
+        one_integrate(b_q + s * nq_, b_o + s * nv_, b_qs + s * nq_);
+        one_aba(b_qs + s * nq_, b_vs + s * nv_, b_tau + s * nv_, b_a[st] + s * nv_);
+        q_ = Eigen::Map<const Vec>(b_q + s * nq_, nq_);
+        v_ = Eigen::Map<const Vec>(b_o + s * nv_, nv_);
+        jr_.setZero();
+        pinocchio::dIntegrate(*model_, q_, v_, jr_, pinocchio::ARG1);
+        Eigen::Map<Eigen::Matrix<double, -1, -1, Eigen::RowMajor>>(b_jr + s * nv_ * nv_, nv_, nv_) =
+          jr_;
+      }
+    });
+  }
+
+  // q_next = q if bad else integrate(q, dq).
+  int phase_integrate(const std::int64_t * act, std::int64_t n) noexcept
+  {
+    return guarded([&] {
+      for (std::int64_t k = 0; k < n; ++k)
+      {
+        const std::int64_t s = act[k];
+        if (b_bad[s])
+          std::copy(b_q + s * nq_, b_q + (s + 1) * nq_, b_q_next + s * nq_);
+        else
+          one_integrate(b_q + s * nq_, b_dq + s * nv_, b_q_next + s * nq_);
+      }
+    });
   }
 
 private:
+  template<typename F>
+  void run(const bp::object & act_o, F && phase)
+  {
+    Array act(act_o, "act", {-1}, true);
+    const Py_ssize_t S = static_cast<Py_ssize_t>(slots());
+    for (Py_ssize_t k = 0; k < act.dim(0); ++k)
+      if (act.i()[k] < 0 || act.i()[k] >= S)
+        throw BadArray("act holds a slot out of range");
+    if (phase(act.i(), static_cast<std::int64_t>(act.dim(0))) != 0)
+      throw std::runtime_error(error_);
+  }
+
+  template<typename F>
+  int guarded(F && body) noexcept
+  {
+    if (!is_bound_)
+    {
+      error_ = "the batch's arrays are not bound (call bind first)";
+      return 1;
+    }
+    try
+    {
+      body();
+      return 0;
+    }
+    catch (const std::exception & e)
+    {
+      error_ = e.what();
+    }
+    catch (...)
+    {
+      error_ = "unknown C++ exception";
+    }
+    return 1;
+  }
+
   void check_pair(std::size_t k) const
   {
     if (k >= gmodel_->collisionPairs.size())
       throw BadArray("a pair index is not a collision pair of the geometry model");
-  }
-
-  static std::int64_t slot(const Array & act, Py_ssize_t k, Py_ssize_t S)
-  {
-    const std::int64_t s = act.i()[k];
-    if (s < 0 || s >= S)
-      throw BadArray("act holds a slot out of range");
-    return s;
   }
 
   void one_aba(const double * q, const double * v, const double * tau, double * out)
@@ -392,7 +434,40 @@ private:
   Py_ssize_t nq_, nv_;
   Vec q_, v_, tau_, out_;
   Mat jr_;
+  // Bound arrays (see bind): raw views of the numpy buffers held in bound_.
+  bp::object bound_;
+  bool is_bound_ = false;
+  std::string error_;
+  double *b_q = nullptr, *b_v = nullptr, *b_tau = nullptr, *b_mass = nullptr,
+         *b_jfull = nullptr, *b_ee = nullptr, *b_ends = nullptr, *b_dist = nullptr,
+         *b_p1 = nullptr, *b_p2 = nullptr, *b_o = nullptr, *b_vs = nullptr, *b_qs = nullptr,
+         *b_jr = nullptr, *b_dq = nullptr, *b_q_next = nullptr;
+  double * b_a[4] = {nullptr, nullptr, nullptr, nullptr};
+  std::int64_t * b_contact = nullptr;
+  const bool * b_bad = nullptr;
 };
+
+// The phases by address, for compiled callers (planners/_lockstep.py, _advance): each takes
+// the Batch (its address), the active slots act[0..n) and, for stages, the stage number.
+extern "C"
+{
+  int ovf_phase_frames(void * batch, const std::int64_t * act, std::int64_t n, std::int64_t)
+  {
+    return static_cast<Batch *>(batch)->phase_frames(act, n);
+  }
+  int ovf_phase_aba(void * batch, const std::int64_t * act, std::int64_t n, std::int64_t)
+  {
+    return static_cast<Batch *>(batch)->phase_aba(act, n);
+  }
+  int ovf_phase_stage(void * batch, const std::int64_t * act, std::int64_t n, std::int64_t st)
+  {
+    return static_cast<Batch *>(batch)->phase_stage(act, n, st);
+  }
+  int ovf_phase_integrate(void * batch, const std::int64_t * act, std::int64_t n, std::int64_t)
+  {
+    return static_cast<Batch *>(batch)->phase_integrate(act, n);
+  }
+}
 
 static void translate(const BadArray & e)
 {
@@ -410,8 +485,11 @@ BOOST_PYTHON_MODULE(_batch)
       bp::object, bp::object, bp::object, bp::object, bp::object, bp::object, bp::object,
       bp::object, std::size_t, bp::object, bp::object, int>())
     .add_property("slots", &Batch::slots)
-    .def("frames", &Batch::frames)
-    .def("aba", &Batch::aba)
-    .def("stage", &Batch::stage)
-    .def("integrate", &Batch::integrate);
+    .def("bind", &Batch::bind)
+    .def("frames", &Batch::py_frames)
+    .def("aba", &Batch::py_aba)
+    .def("stage", &Batch::py_stage)
+    .def("integrate", &Batch::py_integrate)
+    .add_property("address", &Batch::address)
+    .add_property("last_error", &Batch::last_error);
 }

@@ -37,6 +37,7 @@ import pinocchio as pin
 from numba import njit
 
 from ovf_pin import _native
+from ovf_pin._native import phases
 from ovf_pin.geometry import reset_warm_start
 from ovf_pin.model import _ARG1
 from ovf_pin.planners._field import (
@@ -409,6 +410,98 @@ def _commit_slots(
 
 
 # ---------------------------------------------------------------------- the driver
+@njit(cache=True)
+def _advance(
+    fns: np.ndarray,
+    batch: int,
+    act: np.ndarray,
+    max_steps: int,
+    first: np.ndarray,
+    count: np.ndarray,
+    p1_all: np.ndarray,
+    p2_all: np.ndarray,
+    rows: np.ndarray,
+    jfull: np.ndarray,
+    mass: np.ndarray,
+    step_args: tuple,
+    a: tuple,
+    k2: np.ndarray,
+    k3: np.ndarray,
+    o: np.ndarray,
+    vs: np.ndarray,
+    jr: np.ndarray,
+    dq: np.ndarray,
+    v_next: np.ndarray,
+    q_next: np.ndarray,
+    bad: np.ndarray,
+    ok: np.ndarray,
+    dt: float,
+    max_rate2: float,
+) -> tuple[int, int]:  # pragma: no cover - compiled
+    """Up to max_steps lock steps of the slots in act, in compiled code, through the batch.
+
+    The steps of :meth:`LockstepOVF._step` with the compiled batch (``_native``): the frame
+    phase, :func:`_select`, :func:`_gather`, :func:`_frames`, :func:`_step_slots`, then RK4
+    for the slots that go on (the batch's aba / stage / integrate phases between
+    :func:`_stage_first`, :func:`_stage_next`, :func:`_stage_last`), :func:`_accept` and
+    :func:`_commit_slots`. It returns after the first step that stopped a slot or asked for
+    sub-steps (code not _GO), which Python then handles, as it does after one ``_step``.
+
+    step_args: the arguments of :func:`_step_slots` after act. a: the four RK4 stage
+    accelerations (slots, nv). Returns (steps taken, 0), or (steps, 1) when a phase failed
+    (the batch's ``last_error`` says why).
+    """
+    (j, q, v, ee, target, dist_all, best, p1, p_d, pair_columns, pair_link, ends, contact,
+     jac, inertia, gammas, axes, lower, upper, centers, rotations, halves, ipar, fpar, par,
+     rec_t, rec_q, rec_v, rec_ee, min_clear, code, aux, rates, tau) = step_args  # fmt: skip
+    nb = ipar[1]
+    hh = 0.5 * dt
+    a0, a1, a2, a3 = a
+    go = np.empty(act.shape[0], dtype=np.int64)
+    for it in range(max_steps):
+        if phases.call_phase(fns[phases.FRAMES], batch, act, 0) != 0:
+            return it, 1
+        _select(act, dist_all, first, count, best)
+        _gather(act, best, p1_all, p2_all, p1, p_d)
+        _frames(act, jfull, mass, nb, rows, jac, inertia)
+        _step_slots(
+            act, j, q, v, ee, target, dist_all, best, p1, p_d, pair_columns, pair_link, ends,
+            contact, jac, inertia, gammas, axes, lower, upper, centers, rotations, halves,
+            ipar, fpar, par, rec_t, rec_q, rec_v, rec_ee, min_clear, code, aux, rates, tau,
+        )  # fmt: skip
+        n_go = 0
+        for s in act:
+            if code[s] == _GO:
+                go[n_go] = s
+                n_go += 1
+        g = go[:n_go]
+        if n_go:
+            for s in g:
+                bad[s] = False
+            if phases.call_phase(fns[phases.ABA], batch, g, 0) != 0:
+                return it, 1
+            _stage_first(g, v, a0, hh, o, vs)
+            if phases.call_phase(fns[phases.STAGE], batch, g, 1) != 0:
+                return it, 1
+            _stage_next(g, jr, nb, vs, v, a1, hh, k2, o, bad)
+            if phases.call_phase(fns[phases.STAGE], batch, g, 2) != 0:
+                return it, 1
+            _stage_next(g, jr, nb, vs, v, a2, dt, k3, o, bad)
+            if phases.call_phase(fns[phases.STAGE], batch, g, 3) != 0:
+                return it, 1
+            _stage_last(g, jr, nb, vs, v, k2, k3, a0, a1, a2, a3, dt, dq, v_next, bad)
+            if phases.call_phase(fns[phases.INTEGRATE], batch, g, 0) != 0:
+                return it, 1
+            _accept(g, q_next, v_next, bad, max_rate2, ok)
+            _commit_slots(g, ok, q, v, q_next, v_next, j, code)
+        if n_go < act.shape[0]:
+            return it + 1, 0
+        for s in g:
+            if code[s] != _GO:
+                return it + 1, 0
+    return max_steps, 0
+
+
 @dataclass
 class _Target:
     """A target being planned: its γ sets and the runs finished so far, by set."""
@@ -550,6 +643,54 @@ class LockstepOVF:
                 list(kernel._joint_ids) if self._segments else [],
                 dim,
             )
+            self._batch.bind(
+                {
+                    "q": self.q, "v": self.v, "tau": self.tau, "mass": self.mass,
+                    "jfull": self.jfull, "ee": self.ee, "ends": self.ends,
+                    "dist_all": self.dist_all, "p1_all": self.p1_all, "p2_all": self.p2_all,
+                    "contact": self.contact, "a0": self.a[0], "a1": self.a[1], "a2": self.a[2],
+                    "a3": self.a[3], "o": self.o, "vs": self.vs, "qs": self.qs, "jr": self.jr,
+                    "dq": self.dq, "q_next": self.q_next, "bad": self.bad,
+                }
+            )  # fmt: skip
+            self._fns = phases.addresses(native)
+            kernel, planner = self._kernel, self.planner
+            self._step_args = (
+                self.j,
+                self.q,
+                self.v,
+                self.ee,
+                self.target,
+                self.dist_all,
+                self.best,
+                self.p1,
+                self.p_d,
+                self._pair_columns,
+                self._pair_link,
+                self.ends,
+                self.contact,
+                self.jac,
+                self.inertia,
+                self.gammas,
+                self.axes,
+                robot.lower_limits,
+                robot.upper_limits,
+                kernel.centers,
+                kernel.rotations,
+                kernel.halves,
+                self._ipar,
+                self._fpar,
+                planner._par,
+                self.rec_t,
+                self.rec_q,
+                self.rec_v,
+                self.rec_ee,
+                self.min_clear,
+                self.code,
+                self.aux,
+                self.rates,
+                self.tau,
+            )  # fmt: skip: the arguments of _step_slots after act, in its order
 
     # ------------------------------------------------------------------ planning
     def plan_many(self, targets: Any) -> list[PlanResult]:
@@ -575,6 +716,17 @@ class LockstepOVF:
             entry = _Target(index, p_t, planner._gamma_order(p_t), planner.axes(p_t))
             entry.time_s = time.perf_counter() - start
             todo.append(entry)
+        return self._solve(todo, results)
+
+    def plan_checked(self, target: np.ndarray) -> PlanResult:
+        """``planner.plan``'s result for a target it has checked and prechecked (one slot)."""
+        planner = self.planner
+        entry = _Target(0, target, planner._gamma_order(target), planner.axes(target))
+        return self._solve([entry], [None])[0]
+
+    def _solve(self, todo: list[_Target], results: list[PlanResult | None]) -> list[PlanResult]:
+        """Plan the targets of todo in lock step; their results go to results[entry.index]."""
+        planner = self.planner
         slots = self._slots or auto_slots(len(todo), self.m)
         slots = max(1, min(slots, sum(len(e.sets) for e in todo)))
         if todo and self._alloc != slots:
@@ -623,7 +775,10 @@ class LockstepOVF:
             if act.size == 0:
                 break
             start = time.perf_counter()
-            self._step(act)
+            if self._batch is None:
+                self._step(act)
+            else:  # compiled code steps until a slot stops or needs sub-steps
+                self._drive(act)
             share = (time.perf_counter() - start) / act.size
             for s in act.tolist():
                 entry = owner[s]
@@ -681,13 +836,35 @@ class LockstepOVF:
         if self._batch is None:
             self._kinematics(act)
         else:
-            self._batch.frames(
-                act, self.q, self.mass, self.jfull, self.ee, self.ends, self.dist_all,
-                self.p1_all, self.p2_all, self.contact,
-            )  # fmt: skip
-            _select(act, self.dist_all, self._first, self._count, self.best)
-            _gather(act, self.best, self.p1_all, self.p2_all, self.p1, self.p_d)
+            self._native_frames(act)
         self._field_step(act)
+
+    def _drive(self, act: np.ndarray) -> int:
+        """Steps of the slots in act by :func:`_advance`, until one stops; returns the steps.
+
+        The same steps as :meth:`_step` repeated (tested), in compiled code that calls the
+        batch's phases by address: Python runs once per stop, not once per step.
+        """
+        o = self.planner.options
+        steps, failed = _advance(
+            self._fns, self._batch.address, act, int(o.k_step) + 1, self._first, self._count,
+            self.p1_all, self.p2_all, self._kernel._rows, self.jfull, self.mass,
+            self._step_args, tuple(self.a), self.k2, self.k3, self.o, self.vs, self.jr,
+            self.dq, self.v_next, self.q_next, self.bad, self.ok, float(o.t_RK),
+            float(o.max_rate) ** 2,
+        )  # fmt: skip
+        if failed:
+            raise RuntimeError(f"the native lock-step batch failed: {self._batch.last_error}")
+        sub = act[self.code[act] == _SUBSTEP]
+        if sub.size:
+            self._substep(sub)
+        return int(steps)
+
+    def _native_frames(self, act: np.ndarray) -> None:
+        """What :meth:`_kinematics` computes, with one call of the compiled batch."""
+        self._batch.frames(act)
+        _select(act, self.dist_all, self._first, self._count, self.best)
+        _gather(act, self.best, self.p1_all, self.p2_all, self.p1, self.p_d)
 
     def _kinematics(self, act: np.ndarray) -> None:
         """Jacobians, CRBA, distances and nearest points per slot, through the bindings."""
@@ -785,16 +962,20 @@ class LockstepOVF:
         sub = act[self.code[act] == _SUBSTEP]
         if go.size:
             self._rk4(go)
-        o = planner.options
-        for s in sub:  # the stiffness guard: this slot takes the one-target code
+        if sub.size:
+            self._substep(sub)
+
+    def _substep(self, sub: np.ndarray) -> None:
+        """The stiffness guard's sub-steps: these slots take the one-target code this step."""
+        robot, o, q = self._robot, self.planner.options, self.q
+        for s in sub:
             n_sub = math.ceil(self.aux[s])
             self.substeps[s] = max(self.substeps[s], n_sub)
             q_next, v_next = advance(robot, q[s], self.v[s], self.rates[s], o.g_u, o.t_RK, n_sub)
             self.q_next[s], self.v_next[s] = q_next, v_next
             self.bad[s] = False
-        if sub.size:
-            _accept(sub, self.q_next, self.v_next, self.bad, o.max_rate**2, self.ok)
-            self._commit(sub)
+        _accept(sub, self.q_next, self.v_next, self.bad, o.max_rate**2, self.ok)
+        self._commit(sub)
 
     def _rk4(self, act: np.ndarray) -> None:
         """:func:`~ovf_pin.planners._kernel.rk4_step` for every slot in act."""
@@ -812,19 +993,19 @@ class LockstepOVF:
         bad[act] = False
         batch = self._batch
         if batch is not None:  # the same calls, one per phase for all slots
-            batch.aba(act, self.q, self.v, self.tau, self.a[0])
+            batch.aba(act)
             _stage_first(act, self.v, self.a[0], hh, self.o, self.vs)
             for stage, k_out, h in ((1, self.k2, hh), (2, self.k3, dt)):
-                batch.stage(act, self.q, self.o, self.vs, self.tau, self.qs, self.a[stage], self.jr)
+                batch.stage(act, stage)
                 _stage_next(
                     act, self.jr, nb, self.vs, self.v, self.a[stage], h, k_out, self.o, bad
                 )  # fmt: skip
-            batch.stage(act, self.q, self.o, self.vs, self.tau, self.qs, self.a[3], self.jr)
+            batch.stage(act, 3)
             _stage_last(
                 act, self.jr, nb, self.vs, self.v, self.k2, self.k3, *self.a, dt, self.dq,
                 self.v_next, bad,
             )  # fmt: skip
-            batch.integrate(act, self.q, self.dq, bad, self.q_next)
+            batch.integrate(act)
             _accept(
                 act,
                 self.q_next,

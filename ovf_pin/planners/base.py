@@ -326,6 +326,22 @@ class Planner(ABC):
             message,
         )
 
+    def _start_geometry(self) -> tuple[Any, float, np.ndarray]:
+        """(satellite box at the initial pose or None, reach from the CoM [m], CoM (dim,) [m]).
+
+        Fixed by the (frozen) scenario, so computed once per planner.
+        """
+        cached = self.__dict__.get("_start_geometry_cache")
+        if cached is None:
+            sc = self.scenario
+            cached = (
+                sc.robot.satellite_box(sc.initial.q),
+                sc.robot.max_reach_from_com(),
+                np.array(sc.robot.center_of_mass(sc.initial.q)[: sc.robot.dim], dtype=float),
+            )
+            self._start_geometry_cache = cached
+        return cached
+
     def _precheck(self, target: np.ndarray) -> tuple[Status, str] | None:
         """Statuses decided before planning: target in an obstacle or out of reach."""
         sc = self.scenario
@@ -335,14 +351,12 @@ class Planner(ABC):
             where = "inside" if real else "in the safe zone of"
             name = sc.obstacles[i].name or str(i)
             return Status.TARGET_IN_OBSTACLE, f"target {target.tolist()} is {where} obstacle {name}"
-        body = sc.robot.satellite_box(sc.initial.q)
+        body, reach, com = self._start_geometry()
         if body is not None and body.contains(target):
             return (
                 Status.TARGET_IN_OBSTACLE,
                 f"target {target.tolist()} is inside the satellite body (at its initial pose)",
             )
-        reach = sc.robot.max_reach_from_com()
-        com = sc.robot.center_of_mass(sc.initial.q)[: sc.robot.dim]
         gap = math.hypot(*(target - com))  # no overflow for a target at 1e300 m
         if gap > reach + 1e-9:
             distance = f"{gap:.3f}" if gap < 1e6 else f"{gap:.3e}"

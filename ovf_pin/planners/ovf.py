@@ -122,6 +122,10 @@ SMOOTH_LAMBDA = 0.01
 SMOOTH_REST_RATE = 0.05
 
 
+#: Values of :attr:`OVFOptions.engine`.
+ENGINES = ("auto", "loop", "lockstep")
+
+
 @dataclass(frozen=True)
 class OVFOptions(FieldOptions):
     """OVF parameters; defaults are those of Section 4.3 ("selected by trial and error").
@@ -152,6 +156,13 @@ class OVFOptions(FieldOptions):
         end_sigma: σ_ε of the damped pseudo-inverse of J_D(P_ee) in the smooth end game
             [m/rad] (the repulsions keep ``damping_sigma``).
         end_lambda: λ_max of that pseudo-inverse [m/rad].
+        engine: How :meth:`OVFPlanner.plan` runs the loop. ``"auto"``: the lock-step loop
+            (:mod:`ovf_pin.planners._lockstep`, one slot) when its compiled batch of
+            Pinocchio/Coal calls is available (:mod:`ovf_pin._native`), else ``"loop"``;
+            ``"loop"``: :meth:`FieldPlanner._run`, the reference loop (readable, and what
+            the tests compare the others with); ``"lockstep"``: the lock-step loop even
+            without the compiled batch. The result is the same bit for bit (tested); only
+            the time differs. ``certify_steps`` always uses ``"loop"``.
     """
 
     d_a: float = 0.1
@@ -171,10 +182,15 @@ class OVFOptions(FieldOptions):
     end_damping: float = SMOOTH_DAMPING
     end_sigma: float = SMOOTH_SIGMA
     end_lambda: float = SMOOTH_LAMBDA
+    engine: str = "auto"
 
     def validate(self) -> None:
-        """Check ranges, the forced γ set, the γ order and the end game."""
+        """Check ranges, the forced γ set, the γ order, the end game and the engine."""
         super().validate()
+        if self.engine not in ENGINES:
+            raise PlanningInputError(
+                f"option engine must be one of {', '.join(ENGINES)}, got {self.engine!r}"
+            )
         if self.gamma_order not in ("paper", "geometric"):
             raise PlanningInputError(
                 f"option gamma_order must be 'paper' or 'geometric', got {self.gamma_order!r}"
@@ -478,6 +494,13 @@ def away_from_obstacle(arm_point: Sequence[float], obstacle_point: Sequence[floa
 COLLINEAR_SINE = 1.0e-6
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b for 3-vectors: ``np.cross``'s arithmetic (bit for bit, tested), without its cost."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def rotation_axes(
     ee0: np.ndarray, target: np.ndarray, centres: np.ndarray, satellite_z: np.ndarray
 ) -> np.ndarray:
@@ -510,7 +533,7 @@ def rotation_axes(
     out = np.empty((len(centres), 3))
     for i, c in enumerate(np.asarray(centres, dtype=float).reshape(-1, 3)):
         w = c - ee0
-        a = np.cross(line, w)
+        a = cross3(line, w)
         scale = l_norm * float(np.linalg.norm(w))
         a_norm = float(np.linalg.norm(a))
         if scale > 0.0 and a_norm > COLLINEAR_SINE * scale:
@@ -672,10 +695,16 @@ class OVFPlanner(FieldPlanner):
         m = len(sc.obstacles)
         if sc.robot.dim == 2:
             return np.tile(_Z, (m, 1))
-        q0 = np.array(sc.initial.q, dtype=float)
-        ee0 = self._kernel.evaluate(q0).ee
-        centres = np.array([b.center for b in sc.obstacles], dtype=float).reshape(m, 3)
-        return rotation_axes(ee0, np.asarray(target, float), centres, sc.robot.base_rotation(q0))
+        start = self.__dict__.get("_axes_start")
+        if start is None:  # P_ee(0), the centres and the satellite's axes: fixed per scenario
+            q0 = np.array(sc.initial.q, dtype=float)
+            start = self._axes_start = (
+                np.array(self._kernel.evaluate(q0).ee, dtype=float),
+                np.array([b.center for b in sc.obstacles], dtype=float).reshape(m, 3),
+                np.array(sc.robot.base_rotation(q0), dtype=float),
+            )
+        ee0, centres, rot = start
+        return rotation_axes(ee0, np.asarray(target, float), centres, rot)
 
     def _field(self, gammas: Sequence[int], axes: np.ndarray | None = None) -> Field:
         """The OVF joint-rate law (eqs. 24-32) for one γ set and the axes â_i (m, 3)."""
@@ -722,6 +751,8 @@ class OVFPlanner(FieldPlanner):
         return rates
 
     def _plan(self, target: np.ndarray) -> PlanResult:
+        if self._engine() == "lockstep":
+            return self._lockstep_engine(1).plan_checked(target)
         attempts: list[Attempt] = []
         best: tuple[Any, tuple[int, ...]] | None = None
         success = None
@@ -773,11 +804,29 @@ class OVFPlanner(FieldPlanner):
         Returns:
             One :class:`PlanResult` per target, in order.
         """
-        if self.options.certify_steps and self.scenario.checker.n_obstacles > 0:
+        if self._certifies():
             return [self.plan(t) for t in targets]
+        return self._lockstep_engine(slots).plan_many(targets)
+
+    def _certifies(self) -> bool:
+        return bool(self.options.certify_steps) and self.scenario.checker.n_obstacles > 0
+
+    def _engine(self) -> str:
+        """``"loop"`` or ``"lockstep"``: what :meth:`plan` runs (see ``options.engine``)."""
+        how = self.options.engine
+        if how == "loop" or self._certifies():
+            return "loop"
+        if how == "lockstep":
+            return how
+        from ovf_pin import _native
+
+        return "lockstep" if _native.load() is not None else "loop"
+
+    def _lockstep_engine(self, slots: int | None) -> Any:
+        """The :class:`~ovf_pin.planners._lockstep.LockstepOVF` of this planner for ``slots``."""
         from ovf_pin.planners._lockstep import LockstepOVF
 
-        engine = self.__dict__.get("_lockstep")
-        if engine is None or engine._slots != slots:
-            engine = self._lockstep = LockstepOVF(self, slots)
-        return engine.plan_many(targets)
+        engines = self.__dict__.setdefault("_lockstep", {})
+        if slots not in engines:
+            engines[slots] = LockstepOVF(self, slots)
+        return engines[slots]

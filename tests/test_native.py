@@ -1,0 +1,191 @@
+"""The compiled lock-step batch (ovf_pin/_native) against Pinocchio's Python bindings.
+
+Every function of ``_batch.Batch`` must give, bit for bit, what the Python calls it replaces
+give (``planners/_lockstep.py`` keeps both paths): the lock-step results, and so the maps,
+must not depend on whether the batch was compiled. Random states on the planar case 1, the
+free-flying 3D demo and the mounted UR5 (meshes, self-collision and satellite pairs).
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from ovf_pin import _native, load_scenario
+from ovf_pin.geometry import reset_warm_start
+from ovf_pin.planners import make_planner
+from ovf_pin.planners._lockstep import LockstepOVF
+
+ROOT = Path(__file__).resolve().parents[1]
+SOURCES = [
+    "case1",
+    ROOT / "scenarios" / "spatial_demo.toml",
+    ROOT / "scenarios" / "ur5_satellite.toml",
+]
+
+
+def _native_or_skip():
+    try:
+        module = _native.load()
+    except _native.NativeBuildError as exc:  # OVF_PIN_NATIVE=1 and no build: a failure
+        pytest.fail(str(exc))
+    if module is None:
+        pytest.skip("the native batch is disabled or could not be built here")
+    return module
+
+
+def _engine(source, slots: int) -> LockstepOVF:
+    planner = make_planner("ovf", load_scenario(source))
+    engine = LockstepOVF(planner, slots)
+    engine._allocate(slots)
+    assert engine._batch is not None
+    return engine
+
+
+def _random_states(engine: LockstepOVF, rng: np.random.Generator) -> None:
+    robot = engine._robot
+    q0 = np.asarray(engine.planner.scenario.initial.q, dtype=float)
+    for s in range(engine.q.shape[0]):
+        engine.q[s] = pin.integrate(robot.model, q0, 0.4 * rng.standard_normal(robot.nv))
+        engine.v[s] = rng.standard_normal(robot.nv)
+        engine.tau[s] = 5.0 * rng.standard_normal(robot.nv)
+        engine.o[s] = 0.01 * rng.standard_normal(robot.nv)
+        engine.vs[s] = rng.standard_normal(robot.nv)
+        engine.dq[s] = 0.01 * rng.standard_normal(robot.nv)
+
+
+@pytest.mark.parametrize("source", SOURCES, ids=["case1", "spatial_demo", "ur5"])
+def test_frames_equal_the_binding_calls_bit_for_bit(source):
+    _native_or_skip()
+    slots = 5
+    engine = _engine(source, slots)
+    _random_states(engine, np.random.default_rng(3))
+    act = np.array([0, 2, 3, 4], dtype=np.int64)  # slot 1 idle: must stay untouched
+    names = ("mass", "jfull", "ee", "ends", "dist_all", "p1", "p_d", "contact", "best")
+    for g in engine._gdata:
+        reset_warm_start(g)
+    engine._kinematics(act)
+    expected = {n: getattr(engine, n).copy() for n in names}
+    for n in names:
+        getattr(engine, n)[...] = -7  # the native call must write every entry it owns
+    engine.contact[...] = -7
+    sentinel = {n: getattr(engine, n)[1].copy() for n in names}
+    for g in engine._gdata:
+        reset_warm_start(g)
+    engine._native_frames(act)
+    for n in names:
+        got, want = getattr(engine, n), expected[n]
+        if n == "ends" and not engine._segments:
+            continue
+        np.testing.assert_array_equal(got[act], want[act], err_msg=n)
+        np.testing.assert_array_equal(got[1], sentinel[n], err_msg=f"{n} of the idle slot")
+    assert np.isfinite(expected["dist_all"][act]).all()
+
+
+@pytest.mark.parametrize("source", SOURCES, ids=["case1", "spatial_demo", "ur5"])
+def test_rk4_calls_equal_the_binding_calls_bit_for_bit(source):
+    _native_or_skip()
+    engine = _engine(source, 4)
+    _random_states(engine, np.random.default_rng(5))
+    model, data = engine._model, engine._robot._data
+    batch = engine._batch
+    act = np.array([3, 0, 1], dtype=np.int64)
+    for a in engine.a:
+        a[...] = 0.0
+    batch.aba(act)
+    for s in act:
+        want = pin.aba(model, data, engine.q[s], engine.v[s], engine.tau[s])
+        np.testing.assert_array_equal(engine.a[0][s], want)
+    assert not engine.a[0][2].any()  # not in act
+    for stage in (1, 2, 3):
+        engine.jr[...] = 0.0
+        batch.stage(act, stage)
+        for s in act:
+            q_s = pin.integrate(model, engine.q[s], engine.o[s])
+            np.testing.assert_array_equal(engine.qs[s], q_s)
+            want = pin.aba(model, data, q_s, engine.vs[s], engine.tau[s])
+            np.testing.assert_array_equal(engine.a[stage][s], want)
+            want = pin.dIntegrate(model, engine.q[s], engine.o[s], pin.ArgumentPosition.ARG1)
+            np.testing.assert_array_equal(engine.jr[s], want)
+    engine.bad[:] = [False, True, False, False]
+    engine.q_next[...] = 0.0
+    batch.integrate(act)
+    np.testing.assert_array_equal(engine.q_next[1], engine.q[1])  # a bad slot keeps its state
+    for s in (0, 3):
+        want = pin.integrate(model, engine.q[s], engine.dq[s])
+        np.testing.assert_array_equal(engine.q_next[s], want)
+    with pytest.raises(RuntimeError, match="stage must be 1, 2 or 3"):
+        batch.stage(act, 4)
+
+
+def test_bad_arrays_are_refused_with_the_array_named():
+    _native_or_skip()
+    engine = _engine("case1", 3)
+    batch = engine._batch
+    arrays = {
+        "q": engine.q, "v": engine.v, "tau": engine.tau, "mass": engine.mass,
+        "jfull": engine.jfull, "ee": engine.ee, "ends": engine.ends,
+        "dist_all": engine.dist_all, "p1_all": engine.p1_all, "p2_all": engine.p2_all,
+        "contact": engine.contact, "a0": engine.a[0], "a1": engine.a[1], "a2": engine.a[2],
+        "a3": engine.a[3], "o": engine.o, "vs": engine.vs, "qs": engine.qs, "jr": engine.jr,
+        "dq": engine.dq, "q_next": engine.q_next, "bad": engine.bad,
+    }  # fmt: skip
+    for name, bad, match in [
+        ("tau", engine.tau[:, :2].copy(), "tau: dimension 1"),
+        ("q", engine.q.astype(np.float32), "q: expected float64"),
+        ("contact", engine.contact.astype(np.int32), "contact: expected int64"),
+        ("o", np.zeros((3, 2 * engine.o.shape[1]))[:, ::2], "o: expected a writable C-contig"),
+        ("bad", engine.bad.astype(np.int8), "bad: expected a bool array"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            batch.bind({**arrays, name: bad})
+    with pytest.raises(ValueError, match="missing array 'jr'"):
+        batch.bind({k: v for k, v in arrays.items() if k != "jr"})
+    batch.bind(arrays)
+    with pytest.raises(ValueError, match="slot out of range"):
+        batch.aba(np.array([7], dtype=np.int64))
+    with pytest.raises(ValueError, match="act: expected int64"):
+        batch.aba(np.array([0], dtype=np.int32))
+
+
+def test_lockstep_results_do_not_depend_on_the_native_batch(monkeypatch):
+    """The Python loop (OVF_PIN_NATIVE=0) and the compiled batch give the same maps."""
+    _native_or_skip()
+    scenario = load_scenario("case1")
+    rng = np.random.default_rng(11)
+    targets = [scenario.default_target] + [
+        rng.uniform(scenario.grid.lower, scenario.grid.upper) for _ in range(4)
+    ]
+    fast = make_planner("ovf", scenario).plan_many(targets, slots=4)
+    monkeypatch.setenv("OVF_PIN_NATIVE", "0")
+    engine = LockstepOVF(make_planner("ovf", scenario), 4)
+    slow = engine.plan_many(targets)
+    assert engine._batch is None
+    for a, b in zip(fast, slow, strict=True):
+        assert (a.status, a.steps, a.message) == (b.status, b.steps, b.message)
+        assert a.extras["attempts"] == b.extras["attempts"]
+        np.testing.assert_array_equal(a.trajectory.q, b.trajectory.q)
+        np.testing.assert_array_equal(a.trajectory.v, b.trajectory.v)
+    assert fast[0].steps == 396
+
+
+def test_mode_and_build_errors_are_explained(monkeypatch):
+    monkeypatch.setattr(_native, "_CACHE", {})
+    monkeypatch.setenv("OVF_PIN_NATIVE", "yes")
+    with pytest.raises(_native.NativeBuildError, match="OVF_PIN_NATIVE must be auto, 0 or 1"):
+        _native.load()
+    monkeypatch.setenv("CXX", "/nonexistent/c++")
+    monkeypatch.setenv("OVF_PIN_NATIVE", "1")
+    with pytest.raises(_native.NativeBuildError, match="no C\\+\\+ compiler"):
+        _native.load()
+    monkeypatch.setenv("OVF_PIN_NATIVE", "auto")
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        assert _native.load() is None  # falls back to the Python loop, and says so
+    assert any("Python loop" in str(w.message) for w in seen)
+    monkeypatch.setenv("OVF_PIN_NATIVE", "0")
+    assert _native.load() is None

@@ -169,3 +169,31 @@ def test_engine_option_is_checked_and_certified_steps_use_the_loop():
         make_planner("ovf", scenario, engine="gpu")
     certified = make_planner("ovf", scenario, engine="lockstep", certify_steps=True)
     assert certified._engine() == "loop"
+
+
+@pytest.mark.parametrize(
+    "source",
+    [
+        "case1",
+        "case3",
+        ROOT / "scenarios" / "spatial_demo.toml",
+        ROOT / "scenarios" / "ur5_satellite.toml",
+    ],
+    ids=["case1", "case3", "spatial_demo", "ur5"],
+)
+def test_apf_in_lock_step_gives_the_reference_loop_result(source):
+    """APF runs in lock step too (maps and plan()): its stall test, P_G and repulsions."""
+    scenario = load_scenario(source)
+    targets = _targets(scenario, 4, seed=2)
+    reference = make_planner("apf", scenario, engine="loop")
+    batch = make_planner("apf", scenario).plan_many(targets, slots=3)
+    single = make_planner("apf", scenario, engine="lockstep")
+    statuses = set()
+    for target, many in zip(targets, batch, strict=True):
+        one = reference.plan(target)
+        _assert_same(one, many, tol=0.0)
+        _assert_same(one, single.plan(target), tol=0.0)
+        assert many.extras.get("stall_point") == one.extras.get("stall_point")
+        statuses.add(one.status.value)
+    if source == "case1":  # the paper's APF stalls at a local minimum on case 1
+        assert "local_minimum" in statuses

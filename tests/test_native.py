@@ -189,3 +189,18 @@ def test_mode_and_build_errors_are_explained(monkeypatch):
     assert any("Python loop" in str(w.message) for w in seen)
     monkeypatch.setenv("OVF_PIN_NATIVE", "0")
     assert _native.load() is None
+
+
+def test_apf_lock_step_without_the_batch_gives_the_same_plans(monkeypatch):
+    """APF on the UR5's meshes (P_G from the arm objects): Python loop = compiled batch."""
+    _native_or_skip()
+    scenario = load_scenario(ROOT / "scenarios" / "ur5_satellite.toml")
+    targets = [scenario.default_target, scenario.default_target + np.array([0.05, -0.05, 0.02])]
+    fast = make_planner("apf", scenario).plan_many(targets, slots=2)
+    monkeypatch.setenv("OVF_PIN_NATIVE", "0")
+    engine = LockstepOVF(make_planner("apf", scenario), 2)
+    slow = engine.plan_many(targets)
+    assert engine._batch is None
+    for a, b in zip(fast, slow, strict=True):
+        assert (a.status, a.steps, a.message) == (b.status, b.steps, b.message)
+        np.testing.assert_array_equal(a.trajectory.q, b.trajectory.q)

@@ -218,6 +218,7 @@ public:
     b_jr = f("jr", {S, nv_, nv_});
     b_dq = f("dq", {S, nv_});
     b_q_next = f("q_next", {S, nq_});
+    b_pg = centre_joint_.empty() ? nullptr : f("pg_all", {S, F, 3});
     {
       Py_buffer bv{};
       if (PyObject_GetBuffer(item(arrays, "bad").ptr(), &bv, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0)
@@ -240,6 +241,21 @@ public:
   }
 
   std::uintptr_t address() const { return reinterpret_cast<std::uintptr_t>(this); }
+
+  // For APF: per obstacle pair, the joint and the local point (its frame) of the arm object's
+  // centre P_G; frames then also writes the bound "pg_all" (slots, F, 3) [m], world frame.
+  void set_centres(bp::object joints, bp::object centres)
+  {
+    const Py_ssize_t F = static_cast<Py_ssize_t>(flat_.size());
+    centre_joint_ = indices(joints);
+    if (static_cast<Py_ssize_t>(centre_joint_.size()) != F)
+      throw BadArray("set_centres: one joint per obstacle pair");
+    for (std::size_t j : centre_joint_)
+      if (j >= static_cast<std::size_t>(model_->njoints))
+        throw BadArray("set_centres: a joint the model does not have");
+    Array c(centres, "centres", {F, 3}, false);
+    centre_local_.assign(c.d(), c.d() + 3 * F);
+  }
 
   // The phases from Python (tests, the lock-step loop when numba does not drive it).
   void py_frames(bp::object act) { run(act, [&](auto p, auto n) { return phase_frames(p, n); }); }
@@ -287,6 +303,15 @@ public:
           for (int r = 0; r < dim_; ++r)
             row[(n_ends - 1) * dim_ + r] = e[r];
         }
+        if (b_pg != nullptr)
+          for (std::size_t f = 0; f < F; ++f)
+          {
+            const Eigen::Vector3d local(
+              centre_local_[3 * f], centre_local_[3 * f + 1], centre_local_[3 * f + 2]);
+            const Eigen::Vector3d c = data.oMi[centre_joint_[f]].act(local);
+            for (int r = 0; r < 3; ++r)
+              b_pg[(s * F + f) * 3 + r] = c[r];
+          }
         GeometryData & gdata = *gdata_[s];
         pinocchio::computeDistances(*model_, *cdata_[s], *gmodel_, gdata, q_);
         for (std::size_t f = 0; f < F; ++f)
@@ -443,6 +468,9 @@ private:
          *b_p1 = nullptr, *b_p2 = nullptr, *b_o = nullptr, *b_vs = nullptr, *b_qs = nullptr,
          *b_jr = nullptr, *b_dq = nullptr, *b_q_next = nullptr;
   double * b_a[4] = {nullptr, nullptr, nullptr, nullptr};
+  double * b_pg = nullptr;
+  std::vector<std::size_t> centre_joint_;
+  std::vector<double> centre_local_;
   std::int64_t * b_contact = nullptr;
   const bool * b_bad = nullptr;
 };
@@ -486,6 +514,7 @@ BOOST_PYTHON_MODULE(_batch)
       bp::object, std::size_t, bp::object, bp::object, int>())
     .add_property("slots", &Batch::slots)
     .def("bind", &Batch::bind)
+    .def("set_centres", &Batch::set_centres)
     .def("frames", &Batch::py_frames)
     .def("aba", &Batch::py_aba)
     .def("stage", &Batch::py_stage)

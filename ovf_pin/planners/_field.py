@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from ovf_pin.errors import ConfigurationError
+from ovf_pin.errors import ConfigurationError, PlanningInputError
 from ovf_pin.planners._kernel import FieldKernel, Frame, norm, rk4_step
 from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.trajectory import Trajectory
@@ -81,6 +81,13 @@ class FieldOptions(PlannerOptions):
             plan then ends at rest within ε. ``None``: the paper's rule (|P_ee - P_T| < ε
             alone, declared in mid-flight). OVF's smooth end game supplies a default
             (:meth:`rest_tolerance`).
+        engine: How :meth:`FieldPlanner.plan` runs the loop. ``"auto"``: the lock-step loop
+            (:mod:`ovf_pin.planners._lockstep`, one slot) when its compiled batch of
+            Pinocchio/Coal calls is available (:mod:`ovf_pin._native`), else ``"loop"``;
+            ``"loop"``: :meth:`FieldPlanner._run`, the reference loop (readable, and what
+            the tests compare the others with); ``"lockstep"``: the lock-step loop even
+            without the compiled batch. The result is the same bit for bit (tested); only
+            the time differs. ``certify_steps`` always uses ``"loop"``.
     """
 
     g_A1: float = 10.0
@@ -97,11 +104,16 @@ class FieldOptions(PlannerOptions):
     damping_lambda: float = 1.0e-6
     certify_steps: bool = False
     rest_rate: float | None = None
+    engine: str = "auto"
 
     def validate(self) -> None:
-        """Positive gains, steps and tolerances."""
+        """Positive gains, steps and tolerances; a known engine."""
         self._positive("g_u", "t_RK", "k_step", "epsilon", "t_f", "max_rate")
         self._nonnegative("g_v", "damping_sigma", "damping_lambda")
+        if self.engine not in ENGINES:
+            raise PlanningInputError(
+                f"option engine must be one of {', '.join(ENGINES)}, got {self.engine!r}"
+            )
         if self.rest_rate is not None:
             self._positive("rest_rate")
 
@@ -217,6 +229,10 @@ def advance(
 Field = Callable[[StepContext], "np.ndarray | tuple"]
 
 
+#: Values of :attr:`FieldOptions.engine`.
+ENGINES = ("auto", "loop", "lockstep")
+
+
 @dataclass
 class _Run:
     status: Status
@@ -239,6 +255,47 @@ class FieldPlanner(Planner):
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
         super().__init__(scenario, options, **overrides)
         self._kernel = FieldKernel(self.scenario)
+
+    def plan_many(self, targets: Any, slots: int | None = None) -> list[PlanResult]:
+        """Plan many targets in lock step (:mod:`ovf_pin.planners._lockstep`).
+
+        Each result is :meth:`plan`'s for that target (tested), but ``planning_time_s`` is
+        the target's share of the batch's wall time. Options the lock-step loop does not
+        run (``certify_steps``) plan the targets one by one.
+
+        Args:
+            targets: (k, dim) targets P_T [m], world frame.
+            slots: Runs advanced together; ``None`` chooses.
+
+        Returns:
+            One :class:`PlanResult` per target, in order.
+        """
+        if self._certifies():
+            return [self.plan(t) for t in targets]
+        return self._lockstep_engine(slots).plan_many(targets)
+
+    def _certifies(self) -> bool:
+        return bool(self.options.certify_steps) and self.scenario.checker.n_obstacles > 0
+
+    def _engine(self) -> str:
+        """``"loop"`` or ``"lockstep"``: what :meth:`plan` runs (see ``options.engine``)."""
+        how = self.options.engine
+        if how == "loop" or self._certifies():
+            return "loop"
+        if how == "lockstep":
+            return how
+        from ovf_pin import _native
+
+        return "lockstep" if _native.load() is not None else "loop"
+
+    def _lockstep_engine(self, slots: int | None) -> Any:
+        """The :class:`~ovf_pin.planners._lockstep.LockstepField` of this planner for ``slots``."""
+        from ovf_pin.planners._lockstep import LockstepField
+
+        engines = self.__dict__.setdefault("_lockstep", {})
+        if slots not in engines:
+            engines[slots] = LockstepField(self, slots)
+        return engines[slots]
 
     def _run(self, target: np.ndarray, field: Field) -> _Run:
         """Integrate from the initial state under ``field`` until a stopping rule fires."""

@@ -61,13 +61,14 @@ from ovf_pin.planners._kernel import (
     norm,
     segment_blocks,
 )
+from ovf_pin.planners.apf import _apf_rates
 from ovf_pin.planners.base import Attempt, PlanResult, Status
 from ovf_pin.planners.ovf import _ovf_rates
 
-__all__ = ["LockstepOVF", "auto_slots"]
+__all__ = ["LockstepField", "LockstepOVF", "auto_slots"]
 
 # Per-slot step codes of the compiled pass (what _step_slots decided for the slot).
-_GO, _HIT, _CONTACT, _LIMIT, _SUCCESS, _MAX, _STIFF, _SUBSTEP = range(8)
+_GO, _HIT, _CONTACT, _LIMIT, _SUCCESS, _MAX, _STIFF, _SUBSTEP, _STALL = range(9)
 
 
 def auto_slots(n_targets: int, m: int) -> int:
@@ -186,16 +187,22 @@ def _step_slots(
     aux: np.ndarray,
     rates: np.ndarray,
     tau: np.ndarray,
+    pg_all: np.ndarray,
+    rec_dist: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
-    """Record the state, apply the stopping rules and evaluate the OVF torques, per slot.
+    """Record the state, apply the stopping rules and evaluate the field's torques, per slot.
 
     The order of :meth:`FieldPlanner._run`: record, obstacle contact, other contact, joint
-    limits, success, k_step, then the field (eq. 32), the stiffness guard and u (eq. 33).
-    ipar: nbq, nb, k_step, ee_columns, m. fpar: ε, g_u, t_RK, rest_rate (-1: none).
-    par: the OVF gains.
-    code[s] gets one of the _GO.._SUBSTEP codes, aux[s] the number its message needs.
+    limits, success, k_step, then the field (OVF: eq. 32 with F_A and the (F_R)_i; APF: its
+    stall test, then eq. 32 with the superquadric repulsions), the stiffness guard and u
+    (eq. 33). ipar: nbq, nb, k_step, ee_columns, m, field (0 OVF, 1 APF), stall window.
+    fpar: ε, g_u, t_RK, rest_rate (-1: none), stall progress [m]. par: the field's gains.
+    pg_all: (slots, pairs, 3) centres P_G of the pairs' arm objects (APF; unused for
+    segments). rec_dist: (slots, k_step + 1) |P_T - P_ee| per step (APF's stall test).
+    code[s] gets one of the _GO.._STALL codes, aux[s] the number its message needs.
     """
     nbq, nb, k_step, ee_columns, m = ipar[0], ipar[1], ipar[2], ipar[3], ipar[4]
+    apf, window = ipar[5] == 1, ipar[6]
     eps, g_u, dt, rest = fpar[0], fpar[1], fpar[2], fpar[3]
     dim = ee.shape[1]
     n = rates.shape[1]
@@ -205,6 +212,7 @@ def _step_slots(
     p_r = np.empty((m, dim))
     error = np.empty(dim)
     blocks = np.empty(m, dtype=np.bool_)
+    p_g = np.empty((m, dim))
     out = np.empty(n)
     for s in act:
         js = j[s]
@@ -252,26 +260,38 @@ def _step_slots(
             code[s] = _MAX
             continue
         _project_points(p1[s], links, ends[s], dim, p_r)
-        segment_blocks(ee[s], target[s], centers, rotations, halves, blocks)
         ratio = g_u * dt / inertia[s]
-        _ovf_rates(
-            jac[s],
-            ee[s],
-            error,
-            dist,
-            m_d,
-            p_r,
-            p_d[s],
-            cols,
-            blocks,
-            gammas[s],
-            axes[s],
-            ee_columns,
-            par,
-            v[s, nb:],
-            _damping_cap(ratio),
-            out,
-        )
+        if apf:
+            rec_dist[s, js] = dist
+            if js >= window:  # APF's stall test (APFPlanner._field)
+                back = js - window
+                for r in range(dim):
+                    error[r] = ee[s, r] - rec_ee[s, back, r]
+                moved = norm(error)
+                for r in range(dim):
+                    error[r] = target[s, r] - ee[s, r]
+                if rec_dist[s, back] - dist < fpar[4] and moved < fpar[4]:
+                    code[s] = _STALL
+                    aux[s] = dist
+                    continue
+            for i in range(m):  # P_G of the arm object nearest obstacle i
+                b = best[s, i]
+                link = pair_link[b]
+                for r in range(dim):
+                    if link >= 0:  # a link segment: its midpoint
+                        p_g[i, r] = 0.5 * (ends[s, link, r] + ends[s, link + 1, r])
+                    else:
+                        p_g[i, r] = pg_all[s, b, r]
+            _apf_rates(
+                jac[s], ee[s], error, dist, p_r, p_d[s], p_g, cols, centers, rotations,
+                halves, ee_columns, par, out,
+            )  # fmt: skip
+        else:
+            segment_blocks(ee[s], target[s], centers, rotations, halves, blocks)
+            _ovf_rates(
+                jac[s], ee[s], error, dist, m_d, p_r, p_d[s], cols, blocks, gammas[s],
+                axes[s], ee_columns, par, v[s, nb:], _damping_cap(ratio), out,
+            )  # fmt: skip
         for c in range(n):
             rates[s, c] = out[c]
         aux[s] = ratio
@@ -453,7 +473,8 @@ def _advance(
     """
     (j, q, v, ee, target, dist_all, best, p1, p_d, pair_columns, pair_link, ends, contact,
      jac, inertia, gammas, axes, lower, upper, centers, rotations, halves, ipar, fpar, par,
-     rec_t, rec_q, rec_v, rec_ee, min_clear, code, aux, rates, tau) = step_args  # fmt: skip
+     rec_t, rec_q, rec_v, rec_ee, min_clear, code, aux, rates, tau, pg_all,
+     rec_dist) = step_args  # fmt: skip
     nb = ipar[1]
     hh = 0.5 * dt
     a0, a1, a2, a3 = a
@@ -468,6 +489,7 @@ def _advance(
             act, j, q, v, ee, target, dist_all, best, p1, p_d, pair_columns, pair_link, ends,
             contact, jac, inertia, gammas, axes, lower, upper, centers, rotations, halves,
             ipar, fpar, par, rec_t, rec_q, rec_v, rec_ee, min_clear, code, aux, rates, tau,
+            pg_all, rec_dist,
         )  # fmt: skip
         n_go = 0
         for s in act:
@@ -529,7 +551,7 @@ class _Target:
         return k if k == len(self.sets) else None
 
 
-class LockstepOVF:
+class LockstepField:
     """Plans many targets with one :class:`~ovf_pin.planners.ovf.OVFPlanner`, in lock step.
 
     Args:
@@ -566,10 +588,25 @@ class LockstepOVF:
         ).reshape(len(flat))
         self._segments = bool((self._pair_link >= 0).any())
         o = planner.options
-        self._ipar = np.array([robot.nbq, robot.nb, int(o.k_step), kernel.ee_columns, m], np.int64)
+        self._apf = planner.name == "apf"
+        window = int(o.stall_window) if self._apf else 0
+        self._ipar = np.array(
+            [robot.nbq, robot.nb, int(o.k_step), kernel.ee_columns, m, int(self._apf), window],
+            np.int64,
+        )
         rest = o.rest_tolerance()
         self._rest = rest
-        self._fpar = np.array([o.epsilon, o.g_u, o.t_RK, -1.0 if rest is None else rest], float)
+        progress = float(o.stall_progress) if self._apf else 0.0
+        self._fpar = np.array(
+            [o.epsilon, o.g_u, o.t_RK, -1.0 if rest is None else rest, progress], float
+        )
+        # APF's P_G per pair: the arm object's joint and its centre in that joint's frame.
+        objects = [g for row in kernel._arm_objects for g in row]
+        geoms = self._gmodel.geometryObjects
+        self._centre_joint = [int(geoms[g].parentJoint) for g in objects]
+        self._centre_local = np.array(
+            [kernel._centre_local[g] for g in objects], dtype=float
+        ).reshape(len(flat), 3)
         self._alloc = 0
 
     # ------------------------------------------------------------------ buffers
@@ -602,6 +639,8 @@ class LockstepOVF:
         self.gammas, self.axes = z((slots, m)), z((slots, m, 3))
         self.rec_t, self.rec_q = z((slots, k1)), z((slots, k1, nq))
         self.rec_v, self.rec_ee = z((slots, k1, nv)), z((slots, k1, dim))
+        self.rec_dist = z((slots, k1))
+        self.pg_all = z((slots, len(self._flat), 3))
         self.min_clear = np.full(slots, math.inf)
         self.code = z(slots, dtype=np.int64)
         self.aux = z(slots)
@@ -643,8 +682,12 @@ class LockstepOVF:
                 list(kernel._joint_ids) if self._segments else [],
                 dim,
             )
+            centres = self._apf and not bool((self._pair_link >= 0).all())
+            if centres:  # APF with real geometry: P_G from the batch's frame phase
+                self._batch.set_centres(self._centre_joint, self._centre_local)
             self._batch.bind(
                 {
+                    **({"pg_all": self.pg_all} if centres else {}),
                     "q": self.q, "v": self.v, "tau": self.tau, "mass": self.mass,
                     "jfull": self.jfull, "ee": self.ee, "ends": self.ends,
                     "dist_all": self.dist_all, "p1_all": self.p1_all, "p2_all": self.p2_all,
@@ -690,6 +733,8 @@ class LockstepOVF:
                 self.aux,
                 self.rates,
                 self.tau,
+                self.pg_all,
+                self.rec_dist,
             )  # fmt: skip: the arguments of _step_slots after act, in its order
 
     # ------------------------------------------------------------------ planning
@@ -713,16 +758,21 @@ class LockstepOVF:
             if pre is not None:
                 results[index] = planner._prechecked(p_t, pre, start)
                 continue
-            entry = _Target(index, p_t, planner._gamma_order(p_t), planner.axes(p_t))
+            entry = self._target(index, p_t)
             entry.time_s = time.perf_counter() - start
             todo.append(entry)
         return self._solve(todo, results)
 
     def plan_checked(self, target: np.ndarray) -> PlanResult:
         """``planner.plan``'s result for a target it has checked and prechecked (one slot)."""
+        return self._solve([self._target(0, target)], [None])[0]
+
+    def _target(self, index: int, point: np.ndarray) -> _Target:
+        """A target's runs: OVF's γ sets in order (and its axes â_i); one run for APF."""
         planner = self.planner
-        entry = _Target(0, target, planner._gamma_order(target), planner.axes(target))
-        return self._solve([entry], [None])[0]
+        if self._apf:
+            return _Target(index, point, [()], np.zeros((self.m, 3)))
+        return _Target(index, point, planner._gamma_order(point), planner.axes(point))
 
     def _solve(self, todo: list[_Target], results: list[PlanResult | None]) -> list[PlanResult]:
         """Plan the targets of todo in lock step; their results go to results[entry.index]."""
@@ -733,7 +783,7 @@ class LockstepOVF:
             self._allocate(slots)
         owner: list[_Target | None] = [None] * slots
         set_of = [0] * slots  # the γ set (index into its target's sets) a slot runs
-        try_all = bool(planner.options.try_all)
+        try_all = bool(getattr(planner.options, "try_all", False))
         # A free slot goes to an active target with nothing running, else to a new target,
         # else (no new targets left) to the next set of an active target, ahead of its turn:
         # a failing target then tries its sets side by side instead of one after the other.
@@ -808,14 +858,21 @@ class LockstepOVF:
         self.v[s] = np.asarray(sc.initial.v, dtype=float)
         self.j[s] = 0
         self.target[s] = entry.point
-        self.gammas[s] = np.asarray(gamma, dtype=float)
+        if not self._apf:
+            self.gammas[s] = np.asarray(gamma, dtype=float)
         self.axes[s] = entry.axes
         self.min_clear[s] = math.inf
         self.substeps[s] = 1
         reset_warm_start(self._gdata[s])  # as FieldPlanner._run: the run starts cold
 
     def _close_target(self, entry: _Target, used: int) -> PlanResult:
-        """The result from the first ``used`` sets, as :meth:`OVFPlanner._plan` packs it."""
+        """The result from the first ``used`` sets, as :meth:`OVFPlanner._plan` packs it.
+
+        APF: its one run, as :meth:`APFPlanner._plan` packs it.
+        """
+        if self._apf:
+            result = self.planner._result(entry.point, entry.finished[0], extras={"gamma": None})
+            return dataclasses.replace(result, planning_time_s=entry.time_s)
         attempts: list[Attempt] = []
         success = best = None
         for k in range(used):
@@ -911,6 +968,12 @@ class LockstepOVF:
                 r = res[k]
                 a[i] = r.getNearestPoint1()
                 b[i] = r.getNearestPoint2()[:dim]
+        if self._apf:  # P_G of every pair's arm object (read for the pairs not on segments)
+            pg, joints, local = self.pg_all, self._centre_joint, self._centre_local
+            for s in idx:
+                oMi = self._oMi[s]
+                for k, jid in enumerate(joints):
+                    pg[s, k] = oMi[jid].act(local[k])
 
     def _field_step(self, act: np.ndarray) -> None:
         """The compiled pass (stopping rules, field, torques), then RK4 or sub-steps."""
@@ -957,6 +1020,8 @@ class LockstepOVF:
             self.aux,
             self.rates,
             self.tau,
+            self.pg_all,
+            self.rec_dist,
         )
         go = act[self.code[act] == _GO]
         sub = act[self.code[act] == _SUBSTEP]
@@ -1082,6 +1147,14 @@ class LockstepOVF:
             message = f"{int(o.k_step)} steps without reaching the target ({dist:.4f} m away)"
             if dist < o.epsilon:
                 message += f"; within ε, but joint rates above rest_rate = {self._rest:g} rad/s"
+        elif code == _STALL:
+            dist = float(self.aux[s])
+            status = Status.LOCAL_MINIMUM
+            message = (
+                f"stalled {dist:.4f} m from the target at step {j} "
+                f"(progress < {o.stall_progress:g} m over {int(o.stall_window)} steps)"
+            )
+            extras["stall_point"] = self.rec_ee[s, j].tolist()
         elif code == _STIFF:
             ratio = float(self.aux[s])
             status, message = Status.DIVERGED, stiff_message(ratio, math.ceil(ratio), j)
@@ -1105,3 +1178,7 @@ class LockstepOVF:
             float(np.linalg.norm(ees[-1] - target)),
             extras,
         )
+
+
+#: The name of the class before APF ran in lock step too.
+LockstepOVF = LockstepField

@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -239,13 +240,11 @@ class APFPlanner(FieldPlanner):
     name = "apf"
     Options = APFOptions
 
-    def _field(self) -> Field:
-        """The APF joint-rate law with stall detection."""
+    def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
+        super().__init__(scenario, options, **overrides)
         o = self.options
-        n = self.scenario.robot.n_joints
-        kernel = self._kernel
-        window = int(o.stall_window)
-        par = np.array(
+        #: The gains of :func:`_apf_rates`.
+        self._par = np.array(
             [
                 o.g_A1,
                 o.g_A2,
@@ -260,6 +259,14 @@ class APFPlanner(FieldPlanner):
             ],
             dtype=float,
         )
+
+    def _field(self) -> Field:
+        """The APF joint-rate law with stall detection."""
+        o = self.options
+        n = self.scenario.robot.n_joints
+        kernel = self._kernel
+        window = int(o.stall_window)
+        par = self._par
         distances: list[float] = []
         positions: list[np.ndarray] = []
 
@@ -304,5 +311,7 @@ class APFPlanner(FieldPlanner):
         return rates
 
     def _plan(self, target: np.ndarray) -> PlanResult:
+        if self._engine() == "lockstep":
+            return self._lockstep_engine(1).plan_checked(target)
         run = self._run(target, self._field())
         return self._result(target, run, extras={"gamma": None})

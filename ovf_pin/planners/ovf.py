@@ -122,10 +122,6 @@ SMOOTH_LAMBDA = 0.01
 SMOOTH_REST_RATE = 0.05
 
 
-#: Values of :attr:`OVFOptions.engine`.
-ENGINES = ("auto", "loop", "lockstep")
-
-
 @dataclass(frozen=True)
 class OVFOptions(FieldOptions):
     """OVF parameters; defaults are those of Section 4.3 ("selected by trial and error").
@@ -156,13 +152,6 @@ class OVFOptions(FieldOptions):
         end_sigma: σ_ε of the damped pseudo-inverse of J_D(P_ee) in the smooth end game
             [m/rad] (the repulsions keep ``damping_sigma``).
         end_lambda: λ_max of that pseudo-inverse [m/rad].
-        engine: How :meth:`OVFPlanner.plan` runs the loop. ``"auto"``: the lock-step loop
-            (:mod:`ovf_pin.planners._lockstep`, one slot) when its compiled batch of
-            Pinocchio/Coal calls is available (:mod:`ovf_pin._native`), else ``"loop"``;
-            ``"loop"``: :meth:`FieldPlanner._run`, the reference loop (readable, and what
-            the tests compare the others with); ``"lockstep"``: the lock-step loop even
-            without the compiled batch. The result is the same bit for bit (tested); only
-            the time differs. ``certify_steps`` always uses ``"loop"``.
     """
 
     d_a: float = 0.1
@@ -182,15 +171,10 @@ class OVFOptions(FieldOptions):
     end_damping: float = SMOOTH_DAMPING
     end_sigma: float = SMOOTH_SIGMA
     end_lambda: float = SMOOTH_LAMBDA
-    engine: str = "auto"
 
     def validate(self) -> None:
-        """Check ranges, the forced γ set, the γ order, the end game and the engine."""
+        """Check ranges, the forced γ set, the γ order and the end game."""
         super().validate()
-        if self.engine not in ENGINES:
-            raise PlanningInputError(
-                f"option engine must be one of {', '.join(ENGINES)}, got {self.engine!r}"
-            )
         if self.gamma_order not in ("paper", "geometric"):
             raise PlanningInputError(
                 f"option gamma_order must be 'paper' or 'geometric', got {self.gamma_order!r}"
@@ -789,44 +773,3 @@ class OVFPlanner(FieldPlanner):
         return self._result(
             target, run, attempts, {"gamma": None, "closest_gamma": list(gammas), **more}
         )
-
-    def plan_many(self, targets: Any, slots: int | None = None) -> list[PlanResult]:
-        """Plan many targets in lock step (:mod:`ovf_pin.planners._lockstep`).
-
-        Each result is :meth:`plan`'s for that target (tested), but ``planning_time_s`` is
-        the target's share of the batch's wall time. Options the lock-step loop does not
-        run (``certify_steps``) plan the targets one by one.
-
-        Args:
-            targets: (k, dim) targets P_T [m], world frame.
-            slots: Runs advanced together; ``None`` chooses.
-
-        Returns:
-            One :class:`PlanResult` per target, in order.
-        """
-        if self._certifies():
-            return [self.plan(t) for t in targets]
-        return self._lockstep_engine(slots).plan_many(targets)
-
-    def _certifies(self) -> bool:
-        return bool(self.options.certify_steps) and self.scenario.checker.n_obstacles > 0
-
-    def _engine(self) -> str:
-        """``"loop"`` or ``"lockstep"``: what :meth:`plan` runs (see ``options.engine``)."""
-        how = self.options.engine
-        if how == "loop" or self._certifies():
-            return "loop"
-        if how == "lockstep":
-            return how
-        from ovf_pin import _native
-
-        return "lockstep" if _native.load() is not None else "loop"
-
-    def _lockstep_engine(self, slots: int | None) -> Any:
-        """The :class:`~ovf_pin.planners._lockstep.LockstepOVF` of this planner for ``slots``."""
-        from ovf_pin.planners._lockstep import LockstepOVF
-
-        engines = self.__dict__.setdefault("_lockstep", {})
-        if slots not in engines:
-            engines[slots] = LockstepOVF(self, slots)
-        return engines[slots]

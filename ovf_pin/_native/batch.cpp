@@ -191,10 +191,12 @@ public:
     const Py_ssize_t S = static_cast<Py_ssize_t>(slots());
     const Py_ssize_t F = static_cast<Py_ssize_t>(flat_.size());
     const Py_ssize_t n_ends = static_cast<Py_ssize_t>(joint_ids_.size()) + 1;
-    bound_ = arrays;
+    is_bound_ = false;  // until every array has been checked
+    bp::dict held(arrays.copy());  // our own references: the arrays (and buffers) stay alive
+    bound_ = held;
     auto f = [&](const char * name, std::vector<Py_ssize_t> shape) {
-      Array a(item(arrays, name), name, shape, false);
-      return a.d();  // the dict keeps the array (and so its buffer) alive
+      Array a(item(held, name), name, shape, false);
+      return a.d();
     };
     b_q = f("q", {S, nq_});
     b_v = f("v", {S, nv_});
@@ -207,7 +209,7 @@ public:
     b_p1 = f("p1_all", {S, F, 3});
     b_p2 = f("p2_all", {S, F, 3});
     {
-      Array c(item(arrays, "contact"), "contact", {S}, true);
+      Array c(item(held, "contact"), "contact", {S}, true);
       b_contact = c.i();
     }
     for (int k = 0; k < 4; ++k)
@@ -221,7 +223,7 @@ public:
     b_pg = centre_joint_.empty() ? nullptr : f("pg_all", {S, F, 3});
     {
       Py_buffer bv{};
-      if (PyObject_GetBuffer(item(arrays, "bad").ptr(), &bv, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0)
+      if (PyObject_GetBuffer(item(held, "bad").ptr(), &bv, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0)
       {
         PyErr_Clear();
         throw BadArray("bad: expected a C-contiguous bool array");
@@ -235,7 +237,7 @@ public:
     }
     if (!joint_ids_.empty())
     {
-      Array e(item(arrays, "ends"), "ends", {S, n_ends, dim_}, false);
+      Array e(item(held, "ends"), "ends", {S, n_ends, dim_}, false);
     }
     is_bound_ = true;
   }

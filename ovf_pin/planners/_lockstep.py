@@ -1,26 +1,34 @@
-"""Lock-step OVF: many (target, γ set) runs advanced together, one step at a time (issue 13).
+"""Lock-step field planners: many (target, γ set) runs advanced together, step by step.
 
-An effectiveness map plans thousands of targets, and a failing target tries all 2^m γ sets.
-Planned one by one, every step pays Python's overhead around a few short Pinocchio and Coal
-calls, and the machine spends most of its time between them. Here a batch of *slots* (one
-run of the OVF loop each: a target and one of its γ sets) advances together:
+An effectiveness map plans thousands of targets, and a failing OVF target tries all 2^m γ
+sets. Planned one by one, every step pays Python's overhead around a few short Pinocchio and
+Coal calls, and the machine spends most of its time between them. Here a batch of *slots*
+(one run of the OVF or APF loop each: a target and, for OVF, one of its γ sets) advances
+together:
 
 * per step, each phase runs over all active slots in a row: ``computeJointJacobians`` and
-  ``crba`` for every slot, then ``computeDistances`` for every slot, then the reads of Coal's
-  results; each RK4 stage calls ``aba``, ``integrate`` and ``dIntegrate`` for every slot;
+  ``crba``, ``computeDistances`` and the reads of Coal's results; each RK4 stage's ``aba``,
+  ``integrate`` and ``dIntegrate``;
 * everything between those calls is one compiled pass over the batch: the Jacobian data, the
-  closest approaches, the stopping rules, the OVF field (eq. 32), the torques (eq. 33) and
-  the RKMK stages.
+  closest approaches, the stopping rules, the field (OVF: eq. 32 with the obstacle vector
+  field; APF: its stall test and superquadric repulsions), the torques (eq. 33) and the RKMK
+  stages.
+
+With the compiled batch of :mod:`ovf_pin._native` the phases are C++ calls that numba's
+:func:`_advance` makes by address, step after step, until a slot stops; without it
+:meth:`LockstepField._step` makes them through the Python bindings, one step at a time. Both
+give the same numbers (tested).
 
 Every slot does exactly the arithmetic of :meth:`FieldPlanner._run
 <ovf_pin.planners._field.FieldPlanner._run>` with :class:`~ovf_pin.planners._kernel.FieldKernel`
 and :func:`~ovf_pin.planners._kernel.rk4_step`, in the same order, with its own Pinocchio data
 and Coal results, so a target's result does not depend on the batch it ran in (tested against
-the one-target planner). Where a slot needs what the batch does not do (the stiffness guard's
-sub-steps, a singular RKMK solve) that slot takes the one-target code for that step.
+the reference loop). Where a slot needs what the batch does not do (the stiffness guard's
+sub-steps) that slot takes the one-target code for that step.
 
 A slot that stops (success, collision, ...) hands its target its next γ set, or, when the
 target is done (first success, or every set tried), takes the next target of the queue.
+``plan()`` of OVF and APF runs this loop with one slot (``FieldOptions.engine``).
 """
 
 from __future__ import annotations
@@ -457,6 +465,7 @@ def _advance(
     ok: np.ndarray,
     dt: float,
     max_rate2: float,
+    substeps: np.ndarray,
 ) -> tuple[int, int]:  # pragma: no cover - compiled
     """Up to max_steps lock steps of the slots in act, in compiled code, through the batch.
 
@@ -464,8 +473,10 @@ def _advance(
     phase, :func:`_select`, :func:`_gather`, :func:`_frames`, :func:`_step_slots`, then RK4
     for the slots that go on (the batch's aba / stage / integrate phases between
     :func:`_stage_first`, :func:`_stage_next`, :func:`_stage_last`), :func:`_accept` and
-    :func:`_commit_slots`. It returns after the first step that stopped a slot or asked for
-    sub-steps (code not _GO), which Python then handles, as it does after one ``_step``.
+    :func:`_commit_slots`. A slot the stiffness guard splits takes its n sub-steps of
+    t_RK / n here too, with u (eq. 33) renewed at each (:func:`~ovf_pin.planners._field.
+    advance`). It returns after the first step that stopped a slot (code not _GO), which
+    Python then handles, as it does after one ``_step``.
 
     step_args: the arguments of :func:`_step_slots` after act. a: the four RK4 stage
     accelerations (slots, nv). Returns (steps taken, 0), or (steps, 1) when a phase failed
@@ -476,9 +487,10 @@ def _advance(
      rec_t, rec_q, rec_v, rec_ee, min_clear, code, aux, rates, tau, pg_all,
      rec_dist) = step_args  # fmt: skip
     nb = ipar[1]
-    hh = 0.5 * dt
-    a0, a1, a2, a3 = a
     go = np.empty(act.shape[0], dtype=np.int64)
+    one = np.empty(1, dtype=np.int64)
+    g_u = fpar[1]
+    n = rates.shape[1]
     for it in range(max_steps):
         if phases.call_phase(fns[phases.FRAMES], batch, act, 0) != 0:
             return it, 1
@@ -496,32 +508,88 @@ def _advance(
             if code[s] == _GO:
                 go[n_go] = s
                 n_go += 1
+            elif code[s] == _SUBSTEP:  # the stiffness guard: n sub-steps, as advance()
+                n_sub = math.ceil(aux[s])
+                substeps[s] = max(substeps[s], n_sub)
+                h = dt / n_sub
+                one[0] = s
+                q0 = q[s].copy()
+                v0 = v[s].copy()
+                for _ in range(n_sub):
+                    for c in range(nb):
+                        tau[s, c] = 0.0
+                    for c in range(n):
+                        tau[s, nb + c] = g_u * (rates[s, c] - v[s, nb + c])
+                    bad[s] = False
+                    if _rk4_phases(fns, batch, one, nb, v, a, k2, k3, o, vs, jr, dq, v_next,
+                                   bad, h) != 0:  # fmt: skip
+                        return it, 1
+                    if bad[s]:  # a singular RKMK solve: advance() gives (q, NaN)
+                        q_next[s] = q0
+                        v_next[s] = math.nan
+                        break
+                    q[s] = q_next[s]
+                    v[s] = v_next[s]
+                else:
+                    q_next[s] = q[s]
+                    v_next[s] = v[s]
+                q[s] = q0
+                v[s] = v0
+                _accept(one, q_next, v_next, bad, max_rate2, ok)
+                _commit_slots(one, ok, q, v, q_next, v_next, j, code)
         g = go[:n_go]
         if n_go:
             for s in g:
                 bad[s] = False
-            if phases.call_phase(fns[phases.ABA], batch, g, 0) != 0:
-                return it, 1
-            _stage_first(g, v, a0, hh, o, vs)
-            if phases.call_phase(fns[phases.STAGE], batch, g, 1) != 0:
-                return it, 1
-            _stage_next(g, jr, nb, vs, v, a1, hh, k2, o, bad)
-            if phases.call_phase(fns[phases.STAGE], batch, g, 2) != 0:
-                return it, 1
-            _stage_next(g, jr, nb, vs, v, a2, dt, k3, o, bad)
-            if phases.call_phase(fns[phases.STAGE], batch, g, 3) != 0:
-                return it, 1
-            _stage_last(g, jr, nb, vs, v, k2, k3, a0, a1, a2, a3, dt, dq, v_next, bad)
-            if phases.call_phase(fns[phases.INTEGRATE], batch, g, 0) != 0:
+            if _rk4_phases(fns, batch, g, nb, v, a, k2, k3, o, vs, jr, dq, v_next, bad, dt):
                 return it, 1
             _accept(g, q_next, v_next, bad, max_rate2, ok)
             _commit_slots(g, ok, q, v, q_next, v_next, j, code)
-        if n_go < act.shape[0]:
-            return it + 1, 0
-        for s in g:
+        for s in act:
             if code[s] != _GO:
                 return it + 1, 0
     return max_steps, 0
+
+
+@njit(cache=True)
+def _rk4_phases(
+    fns: np.ndarray,
+    batch: int,
+    g: np.ndarray,
+    nb: int,
+    v: np.ndarray,
+    a: tuple,
+    k2: np.ndarray,
+    k3: np.ndarray,
+    o: np.ndarray,
+    vs: np.ndarray,
+    jr: np.ndarray,
+    dq: np.ndarray,
+    v_next: np.ndarray,
+    bad: np.ndarray,
+    dt: float,
+) -> int:  # pragma: no cover - compiled
+    """One RKMK4 step of length dt for the slots g (q_next, v_next), as :meth:`_rk4`.
+
+    The batch's phases by address between the compiled stages; 1 if a phase failed.
+    """
+    hh = 0.5 * dt
+    a0, a1, a2, a3 = a
+    if phases.call_phase(fns[phases.ABA], batch, g, 0) != 0:
+        return 1
+    _stage_first(g, v, a0, hh, o, vs)
+    if phases.call_phase(fns[phases.STAGE], batch, g, 1) != 0:
+        return 1
+    _stage_next(g, jr, nb, vs, v, a1, hh, k2, o, bad)
+    if phases.call_phase(fns[phases.STAGE], batch, g, 2) != 0:
+        return 1
+    _stage_next(g, jr, nb, vs, v, a2, dt, k3, o, bad)
+    if phases.call_phase(fns[phases.STAGE], batch, g, 3) != 0:
+        return 1
+    _stage_last(g, jr, nb, vs, v, k2, k3, a0, a1, a2, a3, dt, dq, v_next, bad)
+    if phases.call_phase(fns[phases.INTEGRATE], batch, g, 0) != 0:
+        return 1
+    return 0
 
 
 @dataclass
@@ -652,7 +720,7 @@ class LockstepField:
         self.dq, self.v_next, self.q_next = z((slots, nv)), z((slots, nv)), z((slots, nq))
         self.bad = np.zeros(slots, dtype=np.bool_)
         self.ok = np.zeros(slots, dtype=np.bool_)
-        self.substeps = [1] * slots  # the stiffness guard's largest split per slot
+        self.substeps = np.ones(slots, dtype=np.int64)  # the stiffness guard's largest split
         # Row views per slot, made once: the per-slot loops index lists, not arrays.
         self._row = {
             name: list(getattr(self, name))
@@ -908,13 +976,10 @@ class LockstepField:
             self.p1_all, self.p2_all, self._kernel._rows, self.jfull, self.mass,
             self._step_args, tuple(self.a), self.k2, self.k3, self.o, self.vs, self.jr,
             self.dq, self.v_next, self.q_next, self.bad, self.ok, float(o.t_RK),
-            float(o.max_rate) ** 2,
+            float(o.max_rate) ** 2, self.substeps,
         )  # fmt: skip
         if failed:
             raise RuntimeError(f"the native lock-step batch failed: {self._batch.last_error}")
-        sub = act[self.code[act] == _SUBSTEP]
-        if sub.size:
-            self._substep(sub)
         return int(steps)
 
     def _native_frames(self, act: np.ndarray) -> None:
@@ -1161,7 +1226,7 @@ class LockstepField:
         else:  # -1: the new state was not accepted
             status, message = Status.DIVERGED, diverged_message(o.max_rate, j)
         n_rec = j + 1
-        substeps = self.substeps[s]
+        substeps = int(self.substeps[s])
         if substeps > 1:
             extras["substeps"] = substeps
             message += substeps_note(substeps)

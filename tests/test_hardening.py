@@ -369,7 +369,9 @@ def test_issue9_11_ctrl_c_during_a_map(tmp_path):
     It says the data is intact and prints the --resume command, which then finishes the study.
     """
     out = tmp_path / "m"
-    argv = ["map", "case1", "--grid", "6", "--jobs", "2", "--out", str(out), "--no-progress"]
+    # 256 targets: long enough to be interrupted after the first rows (a 6 x 6 map now
+    # finishes in about a second).
+    argv = ["map", "case1", "--grid", "16", "--jobs", "2", "--out", str(out), "--no-progress"]
     proc = subprocess.Popen(
         [sys.executable, "-m", "ovf_pin.cli", *argv, "--no-plot"],
         stdout=subprocess.PIPE,
@@ -395,7 +397,7 @@ def test_issue9_11_ctrl_c_during_a_map(tmp_path):
     assert parts[:2] == ["ovf-pin", "map"]
     done = cli(*parts[1:], "--no-progress", "--no-plot", timeout=300)
     assert done.returncode == 0, done.stderr
-    assert len(read_results(results)) == 36
+    assert len(read_results(results)) == 256
 
 
 # ------------------------------------------------------------------ 12. one writer

@@ -20,7 +20,6 @@ flags and the versions; later processes load it from there. Environment ``OVF_PI
 
 from __future__ import annotations
 
-import fcntl
 import hashlib
 import importlib.util
 import os
@@ -143,6 +142,10 @@ def _build() -> ModuleType:
     folder = _cache_dir() / key.hexdigest()[:16]
     target = folder / f"_batch{suffix}"
     folder.mkdir(parents=True, exist_ok=True)
+    try:
+        import fcntl
+    except ImportError as exc:  # not a POSIX system
+        raise NativeBuildError("the native batch is built on POSIX systems only") from exc
     with open(folder / "lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # one process compiles, the others wait for it
         if not target.exists():

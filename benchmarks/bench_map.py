@@ -8,7 +8,8 @@ then with this checkout (OVF maps advance 32 targets in lock step,
 checks that every target got the same status and step count.
 
     python benchmarks/bench_map.py                      # case1, 16 x 16, --jobs 1
-    python benchmarks/bench_map.py --scenario case3 --grid 64 --jobs 2 --no-baseline
+    python benchmarks/bench_map.py --scenario case3 --grid 64 --jobs 2 --no-baseline \
+        --compare-with results/paper/case3_ovf
 
 Needs a git checkout (for the baseline worktree). ``--no-baseline`` times this code only.
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import os
 import platform
 import subprocess
@@ -50,6 +52,22 @@ def read_rows(out: Path) -> dict[int, tuple[str, str]]:
         return {int(r["index"]): (r["status"], r["steps"]) for r in csv.DictReader(f)}
 
 
+def compare(stored: Path, rows: dict[int, tuple[str, str]], delta: float) -> None:
+    """Print how a map's per-target statuses and δ compare with a stored study's."""
+    old = read_rows(stored)
+    old_delta = json.loads((stored / "summary.json").read_text())["delta"]
+    same = {i for i in old if old[i][0] == rows.get(i, ("",))[0]}
+    flips = [(i, old[i][0], rows.get(i, ("missing",))[0]) for i in old if i not in same]
+    solved_flips = [f for f in flips if "success" in (f[1], f[2])]
+    print(
+        f"  against {stored}: same status {len(same)} / {len(old)}, "
+        f"δ {old_delta:.4f} -> {delta:.4f}"
+    )
+    print(f"  status changes involving success: {len(solved_flips)} {solved_flips[:10]}")
+    other = [f for f in flips if f not in solved_flips]
+    print(f"  other status changes (failing targets): {len(other)} {other[:10]}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--scenario", default="case1")
@@ -57,6 +75,11 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--baseline", default=BASELINE, help="git ref to compare with")
     parser.add_argument("--no-baseline", action="store_true", help="time this code only")
+    parser.add_argument(
+        "--compare-with",
+        type=Path,
+        help="a stored study folder (results.csv, summary.json) to compare statuses and δ with",
+    )
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="ovf_pin_bench_map_") as tmp:
         tmp = Path(tmp)
@@ -81,6 +104,7 @@ def main() -> None:
         print("this checkout: map running ...", flush=True)
         new_time = run_map(ROOT, args.scenario, args.grid, args.jobs, tmp / "m_new")
         new_rows = read_rows(tmp / "m_new")
+        new_delta = json.loads((tmp / "m_new" / "summary.json").read_text())["delta"]
     what = f"{args.scenario} {args.grid} x {args.grid} OVF map, --jobs {args.jobs}"
     if base_time is not None:
         same_status = sum(base_rows[i][0] == new_rows.get(i, ("",))[0] for i in base_rows)
@@ -95,7 +119,9 @@ def main() -> None:
     else:
         print(f"{what}: {new_time:.1f} s")
     solved = sum(s == "success" for s, _ in new_rows.values())
-    print(f"  solved {solved} of {len(new_rows)} targets")
+    print(f"  solved {solved} of {len(new_rows)} targets, δ = {new_delta:.4f}")
+    if args.compare_with is not None:
+        compare(args.compare_with, new_rows, new_delta)
     print(
         f"machine: {cpu_model()}, {os.cpu_count()} cores, "
         f"Python {platform.python_version()}, load average {os.getloadavg()[0]:.2f}"

@@ -957,11 +957,11 @@ class LockstepField:
 
     # ------------------------------------------------------------------ one step
     def _step(self, act: np.ndarray) -> None:
-        """One t_RK of every active slot (act: slot indices)."""
-        if self._batch is None:
-            self._kinematics(act)
-        else:
-            self._native_frames(act)
+        """One t_RK of every active slot (act: slot indices), through the Python bindings.
+
+        The loop without the compiled batch; with it, :meth:`_drive` takes the same steps.
+        """
+        self._kinematics(act)
         self._field_step(act)
 
     def _drive(self, act: np.ndarray) -> int:
@@ -983,7 +983,11 @@ class LockstepField:
         return int(steps)
 
     def _native_frames(self, act: np.ndarray) -> None:
-        """What :meth:`_kinematics` computes, with one call of the compiled batch."""
+        """What :meth:`_kinematics` computes, with the compiled batch.
+
+        :func:`_advance`'s frame phase, then :func:`_select` and :func:`_gather` (compared
+        bit for bit with :meth:`_kinematics` in ``tests/test_native.py``).
+        """
         self._batch.frames(act)
         _select(act, self.dist_all, self._first, self._count, self.best)
         _gather(act, self.best, self.p1_all, self.p2_all, self.p1, self.p_d)
@@ -1121,31 +1125,6 @@ class LockstepField:
         aba, integ, dint = pin.aba, pin.integrate, pin.dIntegrate
         bad = self.bad
         bad[act] = False
-        batch = self._batch
-        if batch is not None:  # the same calls, one per phase for all slots
-            batch.aba(act)
-            _stage_first(act, self.v, self.a[0], hh, self.o, self.vs)
-            for stage, k_out, h in ((1, self.k2, hh), (2, self.k3, dt)):
-                batch.stage(act, stage)
-                _stage_next(
-                    act, self.jr, nb, self.vs, self.v, self.a[stage], h, k_out, self.o, bad
-                )  # fmt: skip
-            batch.stage(act, 3)
-            _stage_last(
-                act, self.jr, nb, self.vs, self.v, self.k2, self.k3, *self.a, dt, self.dq,
-                self.v_next, bad,
-            )  # fmt: skip
-            batch.integrate(act)
-            _accept(
-                act,
-                self.q_next,
-                self.v_next,
-                bad,
-                float(self.planner.options.max_rate) ** 2,
-                self.ok,
-            )
-            self._commit(act)
-            return
         for s in idx:
             a1[s][:] = aba(model, data, q[s], v[s], tau[s])
         _stage_first(act, self.v, self.a[0], hh, self.o, self.vs)

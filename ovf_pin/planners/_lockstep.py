@@ -469,7 +469,7 @@ def _advance(
 ) -> tuple[int, int]:  # pragma: no cover - compiled
     """Up to max_steps lock steps of the slots in act, in compiled code, through the batch.
 
-    The steps of :meth:`LockstepOVF._step` with the compiled batch (``_native``): the frame
+    The steps of :meth:`LockstepField._step` with the compiled batch (``_native``): the frame
     phase, :func:`_select`, :func:`_gather`, :func:`_frames`, :func:`_step_slots`, then RK4
     for the slots that go on (the batch's aba / stage / integrate phases between
     :func:`_stage_first`, :func:`_stage_next`, :func:`_stage_last`), :func:`_accept` and

@@ -369,8 +369,7 @@ def test_issue9_11_ctrl_c_during_a_map(tmp_path):
     It says the data is intact and prints the --resume command, which then finishes the study.
     """
     out = tmp_path / "m"
-    # 256 targets: long enough to be interrupted after the first rows (a 6 x 6 map now
-    # finishes in about a second).
+    # 256 targets: at the lock-step speed the map is still running when its first rows are in.
     argv = ["map", "case1", "--grid", "16", "--jobs", "2", "--out", str(out), "--no-progress"]
     proc = subprocess.Popen(
         [sys.executable, "-m", "ovf_pin.cli", *argv, "--no-plot"],
@@ -378,6 +377,9 @@ def test_issue9_11_ctrl_c_during_a_map(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        # A test run started in the background inherits SIGINT ignored, and Python then
+        # keeps ignoring it: give the map Ctrl-C's default action, as in a terminal.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     results = out / "results.csv"
     deadline = time.monotonic() + 120

@@ -126,14 +126,7 @@ def test_bad_arrays_are_refused_with_the_array_named():
     _native_or_skip()
     engine = _engine("case1", 3)
     batch = engine._batch
-    arrays = {
-        "q": engine.q, "v": engine.v, "tau": engine.tau, "mass": engine.mass,
-        "jfull": engine.jfull, "ee": engine.ee, "ends": engine.ends,
-        "dist_all": engine.dist_all, "p1_all": engine.p1_all, "p2_all": engine.p2_all,
-        "contact": engine.contact, "a0": engine.a[0], "a1": engine.a[1], "a2": engine.a[2],
-        "a3": engine.a[3], "o": engine.o, "vs": engine.vs, "qs": engine.qs, "jr": engine.jr,
-        "dq": engine.dq, "q_next": engine.q_next, "bad": engine.bad,
-    }  # fmt: skip
+    arrays = engine._bound_arrays(centres=False)
     for name, bad, match in [
         ("tau", engine.tau[:, :2].copy(), "tau: dimension 1"),
         ("q", engine.q.astype(np.float32), "q: expected float64"),
@@ -152,6 +145,21 @@ def test_bad_arrays_are_refused_with_the_array_named():
         batch.aba(np.array([0], dtype=np.int32))
 
 
+def _with_and_without_batch(monkeypatch, method, scenario, targets, slots):
+    """(plans with the compiled batch, plans with OVF_PIN_NATIVE=0), asserted equal."""
+    fast = make_planner(method, scenario).plan_many(targets, slots=slots)
+    monkeypatch.setenv("OVF_PIN_NATIVE", "0")
+    engine = LockstepOVF(make_planner(method, scenario), slots)
+    slow = engine.plan_many(targets)
+    assert engine._batch is None
+    for a, b in zip(fast, slow, strict=True):
+        assert (a.status, a.steps, a.message) == (b.status, b.steps, b.message)
+        assert a.extras.get("attempts") == b.extras.get("attempts")
+        np.testing.assert_array_equal(a.trajectory.q, b.trajectory.q)
+        np.testing.assert_array_equal(a.trajectory.v, b.trajectory.v)
+    return fast, slow
+
+
 def test_lockstep_results_do_not_depend_on_the_native_batch(monkeypatch):
     """The Python loop (OVF_PIN_NATIVE=0) and the compiled batch give the same maps."""
     _native_or_skip()
@@ -160,16 +168,7 @@ def test_lockstep_results_do_not_depend_on_the_native_batch(monkeypatch):
     targets = [scenario.default_target] + [
         rng.uniform(scenario.grid.lower, scenario.grid.upper) for _ in range(4)
     ]
-    fast = make_planner("ovf", scenario).plan_many(targets, slots=4)
-    monkeypatch.setenv("OVF_PIN_NATIVE", "0")
-    engine = LockstepOVF(make_planner("ovf", scenario), 4)
-    slow = engine.plan_many(targets)
-    assert engine._batch is None
-    for a, b in zip(fast, slow, strict=True):
-        assert (a.status, a.steps, a.message) == (b.status, b.steps, b.message)
-        assert a.extras["attempts"] == b.extras["attempts"]
-        np.testing.assert_array_equal(a.trajectory.q, b.trajectory.q)
-        np.testing.assert_array_equal(a.trajectory.v, b.trajectory.v)
+    fast, _ = _with_and_without_batch(monkeypatch, "ovf", scenario, targets, 4)
     assert fast[0].steps == 396
 
 
@@ -196,11 +195,4 @@ def test_apf_lock_step_without_the_batch_gives_the_same_plans(monkeypatch):
     _native_or_skip()
     scenario = load_scenario(ROOT / "scenarios" / "ur5_satellite.toml")
     targets = [scenario.default_target, scenario.default_target + np.array([0.05, -0.05, 0.02])]
-    fast = make_planner("apf", scenario).plan_many(targets, slots=2)
-    monkeypatch.setenv("OVF_PIN_NATIVE", "0")
-    engine = LockstepOVF(make_planner("apf", scenario), 2)
-    slow = engine.plan_many(targets)
-    assert engine._batch is None
-    for a, b in zip(fast, slow, strict=True):
-        assert (a.status, a.steps, a.message) == (b.status, b.steps, b.message)
-        np.testing.assert_array_equal(a.trajectory.q, b.trajectory.q)
+    _with_and_without_batch(monkeypatch, "apf", scenario, targets, 2)

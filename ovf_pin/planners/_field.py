@@ -21,6 +21,7 @@ be needed the attempt ends at once as ``diverged`` and the message gives the rat
 from __future__ import annotations
 
 import math
+from abc import abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -255,6 +256,16 @@ class FieldPlanner(Planner):
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
         super().__init__(scenario, options, **overrides)
         self._kernel = FieldKernel(self.scenario)
+
+    def _plan(self, target: np.ndarray) -> PlanResult:
+        """One target: the lock-step loop with one slot, or the reference loop (``engine``)."""
+        if self._engine() == "lockstep":
+            return self._lockstep_engine(1).plan_checked(target)
+        return self._plan_loop(target)
+
+    @abstractmethod
+    def _plan_loop(self, target: np.ndarray) -> PlanResult:
+        """The planner's result for a checked target from :meth:`_run` (the reference loop)."""
 
     def plan_many(self, targets: Any, slots: int | None = None) -> list[PlanResult]:
         """Plan many targets in lock step (:mod:`ovf_pin.planners._lockstep`).

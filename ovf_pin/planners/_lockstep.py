@@ -70,7 +70,7 @@ from ovf_pin.planners._kernel import (
     segment_blocks,
 )
 from ovf_pin.planners.apf import _apf_rates
-from ovf_pin.planners.base import Attempt, PlanResult, Status
+from ovf_pin.planners.base import PlanResult, Status
 from ovf_pin.planners.ovf import _ovf_rates
 
 __all__ = ["LockstepField", "LockstepOVF", "auto_slots"]
@@ -731,6 +731,45 @@ class LockstepField:
         }  # fmt: skip
         self._row_a = [list(a) for a in self.a]
         self._alloc = slots
+        planner = self.planner
+        self._step_args = (
+            self.j,
+            self.q,
+            self.v,
+            self.ee,
+            self.target,
+            self.dist_all,
+            self.best,
+            self.p1,
+            self.p_d,
+            self._pair_columns,
+            self._pair_link,
+            self.ends,
+            self.contact,
+            self.jac,
+            self.inertia,
+            self.gammas,
+            self.axes,
+            robot.lower_limits,
+            robot.upper_limits,
+            kernel.centers,
+            kernel.rotations,
+            kernel.halves,
+            self._ipar,
+            self._fpar,
+            planner._par,
+            self.rec_t,
+            self.rec_q,
+            self.rec_v,
+            self.rec_ee,
+            self.min_clear,
+            self.code,
+            self.aux,
+            self.rates,
+            self.tau,
+            self.pg_all,
+            self.rec_dist,
+        )  # fmt: skip: the arguments of _step_slots after act, in its order
         self._batch = None
         native = _native.load()
         if native is not None:  # the same Pinocchio/Coal calls, one call per phase
@@ -753,57 +792,25 @@ class LockstepField:
             centres = self._apf and not bool((self._pair_link >= 0).all())
             if centres:  # APF with real geometry: P_G from the batch's frame phase
                 self._batch.set_centres(self._centre_joint, self._centre_local)
-            self._batch.bind(
-                {
-                    **({"pg_all": self.pg_all} if centres else {}),
-                    "q": self.q, "v": self.v, "tau": self.tau, "mass": self.mass,
-                    "jfull": self.jfull, "ee": self.ee, "ends": self.ends,
-                    "dist_all": self.dist_all, "p1_all": self.p1_all, "p2_all": self.p2_all,
-                    "contact": self.contact, "a0": self.a[0], "a1": self.a[1], "a2": self.a[2],
-                    "a3": self.a[3], "o": self.o, "vs": self.vs, "qs": self.qs, "jr": self.jr,
-                    "dq": self.dq, "q_next": self.q_next, "bad": self.bad,
-                }
-            )  # fmt: skip
+            self._batch.bind(self._bound_arrays(centres))
             self._fns = phases.addresses(native)
-            kernel, planner = self._kernel, self.planner
-            self._step_args = (
-                self.j,
-                self.q,
-                self.v,
-                self.ee,
-                self.target,
-                self.dist_all,
-                self.best,
-                self.p1,
-                self.p_d,
-                self._pair_columns,
-                self._pair_link,
-                self.ends,
-                self.contact,
-                self.jac,
-                self.inertia,
-                self.gammas,
-                self.axes,
-                robot.lower_limits,
-                robot.upper_limits,
-                kernel.centers,
-                kernel.rotations,
-                kernel.halves,
-                self._ipar,
-                self._fpar,
-                planner._par,
-                self.rec_t,
-                self.rec_q,
-                self.rec_v,
-                self.rec_ee,
-                self.min_clear,
-                self.code,
-                self.aux,
-                self.rates,
-                self.tau,
-                self.pg_all,
-                self.rec_dist,
-            )  # fmt: skip: the arguments of _step_slots after act, in its order
+
+    def _bound_arrays(self, centres: bool) -> dict[str, np.ndarray]:
+        """The buffers the compiled batch's phases read and write (``Batch.bind``).
+
+        centres: whether the frame phase also writes P_G ("pg_all", APF on real geometry).
+        """
+        arrays = {
+            "q": self.q, "v": self.v, "tau": self.tau, "mass": self.mass,
+            "jfull": self.jfull, "ee": self.ee, "ends": self.ends,
+            "dist_all": self.dist_all, "p1_all": self.p1_all, "p2_all": self.p2_all,
+            "contact": self.contact, "a0": self.a[0], "a1": self.a[1], "a2": self.a[2],
+            "a3": self.a[3], "o": self.o, "vs": self.vs, "qs": self.qs, "jr": self.jr,
+            "dq": self.dq, "q_next": self.q_next, "bad": self.bad,
+        }  # fmt: skip
+        if centres:
+            arrays["pg_all"] = self.pg_all
+        return arrays
 
     # ------------------------------------------------------------------ planning
     def plan_many(self, targets: Any) -> list[PlanResult]:
@@ -934,25 +941,9 @@ class LockstepField:
         reset_warm_start(self._gdata[s])  # as FieldPlanner._run: the run starts cold
 
     def _close_target(self, entry: _Target, used: int) -> PlanResult:
-        """The result from the first ``used`` sets, as :meth:`OVFPlanner._plan` packs it.
-
-        APF: its one run, as :meth:`APFPlanner._plan` packs it.
-        """
-        if self._apf:
-            result = self.planner._result(entry.point, entry.finished[0], extras={"gamma": None})
-            return dataclasses.replace(result, planning_time_s=entry.time_s)
-        attempts: list[Attempt] = []
-        success = best = None
-        for k in range(used):
-            run, gamma = entry.finished[k], entry.sets[k]
-            attempts.append(
-                Attempt(run.status, run.steps, run.final_distance, run.min_clearance, list(gamma))
-            )
-            if run.status is Status.SUCCESS and success is None:
-                success = (run, gamma)
-            if best is None or run.final_distance < best[0].final_distance:
-                best = (run, gamma)
-        result = self.planner._package(entry.point, attempts, success, best, entry.axes)
+        """The result from the runs of the first ``used`` sets, packed by the planner."""
+        runs = [entry.finished[k] for k in range(used)]
+        result = self.planner._pack(entry.point, runs, entry.sets, entry.axes)
         return dataclasses.replace(result, planning_time_s=entry.time_s)
 
     # ------------------------------------------------------------------ one step
@@ -1046,52 +1037,9 @@ class LockstepField:
 
     def _field_step(self, act: np.ndarray) -> None:
         """The compiled pass (stopping rules, field, torques), then RK4 or sub-steps."""
-        kernel, robot = self._kernel, self._robot
-        nb = robot.nb
-        q, ee, dist_all, p1, p_d = self.q, self.ee, self.dist_all, self.p1, self.p_d
-        jfull, mass = self.jfull, self.mass
-        rows = kernel._rows
-        _frames(act, jfull, mass, nb, rows, self.jac, self.inertia)
-        planner = self.planner
-        _step_slots(
-            act,
-            self.j,
-            q,
-            self.v,
-            ee,
-            self.target,
-            dist_all,
-            self.best,
-            p1,
-            p_d,
-            self._pair_columns,
-            self._pair_link,
-            self.ends,
-            self.contact,
-            self.jac,
-            self.inertia,
-            self.gammas,
-            self.axes,
-            robot.lower_limits,
-            robot.upper_limits,
-            kernel.centers,
-            kernel.rotations,
-            kernel.halves,
-            self._ipar,
-            self._fpar,
-            planner._par,
-            self.rec_t,
-            self.rec_q,
-            self.rec_v,
-            self.rec_ee,
-            self.min_clear,
-            self.code,
-            self.aux,
-            self.rates,
-            self.tau,
-            self.pg_all,
-            self.rec_dist,
-        )
+        kernel = self._kernel
+        _frames(act, self.jfull, self.mass, self._robot.nb, kernel._rows, self.jac, self.inertia)
+        _step_slots(act, *self._step_args)
         go = act[self.code[act] == _GO]
         sub = act[self.code[act] == _SUBSTEP]
         if go.size:

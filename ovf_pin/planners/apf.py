@@ -310,8 +310,9 @@ class APFPlanner(FieldPlanner):
 
         return rates
 
-    def _plan(self, target: np.ndarray) -> PlanResult:
-        if self._engine() == "lockstep":
-            return self._lockstep_engine(1).plan_checked(target)
-        run = self._run(target, self._field())
-        return self._result(target, run, extras={"gamma": None})
+    def _plan_loop(self, target: np.ndarray) -> PlanResult:
+        return self._pack(target, [self._run(target, self._field())], [()], None)
+
+    def _pack(self, target: np.ndarray, runs: Any, sets: Any, axes: Any) -> PlanResult:
+        """The result of APF's one run (``runs[0]``; sets and axes: only OVF has them)."""
+        return self._result(target, runs[0], extras={"gamma": None})

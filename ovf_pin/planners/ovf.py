@@ -734,22 +734,38 @@ class OVFPlanner(FieldPlanner):
 
         return rates
 
-    def _plan(self, target: np.ndarray) -> PlanResult:
-        if self._engine() == "lockstep":
-            return self._lockstep_engine(1).plan_checked(target)
-        attempts: list[Attempt] = []
-        best: tuple[Any, tuple[int, ...]] | None = None
-        success = None
+    def _plan_loop(self, target: np.ndarray) -> PlanResult:
         axes = self.axes(target)
-        for gammas in self._gamma_order(target):
+        sets = self._gamma_order(target)
+        runs = []
+        for gammas in sets:
             run = self._run(target, self._field(gammas, axes))
+            runs.append(run)
+            if run.status is Status.SUCCESS and not self.options.try_all:
+                break
+        return self._pack(target, runs, sets, axes)
+
+    def _pack(
+        self,
+        target: np.ndarray,
+        runs: Sequence[Any],
+        sets: Sequence[Sequence[int]],
+        axes: np.ndarray,
+    ) -> PlanResult:
+        """The result of the runs of the first len(runs) γ sets, tried in order.
+
+        The first success, else the run that ended closest to the target (the first of
+        equals); ``attempts`` lists every run. The lock-step loop packs its runs here too.
+        """
+        attempts: list[Attempt] = []
+        best: tuple[Any, Sequence[int]] | None = None
+        success = None
+        for run, gammas in zip(runs, sets, strict=False):
             attempts.append(
                 Attempt(run.status, run.steps, run.final_distance, run.min_clearance, list(gammas))
             )
             if run.status is Status.SUCCESS and success is None:
                 success = (run, gammas)
-                if not self.options.try_all:
-                    break
             if best is None or run.final_distance < best[0].final_distance:
                 best = (run, gammas)
         return self._package(target, attempts, success, best, axes)

@@ -318,7 +318,7 @@ def test_compiled_reaction_jacobian_is_numpys_product_bit_for_bit(scenario):
     round exactly as the product they replaced.
     """
     from ovf_pin.model import _solve
-    from ovf_pin.planners._kernel import _frame_algebra
+    from ovf_pin.planners._kernel import _frame_algebra, frame_work
 
     robot = scenario.robot
     model, data, nb = robot.model, robot.model.createData(), robot.nb
@@ -329,6 +329,6 @@ def test_compiled_reaction_jacobian_is_numpys_product_bit_for_bit(scenario):
         g = -_solve(M[:nb, :nb], M[:nb, nb:])
         want = data.J[rows][:, :nb] @ g
         jac = np.empty((2, rows.size, robot.n_joints))
-        _frame_algebra(data.J, M, nb, rows, jac)
+        _frame_algebra(data.J, M, nb, rows, jac, *frame_work(nb, robot.n_joints))
         np.testing.assert_array_equal(jac[1], want)
         np.testing.assert_array_equal(jac[0], data.J[rows][:, nb:])

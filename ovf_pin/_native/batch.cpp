@@ -126,8 +126,8 @@ class Batch
 {
 public:
   // model, gmodel: the planner's Pinocchio Model and GeometryModel.
-  // data, cdata, gdata: one Data (Jacobians, CRBA), one Data (distances) and one GeometryData
-  //   per slot; rk_data: the Data the RK4 stages use for aba.
+  // data, gdata: one Data (Jacobians, CRBA; its placements also place the geometry for the
+  //   distances) and one GeometryData per slot; rk_data: the Data the RK4 stages use for aba.
   // flat: the distance-pair indices of the obstacle pairs, in the planner's order;
   // other: those of the other pairs (self-collision, satellite), checked for contact.
   // ee_joint, ee_local: the end effector's joint and its point in that joint's frame [m].
@@ -135,7 +135,6 @@ public:
   Batch(
     bp::object model,
     bp::object data,
-    bp::object cdata,
     bp::object gmodel,
     bp::object gdata,
     bp::object rk_data,
@@ -145,12 +144,11 @@ public:
     bp::object ee_local,
     bp::object joint_ids,
     int dim)
-  : keep_(bp::make_tuple(model, data, cdata, gmodel, gdata, rk_data))
+  : keep_(bp::make_tuple(model, data, gmodel, gdata, rk_data))
   , model_(&bp::extract<Model &>(model)())
   , gmodel_(&bp::extract<GeometryModel &>(gmodel)())
   , rk_(&bp::extract<Data &>(rk_data)())
   , data_(pointers<Data>(data, "data"))
-  , cdata_(pointers<Data>(cdata, "cdata"))
   , gdata_(pointers<GeometryData>(gdata, "gdata"))
   , flat_(indices(flat))
   , other_(indices(other))
@@ -165,8 +163,8 @@ public:
   , out_(model_->nq)
   , jr_(model_->nv, model_->nv)
   {
-    if (data_.size() != cdata_.size() || data_.size() != gdata_.size())
-      throw BadArray("data, cdata and gdata must have one entry per slot");
+    if (data_.size() != gdata_.size())
+      throw BadArray("data and gdata must have one entry per slot");
     if (dim != 2 && dim != 3)
       throw BadArray("dim must be 2 or 3");
     Array p(ee_local, "ee_local", {3}, false);
@@ -315,7 +313,10 @@ public:
               b_pg[(s * F + f) * 3 + r] = c[r];
           }
         GeometryData & gdata = *gdata_[s];
-        pinocchio::computeDistances(*model_, *cdata_[s], *gmodel_, gdata, q_);
+        // computeDistances(model, cdata, gmodel, gdata, q) without its forward kinematics:
+        // the joint placements of computeJointJacobians above are the same numbers.
+        pinocchio::updateGeometryPlacements(*model_, data, *gmodel_, gdata);
+        pinocchio::computeDistances(*gmodel_, gdata);
         for (std::size_t f = 0; f < F; ++f)
         {
           const auto & res = gdata.distanceResults[flat_[f]];
@@ -451,7 +452,7 @@ private:
   Model * model_;
   GeometryModel * gmodel_;
   Data * rk_;
-  std::vector<Data *> data_, cdata_;
+  std::vector<Data *> data_;
   std::vector<GeometryData *> gdata_;
   std::vector<std::size_t> flat_, other_;
   std::size_t ee_joint_;
@@ -513,7 +514,7 @@ BOOST_PYTHON_MODULE(_batch)
     "The Pinocchio and Coal calls of a lock-step OVF step over a batch of slots.",
     bp::init<
       bp::object, bp::object, bp::object, bp::object, bp::object, bp::object, bp::object,
-      bp::object, std::size_t, bp::object, bp::object, int>())
+      std::size_t, bp::object, bp::object, int>())
     .add_property("slots", &Batch::slots)
     .def("bind", &Batch::bind)
     .def("set_centres", &Batch::set_centres)

@@ -146,7 +146,7 @@ class StepContext:
     v: np.ndarray
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _inside(q: np.ndarray, start: int, lower: np.ndarray, upper: np.ndarray) -> bool:
     # pragma: no cover - compiled
     """Whether every joint q[start:] is strictly inside its limits (NaN is not)."""

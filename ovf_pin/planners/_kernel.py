@@ -60,9 +60,21 @@ from numba.extending import intrinsic
 
 from ovf_pin.geometry import reset_warm_start
 from ovf_pin.model import _ARG1
+from ovf_pin.planners._lapack import gesv, gesv_vector, syevd_min, syevd_work
 from ovf_pin.scenario import Scenario
 
-__all__ = ["FieldKernel", "Frame", "jd_at", "norm", "pinv_add", "rk4_step", "segment_blocks"]
+__all__ = [
+    "PINV_WORK",
+    "FieldKernel",
+    "Frame",
+    "field_work",
+    "jd_at",
+    "norm",
+    "pinv_add",
+    "pinv_into",
+    "rk4_step",
+    "segment_blocks",
+]
 
 
 # ---------------------------------------------------------------------- compiled algebra
@@ -81,7 +93,7 @@ def _fma(typingctx, a, b, c):  # pragma: no cover - compiled
     return sig, codegen
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def norm(x: np.ndarray) -> float:  # pragma: no cover - compiled
     """Euclidean norm of a short vector, summed in index order (no BLAS)."""
     s = 0.0
@@ -90,7 +102,7 @@ def norm(x: np.ndarray) -> float:  # pragma: no cover - compiled
     return math.sqrt(s)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def jd_at(jac: np.ndarray, p: np.ndarray, k: int, out: np.ndarray) -> None:  # pragma: no cover
     """J_D (dim, n) at the world point p (dim,) of a body supported by the first k joints.
 
@@ -127,7 +139,7 @@ def jd_at(jac: np.ndarray, p: np.ndarray, k: int, out: np.ndarray) -> None:  # p
                 out[2, c] += z
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sym_min_eig(g: np.ndarray, s: int) -> float:  # pragma: no cover - compiled
     """Smallest eigenvalue of the symmetric s x s matrix g (s <= 3), closed forms."""
     if s == 1:
@@ -152,7 +164,7 @@ def _sym_min_eig(g: np.ndarray, s: int) -> float:  # pragma: no cover - compiled
     return tr3 + 2.0 * pp * math.cos(phi + 2.0 * math.pi / 3.0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sym_solve(g: np.ndarray, s: int, b: np.ndarray, x: np.ndarray) -> None:  # pragma: no cover
     """x = g^-1 b for a symmetric positive-definite s x s matrix g (s <= 3), closed forms."""
     if s == 1:
@@ -174,6 +186,10 @@ def _sym_solve(g: np.ndarray, s: int, b: np.ndarray, x: np.ndarray) -> None:  # 
         x[2] = (c02 * b[0] + c12 * b[1] + c22 * b[2]) / det
 
 
+#: Scratch floats :func:`pinv_into` needs (dim <= 3): the s x s system, its right side, w.
+PINV_WORK = 15
+
+
 @njit(cache=True)
 def pinv_add(
     jac: np.ndarray, k: int, f: np.ndarray, sigma_eps: float, lambda_max: float, out: np.ndarray
@@ -190,13 +206,36 @@ def pinv_add(
         lambda_max: λ_max [m/rad], the damping at a singularity.
         out: (n,) joint rates [rad/s], updated.
     """
+    pinv_into(jac, k, f, sigma_eps, lambda_max, out, np.empty(PINV_WORK))
+
+
+@njit(cache=True)
+def field_work(dim: int, n: int) -> np.ndarray:  # pragma: no cover - compiled
+    """Scratch of a field's rates (OVF's ``_ovf_rates``, APF's ``_apf_rates``).
+
+    J_D (dim, n), four dim-vectors and :func:`pinv_into`'s.
+    """
+    return np.empty(dim * n + 4 * dim + PINV_WORK)
+
+
+@njit(cache=True, inline="always")
+def pinv_into(
+    jac: np.ndarray,
+    k: int,
+    f: np.ndarray,
+    sigma_eps: float,
+    lambda_max: float,
+    out: np.ndarray,
+    work: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """:func:`pinv_add` with its scratch given: work (>= PINV_WORK,) float64."""
     dim = jac.shape[0]
     if k == 0:
         return
     s = min(k, dim)
-    g = np.empty((s, s))
-    rhs = np.empty(s)
-    w = np.empty(s)
+    g = work[: s * s].reshape((s, s))
+    rhs = work[s * s : s * s + s]
+    w = work[s * s + s : s * s + 2 * s]
     if k < dim:  # J^T J (k x k) and J^T f
         for a in range(k):
             for b in range(a, k):
@@ -255,7 +294,7 @@ def pinv_add(
             out[c] += acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def segment_blocks(
     a: np.ndarray,
     b: np.ndarray,
@@ -304,27 +343,23 @@ def segment_blocks(
 
 
 @njit(cache=True)
-def _reduced_inertia_min(M: np.ndarray, g: np.ndarray, nb: int) -> float:  # pragma: no cover
-    """λ_min of H* = M_mm + M_mb G (G = -M_bb^-1 M_bm): the joint inertia at zero momentum."""
-    n = g.shape[1]
-    h = np.empty((n, n))
-    for a in range(n):
-        for b in range(n):
-            acc = M[nb + a, nb + b]
-            for c in range(nb):
-                acc += M[nb + a, c] * g[c, b]
-            h[a, b] = acc
-    for a in range(n):  # symmetrise the round-off
-        for b in range(a + 1, n):
-            x = 0.5 * (h[a, b] + h[b, a])
-            h[a, b] = x
-            h[b, a] = x
-    return np.linalg.eigvalsh(h)[0]
+def frame_work(nb: int, n: int) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+    """Scratch (float64, int32) for :func:`_frame_algebra` with nb base and n joint columns."""
+    lwork, liwork = syevd_work(n)
+    return np.empty(nb * nb + nb * n + 2 * n * n + n + lwork), np.empty(
+        max(nb + 5, 4 + liwork), dtype=np.int32
+    )
 
 
 @njit(cache=True)
 def _frame_algebra(
-    full: np.ndarray, M: np.ndarray, nb: int, rows: np.ndarray, jac: np.ndarray
+    full: np.ndarray,
+    M: np.ndarray,
+    nb: int,
+    rows: np.ndarray,
+    jac: np.ndarray,
+    work: np.ndarray,
+    iwork: np.ndarray,
 ) -> float:  # pragma: no cover - compiled
     """The Jacobian data of a :class:`Frame` and λ_min(H*), in one compiled pass.
 
@@ -333,25 +368,42 @@ def _frame_algebra(
     sums of J_b G are fused multiply-adds in index order, (((a0 b0) + a1 b1) + a2 b2)... with
     one rounding per term: the arithmetic of OpenBLAS's small-matrix DGEMM, which numpy's
     ``@`` called here before (bit for bit on AVX2/AVX-512 machines, tested); the planar maps
-    are chaotic at that level.
+    are chaotic at that level. Then λ_min of H* = M_mm + M_mb G, the joint inertia at zero
+    momentum, symmetrised (LAPACK dsyevd, :func:`~ovf_pin.planners._lapack.syevd_min`).
 
-    Returns:
-        λ_min(H*) [kg m^2] (see :func:`_reduced_inertia_min`).
+    work, iwork: scratch from :func:`frame_work`. Returns λ_min(H*) [kg m^2].
     """
     n = M.shape[0] - nb
-    g = -np.linalg.solve(np.ascontiguousarray(M[:nb, :nb]), np.ascontiguousarray(M[:nb, nb:]))
+    lu = work[: nb * nb]
+    g = work[nb * nb : nb * nb + nb * n]  # G column-major: G[b, c] = g[c * nb + b]
+    gesv(M, M[:nb, nb:], nb, n, lu, g, iwork)
+    for i in range(nb * n):
+        g[i] = -g[i]
     for a in range(rows.shape[0]):
         row = rows[a]
         for c in range(n):
             jac[0, a, c] = full[row, nb + c]
-            acc = full[row, 0] * g[0, c]
+            acc = full[row, 0] * g[c * nb]
             for b in range(1, nb):
-                acc = _fma(full[row, b], g[b, c], acc)
+                acc = _fma(full[row, b], g[c * nb + b], acc)
             jac[1, a, c] = acc
-    return _reduced_inertia_min(M, g, nb)
+    o = nb * nb + nb * n
+    h = work[o : o + n * n].reshape((n, n))
+    for a in range(n):
+        for b in range(n):
+            acc = M[nb + a, nb + b]
+            for c in range(nb):
+                acc += M[nb + a, c] * g[b * nb + c]
+            h[a, b] = acc
+    for a in range(n):  # symmetrise the round-off
+        for b in range(a + 1, n):
+            x = 0.5 * (h[a, b] + h[b, a])
+            h[a, b] = x
+            h[b, a] = x
+    return syevd_min(h, n, work[o + n * n :], iwork)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _project_points(
     p1: np.ndarray, link: np.ndarray, ends: np.ndarray, dim: int, out: np.ndarray
 ) -> None:  # pragma: no cover - compiled
@@ -524,6 +576,7 @@ class FieldKernel:
         # Per obstacle and arm object: its link if it is the paper's segment of that link, else -1.
         self._seg_link = [[self._segment.get(g, -1) for g in row] for row in arm]
         self._n = robot.n_joints
+        self._frame_work = frame_work(robot.nb, robot.n_joints)
         self._ends = np.zeros((robot.n_joints + 1, dim))  # joint origins, then P_ee [m], world
         self._joint_ids = [robot.joint_id(k) for k in range(robot.n_joints)]
         self._oMi = self._data.oMi  # a live view of the placements of self._data
@@ -565,7 +618,7 @@ class FieldKernel:
         pin.computeJointJacobians(model, data, q)
         M = pin.crba(model, data, q)
         jac = np.empty((2, self._rows.shape[0], self._n))
-        inertia_min = _frame_algebra(data.J, M, nb, self._rows, jac)
+        inertia_min = _frame_algebra(data.J, M, nb, self._rows, jac, *self._frame_work)
         ee = self._oMi[self._ee_joint].act(self._ee_local)[:dim]
         pin.computeDistances(model, self._cdata, self._gmodel, self._gdata, q)
         m = self.m
@@ -641,46 +694,61 @@ class FieldKernel:
 
 
 # ---------------------------------------------------------------------- integration
-@njit(cache=True)
-def _rk4_first(v: np.ndarray, a1: np.ndarray, hh: float) -> tuple[np.ndarray, np.ndarray]:
+@njit(cache=True, inline="always")
+def _rk4_first(v: np.ndarray, a1: np.ndarray, hh: float, o2: np.ndarray, v2: np.ndarray) -> None:
     # pragma: no cover - compiled
-    """Stage 2 inputs: Ω_2 = (h/2) v and v_2 = v + (h/2) a_1."""
-    o2 = np.empty_like(v)
-    v2 = np.empty_like(v)
+    """Stage 2 inputs: Ω_2 = (h/2) v and v_2 = v + (h/2) a_1 (written into o2, v2)."""
     for i in range(v.shape[0]):
         o2[i] = hh * v[i]
         v2[i] = v[i] + hh * a1[i]
-    return o2, v2
 
 
 @njit(cache=True)
-def _dexpinv_into(jr: np.ndarray, nb: int, vs: np.ndarray) -> np.ndarray:
-    # pragma: no cover - compiled
-    """vs (nv,) with its base block replaced by Jr(Ω)^-1 vs_b.
+def rk_work(nb: int) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """Scratch (float64, int32) of the RKMK stages' solves (:func:`_rk4_next`)."""
+    return np.empty(nb * nb), np.empty(nb + 5, dtype=np.int32)
+
+
+@njit(cache=True, inline="always")
+def _dexpinv(
+    jr: np.ndarray, nb: int, vs: np.ndarray, k: np.ndarray, lu: np.ndarray, iw: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """k (nv,) = vs with its base block replaced by Jr(Ω)^-1 vs_b (k must not be vs).
 
     Jr is the base block of ``pin.dIntegrate(.., ARG1)`` (jr, nv x nv); LAPACK dgesv as in
-    ``ovf_pin.model._solve``.
+    ``ovf_pin.model._solve`` (:func:`~ovf_pin.planners._lapack.gesv_vector`). lu, iw: scratch
+    of :func:`rk_work`.
     """
-    k = vs.copy()
-    k[:nb] = np.linalg.solve(np.ascontiguousarray(jr[:nb, :nb]), vs[:nb].copy())
-    return k
+    for i in range(nb, vs.shape[0]):
+        k[i] = vs[i]
+    gesv_vector(jr, vs, nb, lu, k, iw)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rk4_next(
-    jr: np.ndarray, nb: int, vs: np.ndarray, v: np.ndarray, a: np.ndarray, h: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
-    """(k_s, Ω_{s+1} = h k_s, v_{s+1} = v + h a_s) of one RKMK stage."""
-    k = _dexpinv_into(jr, nb, vs)
-    o = np.empty_like(v)
-    vn = np.empty_like(v)
+    jr: np.ndarray,
+    nb: int,
+    vs: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    h: float,
+    k: np.ndarray,
+    o: np.ndarray,
+    vn: np.ndarray,
+    lu: np.ndarray,
+    iw: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """k_s, Ω_{s+1} = h k_s and v_{s+1} = v + h a_s of one RKMK stage, into k, o and vn.
+
+    vn may be vs (it is written after k is known); k and o must be other arrays.
+    """
+    _dexpinv(jr, nb, vs, k, lu, iw)
     for i in range(v.shape[0]):
         o[i] = h * k[i]
         vn[i] = v[i] + h * a[i]
-    return k, o, vn
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rk4_last(
     jr: np.ndarray,
     nb: int,
@@ -693,19 +761,21 @@ def _rk4_last(
     a3: np.ndarray,
     a4: np.ndarray,
     h: float,
-) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
-    """(the tangent step dq, v_next): the RK4 weights, element by element.
+    dq: np.ndarray,
+    v_next: np.ndarray,
+    k4: np.ndarray,
+    lu: np.ndarray,
+    iw: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """The RK4 weights, element by element, into dq (the tangent step) and v_next.
 
-    In the order of ``FreeFloatingRobot.rk4_step``.
+    In the order of ``FreeFloatingRobot.rk4_step``. k4: (nv,) scratch.
     """
-    k4 = _dexpinv_into(jr, nb, v4)
+    _dexpinv(jr, nb, v4, k4, lu, iw)
     w = h / 6.0
-    dq = np.empty_like(v)
-    v_next = np.empty_like(v)
     for i in range(v.shape[0]):
         dq[i] = w * ((v[i] + 2.0 * (k2[i] + k3[i])) + k4[i])
         v_next[i] = v[i] + w * ((a1[i] + 2.0 * (a2[i] + a3[i])) + a4[i])
-    return dq, v_next
 
 
 def rk4_step(
@@ -734,12 +804,17 @@ def rk4_step(
     tau = np.concatenate((robot._zero_base, u))
     integ, aba, dint = pin.integrate, pin.aba, pin.dIntegrate
     hh = 0.5 * dt
+    e = np.empty
+    nv = v.shape[0]
+    o2, v2, k2, o3, v3, k3, o4, v4, dq, v_next, k4 = (e(nv) for _ in range(11))
+    lu, iw = e(nb * nb), e(nb + 5, dtype=np.int32)  # the solves' scratch (rk_work)
     a1 = aba(model, data, q, v, tau)
-    o2, v2 = _rk4_first(v, a1, hh)
+    _rk4_first(v, a1, hh, o2, v2)
     a2 = aba(model, data, integ(model, q, o2), v2, tau)
-    k2, o3, v3 = _rk4_next(dint(model, q, o2, _ARG1), nb, v2, v, a2, hh)
+    _rk4_next(dint(model, q, o2, _ARG1), nb, v2, v, a2, hh, k2, o3, v3, lu, iw)
     a3 = aba(model, data, integ(model, q, o3), v3, tau)
-    k3, o4, v4 = _rk4_next(dint(model, q, o3, _ARG1), nb, v3, v, a3, dt)
+    _rk4_next(dint(model, q, o3, _ARG1), nb, v3, v, a3, dt, k3, o4, v4, lu, iw)
     a4 = aba(model, data, integ(model, q, o4), v4, tau)
-    dq, v_next = _rk4_last(dint(model, q, o4, _ARG1), nb, v4, v, k2, k3, a1, a2, a3, a4, dt)
+    _rk4_last(dint(model, q, o4, _ARG1), nb, v4, v, k2, k3, a1, a2, a3, a4, dt, dq, v_next, k4,
+              lu, iw)  # fmt: skip
     return integ(model, q, dq), v_next

@@ -66,7 +66,10 @@ from ovf_pin.planners._kernel import (
     _rk4_first,
     _rk4_last,
     _rk4_next,
+    field_work,
+    frame_work,
     norm,
+    rk_work,
     segment_blocks,
 )
 from ovf_pin.planners.apf import _apf_rates
@@ -140,11 +143,12 @@ def _frames(
     inertia: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
     """:func:`_frame_algebra` per slot: jac[s] and λ_min(H*)."""
+    work, iwork = frame_work(nb, mass.shape[1] - nb)
     for s in act:
-        inertia[s] = _frame_algebra(jfull[s], mass[s], nb, rows, jac[s])
+        inertia[s] = _frame_algebra(jfull[s], mass[s], nb, rows, jac[s], work, iwork)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _damping_cap(ratio: float) -> float:  # pragma: no cover - compiled
     """The smooth end game's cap on K T_d w for g_u t_RK / λ_min(H*) = ratio.
 
@@ -222,6 +226,7 @@ def _step_slots(
     blocks = np.empty(m, dtype=np.bool_)
     p_g = np.empty((m, dim))
     out = np.empty(n)
+    work = field_work(dim, n)
     for s in act:
         js = j[s]
         rec_t[s, js] = js * dt
@@ -292,13 +297,13 @@ def _step_slots(
                         p_g[i, r] = pg_all[s, b, r]
             _apf_rates(
                 jac[s], ee[s], error, dist, p_r, p_d[s], p_g, cols, centers, rotations,
-                halves, ee_columns, par, out,
+                halves, ee_columns, par, out, work,
             )  # fmt: skip
         else:
             segment_blocks(ee[s], target[s], centers, rotations, halves, blocks)
             _ovf_rates(
                 jac[s], ee[s], error, dist, m_d, p_r, p_d[s], cols, blocks, gammas[s],
-                axes[s], ee_columns, par, v[s, nb:], _damping_cap(ratio), out,
+                axes[s], ee_columns, par, v[s, nb:], _damping_cap(ratio), out, work,
             )  # fmt: skip
         for c in range(n):
             rates[s, c] = out[c]
@@ -319,9 +324,7 @@ def _stage_first(
 ) -> None:  # pragma: no cover - compiled
     """Ω_2 and v_2 per slot: ``_kernel._rk4_first``."""
     for s in act:
-        o2, v2 = _rk4_first(v[s], a1[s], hh)
-        o[s] = o2
-        vs[s] = v2
+        _rk4_first(v[s], a1[s], hh, o[s], vs[s])
 
 
 @njit(cache=True)
@@ -342,19 +345,13 @@ def _stage_next(
     A singular RKMK solve marks the slot bad and gives it NaN rates (the one-target step's
     outcome: ``diverged``).
     """
+    lu, iw = rk_work(nb)
     for s in act:
         if bad[s]:
             continue
-        ok = True
-        try:
-            ks, os, vn = _rk4_next(jr[s], nb, vs[s], v[s], a[s], h)
+        try:  # vs[s] is overwritten after k[s] is known
+            _rk4_next(jr[s], nb, vs[s], v[s], a[s], h, k[s], o[s], vs[s], lu, iw)
         except Exception:
-            ok = False
-        if ok:
-            k[s] = ks
-            o[s] = os
-            vs[s] = vn
-        else:
             bad[s] = True
             o[s] = 0.0
             vs[s] = math.nan
@@ -379,20 +376,20 @@ def _stage_last(
     bad: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
     """The RK4 weights per slot: ``_kernel._rk4_last``; a bad slot gets NaN rates."""
+    lu, iw = rk_work(nb)
+    k4 = np.empty(v.shape[1])
     for s in act:
         if not bad[s]:
             try:
-                d, vn = _rk4_last(
-                    jr[s], nb, v4[s], v[s], k2[s], k3[s], a1[s], a2[s], a3[s], a4[s], h
-                )
+                _rk4_last(
+                    jr[s], nb, v4[s], v[s], k2[s], k3[s], a1[s], a2[s], a3[s], a4[s], h, dq[s],
+                    v_next[s], k4, lu, iw,
+                )  # fmt: skip
             except Exception:
                 bad[s] = True
         if bad[s]:
             dq[s] = 0.0
             v_next[s] = math.nan
-        else:
-            dq[s] = d
-            v_next[s] = vn
 
 
 @njit(cache=True)
@@ -778,7 +775,6 @@ class LockstepField:
             self._batch = native.Batch(
                 model,
                 self._data,
-                self._cdata,
                 self._gmodel,
                 self._gdata,
                 robot._data,

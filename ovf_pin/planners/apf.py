@@ -46,7 +46,7 @@ from numba import njit
 
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners._field import Field, FieldOptions, FieldPlanner, StepContext
-from ovf_pin.planners._kernel import jd_at, norm, pinv_add
+from ovf_pin.planners._kernel import field_work, jd_at, norm, pinv_into
 from ovf_pin.planners.base import PlanResult, Status
 from ovf_pin.planners.ovf import _attractive_force
 
@@ -92,7 +92,7 @@ class APFOptions(FieldOptions):
             )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _superquadric_k(p_local: np.ndarray, half: np.ndarray, exponent: float) -> float:
     # pragma: no cover - compiled
     dim = p_local.shape[0]
@@ -131,7 +131,7 @@ def superquadric_k(p_local: Sequence[float], half: Sequence[float], exponent: fl
 K_MIN = 1.0e-3
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _superquadric_potential(k: float, alpha: float, k_0: float) -> float:
     # pragma: no cover - compiled
     if k >= k_0:
@@ -145,7 +145,7 @@ def superquadric_potential(k: float, alpha: float, k_0: float) -> float:
     return float(_superquadric_potential(float(k), float(alpha), float(k_0)))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _unit_from(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
     for r in range(a.shape[0]):
         out[r] = a[r] - b[r]
@@ -155,7 +155,7 @@ def _unit_from(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:  # pragma
             out[r] = out[r] / n
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _repulsion_direction(
     p_r: np.ndarray, p_d: np.ndarray, p_g: np.ndarray, out: np.ndarray
 ) -> None:  # pragma: no cover - compiled
@@ -198,24 +198,26 @@ def _apf_rates(
     ee_columns: int,
     par: np.ndarray,
     out: np.ndarray,
+    work: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
     """Eq. (32) with the attraction of eq. (24) and the superquadric repulsions.
 
-    par: g_A1, g_A2, g_A3, g_v, g_R, 2n, α, K_0, σ_ε, λ_max.
+    par: g_A1, g_A2, g_A3, g_v, g_R, 2n, α, K_0, σ_ε, λ_max. work: scratch of
+    :func:`~ovf_pin.planners._kernel.field_work`.
     """
     dim = ee.shape[0]
     n = out.shape[0]
     g_v, sig, lam = par[3], par[8], par[9]
     out[:] = 0.0
-    jd = np.empty((dim, n))
-    f = np.empty(dim)
+    jd = work[: dim * n].reshape((dim, n))
+    o = dim * n
+    f, local, nhat = work[o : o + dim], work[o + dim : o + 2 * dim], work[o + 2 * dim : o + 3 * dim]
+    pw = work[o + 4 * dim :]
     _attractive_force(error, dist, par[0], par[1], par[2], f)
     for r in range(dim):
         f[r] = g_v * f[r]
     jd_at(jac, ee, ee_columns, jd)
-    pinv_add(jd, ee_columns, f, sig, lam, out)
-    local = np.empty(dim)
-    nhat = np.empty(dim)
+    pinv_into(jd, ee_columns, f, sig, lam, out, pw)
     for i in range(p_r.shape[0]):
         for r in range(dim):  # P_r in the obstacle frame: R^T (P_r - c)
             acc = 0.0
@@ -231,7 +233,7 @@ def _apf_rates(
             f[r] = fi * nhat[r]
         k = columns[i]
         jd_at(jac, p_r[i], k, jd)
-        pinv_add(jd, k, f, sig, lam, out)
+        pinv_into(jd, k, f, sig, lam, out, pw)
 
 
 class APFPlanner(FieldPlanner):
@@ -305,6 +307,7 @@ class APFPlanner(FieldPlanner):
                 frame.ee_columns,
                 par,
                 out,
+                field_work(len(ctx.ee), n),
             )
             return out
 

@@ -79,7 +79,7 @@ from numba import njit
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners._field import STIFF_RATIO, Field, FieldOptions, FieldPlanner, StepContext
 from ovf_pin.planners._gamma import geometric_gamma_order
-from ovf_pin.planners._kernel import jd_at, norm, pinv_add
+from ovf_pin.planners._kernel import field_work, jd_at, norm, pinv_into
 from ovf_pin.planners.base import Attempt, PlanResult, Status
 
 __all__ = [
@@ -222,7 +222,7 @@ def gamma_sets(m: int) -> list[tuple[int, ...]]:
     return [gamma_set(z, m) for z in range(1, 2**m + 1)]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _firas(d: float, g_P: float, d_0: float) -> float:  # pragma: no cover - compiled
     if 0.0 < d < d_0:
         x = 1.0 / d - 1.0 / d_0
@@ -248,7 +248,7 @@ def firas_gradient(p: np.ndarray, p_d: np.ndarray, g_P: float, d_0: float) -> np
     return -g_P * (1.0 / d - 1.0 / d_0) / (d * d) * diff / d
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _perpendicular(eta: np.ndarray, gamma: float, axis: np.ndarray, out: np.ndarray) -> None:
     # pragma: no cover - compiled
     if eta.shape[0] == 2:  # â = ẑ: ẑ × η̂ = (-η_y, η_x), eq. (27)
@@ -303,7 +303,7 @@ def attraction_blocked(distances: Sequence[float], blocks: Sequence[bool], d_a: 
     return bool(_attraction_blocked(d, b, float(d_a)))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _attraction_blocked(d: np.ndarray, blocks: np.ndarray, d_a: float) -> bool:
     # pragma: no cover - compiled
     for i in range(d.shape[0]):
@@ -312,7 +312,7 @@ def _attraction_blocked(d: np.ndarray, blocks: np.ndarray, d_a: float) -> bool:
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _attractive_force(
     error: np.ndarray, dist: float, g_A1: float, g_A2: float, g_A3: float, out: np.ndarray
 ) -> None:  # pragma: no cover - compiled
@@ -346,7 +346,7 @@ def attractive_force(
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _smooth_attractive_force(
     error: np.ndarray,
     dist: float,
@@ -400,7 +400,7 @@ def smooth_attractive_force(
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _repulsive_direction(
     eta: np.ndarray,
     zeta: np.ndarray,
@@ -449,7 +449,7 @@ def repulsive_direction(
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _repulsive_gain(distance: float, g_R1: float, g_R2: float, g_R3: float) -> float:
     # pragma: no cover - compiled
     return g_R1 * (-math.exp(-g_R2 * distance) + g_R3)
@@ -556,19 +556,28 @@ def _ovf_rates(
     theta_dot: np.ndarray,
     damp_cap: float,
     out: np.ndarray,
+    work: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
     """Eq. (32) with F_A (eq. 24) and the (F_R)_i (eqs. 25-31); see :meth:`OVFPlanner._field`.
 
     par: g_A1, g_A2, g_A3, g_v, d_a, g_P, d_0, g_w, g_h, d_v, g_R1, g_R2, g_R3, σ_ε, λ_max,
     then for the smooth end game r_s (0: the paper's end game), T_d, its σ_ε and λ_max.
     theta_dot: the current joint rates (n,) [rad/s] (read by the smooth end game only).
+    work: scratch of :func:`~ovf_pin.planners._kernel.field_work`.
     """
     dim = ee.shape[0]
     n = out.shape[0]
     g_v, sig, lam = par[3], par[13], par[14]
     out[:] = 0.0
-    jd = np.empty((dim, n))
-    f = np.empty(dim)
+    jd = work[: dim * n].reshape((dim, n))
+    o = dim * n
+    f, eta, zeta, vhat = (
+        work[o : o + dim],
+        work[o + dim : o + 2 * dim],
+        work[o + 2 * dim : o + 3 * dim],
+        work[o + 3 * dim : o + 4 * dim],
+    )
+    pw = work[o + 4 * dim :]
     if not _attraction_blocked(distance, blocks, par[4]):
         jd_at(jac, ee, ee_columns, jd)
         if par[15] > 0.0:  # the smooth end game
@@ -584,18 +593,15 @@ def _ovf_rates(
                     f[r] -= k_d * acc
             for r in range(dim):
                 f[r] = g_v * f[r]
-            pinv_add(jd, ee_columns, f, par[17], par[18], out)
+            pinv_into(jd, ee_columns, f, par[17], par[18], out, pw)
         else:
             _attractive_force(error, dist, par[0], par[1], par[2], f)
             for r in range(dim):
                 f[r] = g_v * f[r]
-            pinv_add(jd, ee_columns, f, sig, lam, out)
+            pinv_into(jd, ee_columns, f, sig, lam, out, pw)
     scale = _repulsive_gain(dist, par[10], par[11], par[12])  # eq. (31)
     if dist < par[15]:  # the smooth end game slows the repulsions as it slows F_A
         scale *= dist / par[15]
-    eta = np.empty(dim)
-    zeta = np.empty(dim)
-    vhat = np.empty(dim)
     for i in range(distance.shape[0]):
         u_i = _firas(distance[i], par[5], par[6])
         if u_i == 0.0:
@@ -612,7 +618,7 @@ def _ovf_rates(
             f[r] = fi * vhat[r]
         k = columns[i]
         jd_at(jac, p_r[i], k, jd)  # J_Di of the joints that move P_r, eq. (32)
-        pinv_add(jd, k, f, sig, lam, out)
+        pinv_into(jd, k, f, sig, lam, out, pw)
 
 
 # ---------------------------------------------------------------------- the planner
@@ -729,6 +735,7 @@ class OVFPlanner(FieldPlanner):
                 ctx.v[nb:],
                 cap(frame.inertia_min),
                 out,
+                field_work(len(ctx.ee), n),
             )
             return out
 

@@ -351,7 +351,7 @@ def frame_work(nb: int, n: int) -> tuple[np.ndarray, np.ndarray]:  # pragma: no 
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _frame_algebra(
     full: np.ndarray,
     M: np.ndarray,

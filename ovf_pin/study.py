@@ -569,6 +569,13 @@ def _solve_rrt(
     from ovf_pin.planners.rrt import RRTTree
 
     planner = make_planner("rrt", scenario, **dict(overrides))
+    if planner.options.goal_bias > 0.0:
+        # Each target grows its own tree toward it (RRTPlanner._plan): no shared tree is
+        # grown or stored, and each row's planning time includes its tree.
+        extra["tree"] = "one goal-biased tree per target"
+        for index, point in tqdm(todo, desc="RRT targets", disable=not progress):
+            yield solve_target(planner, index, point)
+        return
     tree_path = out / "tree.npz"
     tree = None
     if tree_path.exists() and todo:  # with every result present the tree is not needed

@@ -822,3 +822,32 @@ def test_goal_biased_rrt_on_a_six_joint_free_flyer():
     assert np.linalg.norm(r.final_ee - target) <= p.options.tolerance
     assert_path_clear_at_zero_momentum(sc, r.trajectory)
     assert np.linalg.norm(r.trajectory.q[-1, :3] - initial.q[:3]) > 1e-4
+
+
+def test_goal_biased_map_grows_one_tree_per_target_and_no_shared_tree(tmp_path):
+    """A goal-biased RRT map plans each target with its own tree, as ``plan()`` does.
+
+    No target-free tree is grown or stored for it (it would not be used), and every row
+    is the one-target planner's result.
+    """
+    from ovf_pin.backends import LocalBackend
+    from ovf_pin.scenario import TargetGrid
+    from ovf_pin.study import read_results, run_map
+
+    sc = load_scenario("spatial_demo")
+    t = np.asarray(sc.default_target, dtype=float)
+    lo, hi = t - np.array([0.05, 0.1, 0.01]), t + np.array([0.05, 0.0, 0.01])
+    grid = TargetGrid(tuple(lo), tuple(hi), (2, 1, 1))
+    options = {"vertices": 1500, "goal_bias": 0.1, "connect_radius": 0.0}
+    summary = run_map(
+        sc, "rrt", tmp_path, grid=grid, backend=LocalBackend(1), overrides=options,
+        progress=False, plot=False,
+    )  # fmt: skip
+    assert not (tmp_path / "tree.npz").exists()
+    assert summary["tree"] == "one goal-biased tree per target"
+    rows = read_results(tmp_path / "results.csv")
+    planner = make_planner("rrt", sc, **options)
+    for index, point in enumerate(grid.points()):
+        want = planner.plan(np.asarray(point))
+        assert rows[index]["status"] == want.status.value
+        assert int(rows[index]["steps"]) == want.steps

@@ -951,15 +951,17 @@ class LockstepField:
         self._kinematics(act)
         self._field_step(act)
 
-    def _drive(self, act: np.ndarray) -> int:
+    def _drive(self, act: np.ndarray, max_steps: int | None = None) -> int:
         """Steps of the slots in act by :func:`_advance`, until one stops; returns the steps.
 
         The same steps as :meth:`_step` repeated (tested), in compiled code that calls the
-        batch's phases by address: Python runs once per stop, not once per step.
+        batch's phases by address: Python runs once per stop, not once per step. max_steps:
+        at most that many (``benchmarks/lockstep_phases.py`` records states step by step).
         """
         o = self.planner.options
+        most = int(o.k_step) + 1 if max_steps is None else int(max_steps)
         steps, failed = _advance(
-            self._fns, self._batch.address, act, int(o.k_step) + 1, self._first, self._count,
+            self._fns, self._batch.address, act, most, self._first, self._count,
             self.p1_all, self.p2_all, self._kernel._rows, self.jfull, self.mass,
             self._step_args, tuple(self.a), self.k2, self.k3, self.o, self.vs, self.jr,
             self.dq, self.v_next, self.q_next, self.bad, self.ok, float(o.t_RK),

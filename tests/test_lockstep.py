@@ -197,3 +197,34 @@ def test_apf_in_lock_step_gives_the_reference_loop_result(source):
         statuses.add(one.status.value)
     if source == "case1":  # the paper's APF stalls at a local minimum on case 1
         assert "local_minimum" in statuses
+
+
+def test_a_singular_rkmk_solve_marks_the_slot_bad_and_leaves_the_others():
+    """A singular stage solve ends that run as ``diverged`` (NaN rates), as the one-target step.
+
+    The lock-step stages catch the solve's LinAlgError per slot: it must not escape the
+    batch (the bug this guards against: an inlined raise inside the stage's ``try``).
+    """
+    from ovf_pin.planners import _lockstep
+
+    slots, nv, nb = 3, 5, 3
+    jr = np.tile(np.eye(nv), (slots, 1, 1))
+    jr[1] = 0.0  # slot 1: a singular Jr(Ω)
+    act = np.arange(slots, dtype=np.int64)
+    rng = np.random.default_rng(0)
+    v, a, vs = rng.normal(size=(3, slots, nv))
+    k, o, bad = np.zeros((slots, nv)), np.zeros((slots, nv)), np.zeros(slots, dtype=bool)
+    vs_in = vs.copy()
+    _lockstep._stage_next(act, jr, nb, vs, v, a, 0.1, k, o, bad)
+    assert bad.tolist() == [False, True, False]
+    assert np.isnan(vs[1]).all() and (o[1] == 0.0).all()
+    for s in (0, 2):  # Jr = I: k = vs, Ω = h k, v_s = v + h a
+        np.testing.assert_array_equal(k[s], vs_in[s])
+        np.testing.assert_array_equal(o[s], 0.1 * vs_in[s])
+        np.testing.assert_array_equal(vs[s], v[s] + 0.1 * a[s])
+    dq, v_next = np.zeros((slots, nv)), np.zeros((slots, nv))
+    bad[:] = False
+    _lockstep._stage_last(act, jr, nb, vs_in, v, k, k, a, a, a, a, 0.1, dq, v_next, bad)
+    assert bad.tolist() == [False, True, False]
+    assert np.isnan(v_next[1]).all() and (dq[1] == 0.0).all()
+    assert np.isfinite(v_next[[0, 2]]).all()

@@ -724,7 +724,7 @@ def _dexpinv(
     gesv_vector(jr, vs, nb, lu, k, iw)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)  # not inlined: the lock-step stages catch its LinAlgError
 def _rk4_next(
     jr: np.ndarray,
     nb: int,
@@ -748,7 +748,7 @@ def _rk4_next(
         vn[i] = v[i] + h * a[i]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)  # not inlined: the lock-step stages catch its LinAlgError
 def _rk4_last(
     jr: np.ndarray,
     nb: int,

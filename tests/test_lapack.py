@@ -71,10 +71,12 @@ def test_syevd_min_is_numba_eigvalsh_bit_for_bit(n: int) -> None:
         a = rng.normal(size=(n, n))
         h = a + a.T
         want = _numba_min_eig(h)
-        assert syevd_min(h, n, work, iwork) == want
-        assert syevd_min(h, n, *small) == want
+        assert syevd_min(h, n, work, iwork, lwork, liwork) == want  # sizes asked once
+        assert syevd_min(h, n, work, iwork, 0, 0) == want  # asked here
+        assert syevd_min(h, n, *small, 0, 0) == want
+        assert syevd_min(h, n, *small, lwork, liwork) == want
         assert want == np.linalg.eigvalsh(h)[0] or np.isclose(want, np.linalg.eigvalsh(h)[0])
     bad = np.eye(n)
     bad[0, 0] = np.nan
     with pytest.raises(np.linalg.LinAlgError, match="infs or NaNs"):
-        syevd_min(bad, n, work, iwork)
+        syevd_min(bad, n, work, iwork, lwork, liwork)

@@ -344,11 +344,15 @@ def segment_blocks(
 
 @njit(cache=True)
 def frame_work(nb: int, n: int) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
-    """Scratch (float64, int32) for :func:`_frame_algebra` with nb base and n joint columns."""
+    """Scratch (float64, int32) for :func:`_frame_algebra` with nb base and n joint columns.
+
+    The int32 scratch ends with dsyevd's workspace sizes (:func:`syevd_work`, asked once).
+    """
     lwork, liwork = syevd_work(n)
-    return np.empty(nb * nb + nb * n + 2 * n * n + n + lwork), np.empty(
-        max(nb + 5, 4 + liwork), dtype=np.int32
-    )
+    iwork = np.empty(max(nb + 5, 4 + liwork) + 2, dtype=np.int32)
+    iwork[-2] = lwork
+    iwork[-1] = liwork
+    return np.empty(nb * nb + nb * n + 2 * n * n + n + lwork), iwork
 
 
 @njit(cache=True, inline="always")
@@ -376,7 +380,7 @@ def _frame_algebra(
     n = M.shape[0] - nb
     lu = work[: nb * nb]
     g = work[nb * nb : nb * nb + nb * n]  # G column-major: G[b, c] = g[c * nb + b]
-    gesv(M, M[:nb, nb:], nb, n, lu, g, iwork)
+    gesv(M, M[:nb, nb:], nb, n, lu, g, iwork[:-2])
     for i in range(nb * n):
         g[i] = -g[i]
     for a in range(rows.shape[0]):
@@ -400,7 +404,7 @@ def _frame_algebra(
             x = 0.5 * (h[a, b] + h[b, a])
             h[a, b] = x
             h[b, a] = x
-    return syevd_min(h, n, work[o + n * n :], iwork)
+    return syevd_min(h, n, work[o + n * n :], iwork[:-2], iwork[-2], iwork[-1])
 
 
 @njit(cache=True, inline="always")

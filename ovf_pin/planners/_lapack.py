@@ -121,25 +121,28 @@ def syevd_work(n: int) -> tuple[int, int]:  # pragma: no cover - compiled
 
 @njit(cache=True)
 def syevd_min(
-    h: np.ndarray, n: int, work: np.ndarray, iwork: np.ndarray
+    h: np.ndarray, n: int, work: np.ndarray, iwork: np.ndarray, lwork: int, liwork: int
 ) -> float:  # pragma: no cover - compiled
     """The smallest eigenvalue of the symmetric h[:n, :n] (its lower triangle is read).
 
-    numba's ``np.linalg.eigvalsh(h)[0]`` bit for bit. With too little scratch it calls that.
+    numba's ``np.linalg.eigvalsh(h)[0]`` bit for bit. numba asks LAPACK for the workspace
+    size on every call; a caller that asked once (:func:`syevd_work`) passes the answer as
+    lwork, liwork, and 0, 0 makes the query here. With too little scratch it calls numba.
 
     Args:
         h: (>= n, >= n) symmetric; not modified.
         n: Order (>= 1).
-        work: float64 scratch, at least n * n + n + lwork of :func:`syevd_work`.
-        iwork: int32 scratch, at least 4 + liwork of :func:`syevd_work`.
+        work: float64 scratch, at least n * n + n + lwork.
+        iwork: int32 scratch, at least 4 + liwork.
+        lwork: The float workspace of :func:`syevd_work` (n), or 0 (query here).
+        liwork: The int workspace of :func:`syevd_work` (n), or 0 (query here).
 
     Raises:
         numpy.linalg.LinAlgError: h holds a NaN or inf, or LAPACK did not converge.
     """
     _check_finite(h, n, n)
-    lwork = work.shape[0] - n * n - n
-    liwork = iwork.shape[0] - 4
-    if lwork < 1 or liwork < 1:
+    room, iroom = work.shape[0] - n * n - n, iwork.shape[0] - 4
+    if room < 1 or iroom < 1:
         return np.linalg.eigvalsh(np.ascontiguousarray(h[:n, :n]))[0]
     chars = np.array([_N, _U], dtype=np.uint8)
     for c in range(n):
@@ -148,18 +151,19 @@ def syevd_min(
     a = work[: n * n]
     w = work[n * n : n * n + n]
     ws = work[n * n + n :]
-    iwork[0] = n
-    iwork[1] = -1  # first the workspace query, as numba does, so lwork is the one it passes
-    iwork[2] = 0
     iw = iwork[4:]
-    _dsyevd(chars[0:].ctypes, chars[1:].ctypes, iwork[0:].ctypes, a.ctypes, iwork[0:].ctypes,
-            w.ctypes, ws.ctypes, iwork[1:].ctypes, iw.ctypes, iwork[1:].ctypes,
-            iwork[2:].ctypes)  # fmt: skip
-    want, iwant = int(ws[0]), int(iw[0])
-    if want > lwork or iwant > liwork:
+    iwork[0] = n
+    iwork[2] = 0
+    if lwork <= 0 or liwork <= 0:  # the workspace query, as numba makes it
+        iwork[1] = -1
+        _dsyevd(chars[0:].ctypes, chars[1:].ctypes, iwork[0:].ctypes, a.ctypes,
+                iwork[0:].ctypes, w.ctypes, ws.ctypes, iwork[1:].ctypes, iw.ctypes,
+                iwork[1:].ctypes, iwork[2:].ctypes)  # fmt: skip
+        lwork, liwork = int(ws[0]), int(iw[0])
+    if lwork > room or liwork > iroom:
         return np.linalg.eigvalsh(np.ascontiguousarray(h[:n, :n]))[0]
-    iwork[1] = want
-    iwork[3] = iwant
+    iwork[1] = lwork
+    iwork[3] = liwork
     _dsyevd(chars[0:].ctypes, chars[1:].ctypes, iwork[0:].ctypes, a.ctypes, iwork[0:].ctypes,
             w.ctypes, ws.ctypes, iwork[1:].ctypes, iw.ctypes, iwork[3:].ctypes,
             iwork[2:].ctypes)  # fmt: skip

@@ -269,6 +269,7 @@ class APFPlanner(FieldPlanner):
         kernel = self._kernel
         window = int(o.stall_window)
         par = self._par
+        work = field_work(self.scenario.robot.dim, n)  # _apf_rates' scratch, reused per step
         distances: list[float] = []
         positions: list[np.ndarray] = []
 
@@ -307,7 +308,7 @@ class APFPlanner(FieldPlanner):
                 frame.ee_columns,
                 par,
                 out,
-                field_work(len(ctx.ee), n),
+                work,
             )
             return out
 

@@ -705,6 +705,7 @@ class OVFPlanner(FieldPlanner):
         par = self._par
         nb = self.scenario.robot.nb
         gdt = self.options.g_u * self.options.t_RK
+        work = field_work(self.scenario.robot.dim, n)  # _ovf_rates' scratch, reused per step
 
         def cap(inertia_min: float) -> float:
             """Largest c = K T_d w that keeps the torque loop's factor non-negative."""
@@ -735,7 +736,7 @@ class OVFPlanner(FieldPlanner):
                 ctx.v[nb:],
                 cap(frame.inertia_min),
                 out,
-                field_work(len(ctx.ee), n),
+                work,
             )
             return out
 

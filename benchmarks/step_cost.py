@@ -153,6 +153,7 @@ def rrt_extension(scenario, vertices: int, repeats: int) -> tuple[float, float]:
     """(median time per sample [s], mean sub-steps per sample) of a tree growth."""
     counter = make_planner("rrt", scenario, vertices=vertices, seed=0, goal_bias=0.0)
     kernel = counter._kernel()
+    kernel._calls = None  # count through the Python sub-steps (the compiled edges make the same)
     calls = [0]
     inner = kernel.substep
 

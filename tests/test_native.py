@@ -196,3 +196,98 @@ def test_apf_lock_step_without_the_batch_gives_the_same_plans(monkeypatch):
     scenario = load_scenario(ROOT / "scenarios" / "ur5_satellite.toml")
     targets = [scenario.default_target, scenario.default_target + np.array([0.05, -0.05, 0.02])]
     _with_and_without_batch(monkeypatch, "apf", scenario, targets, 2)
+
+
+# ---------------------------------------------------------------------- the RRT edge
+def _python_edges(kernel, edges):
+    """The edges grown sub-step by sub-step from Python (the compiled calls switched off)."""
+    from ovf_pin.planners.rrt import _grow_edge
+
+    calls, kernel._calls = kernel._calls, None
+    try:
+        return [_grow_edge(kernel, *edge) for edge in edges]
+    finally:
+        kernel._calls = calls
+
+
+@pytest.mark.parametrize("source", SOURCES[:2])
+def test_compiled_rrt_edges_equal_the_python_substeps(source):
+    """``_rrt_kernel.grow_edge`` (C++ calls by address) = ``_EdgeKernel.substep`` bit for bit.
+
+    Random edges from random clear states, long enough to take several sub-steps (with a
+    fine resolution), some of them rejected; every output is compared exactly.
+    """
+    from ovf_pin.planners.rrt import _grow_edge
+
+    _native_or_skip()
+    scenario = load_scenario(source)
+    planner = make_planner("rrt", scenario, resolution=0.02, max_bisections=3)
+    kernel = planner._kernel()
+    assert kernel._calls is not None
+    robot, o = scenario.robot, planner.options
+    rng = np.random.default_rng(3)
+    q0 = np.asarray(scenario.initial.q, dtype=float)
+    edges = []
+    while len(edges) < 60:
+        q = q0.copy()
+        q[robot.nbq :] += 0.6 * rng.standard_normal(robot.n_joints)
+        clear, pts = kernel.clearance_and_points(q)
+        if clear <= 0.0:
+            continue
+        joints_to = q[robot.nbq :] + 0.4 * rng.standard_normal(robot.n_joints)
+        length = float(np.linalg.norm(joints_to - q[robot.nbq :]))
+        g = kernel.reaction(q[robot.nbq :])
+        edges.append((q, g, clear, pts, joints_to, length, o.resolution, o.max_bisections))
+    compiled = [_grow_edge(kernel, *edge) for edge in edges]
+    python = _python_edges(kernel, edges)
+    done = sum(e is not None for e in python)
+    assert 5 < done < len(edges)  # both outcomes are exercised
+    for a, b in zip(compiled, python, strict=True):
+        assert (a is None) == (b is None)
+        if a is not None:
+            for x, y in zip(a, b, strict=True):
+                assert np.array_equal(np.asarray(x), np.asarray(y))
+
+
+@pytest.mark.parametrize("source", SOURCES[:2])
+def test_rrt_tree_does_not_depend_on_the_native_calls(monkeypatch, source):
+    """The same seed grows the same tree with the compiled loop and the Python one.
+
+    The KD-tree is rebuilt every 300 vertices here, so the compiled loop also returns to
+    Python in the middle of sample blocks and starts again from re-queried KD answers;
+    progress is reported at the same counts.
+    """
+    from ovf_pin.planners import rrt
+
+    _native_or_skip()
+    monkeypatch.setattr(rrt, "_REBUILD_EVERY", 300)
+    scenario = load_scenario(source)
+    reports: dict[str, list[int]] = {"compiled": [], "python": []}
+    fast = make_planner("rrt", scenario, vertices=2100, seed=2)
+    assert fast._kernel()._calls is not None
+    compiled = fast.build(progress=reports["compiled"].append)
+    monkeypatch.setenv("OVF_PIN_NATIVE", "0")
+    monkeypatch.setattr(_native, "_CACHE", {})
+    slow = make_planner("rrt", scenario, vertices=2100, seed=2)
+    assert slow._kernel()._calls is None
+    python = slow.build(progress=reports["python"].append)
+    assert reports["compiled"] == reports["python"] == [1000, 2000]
+    assert (compiled.samples, compiled.rejected) == (python.samples, python.rejected)
+    assert compiled.rejected > 0
+    for name in ("parent", "joints", "q", "ee", "cost"):
+        assert np.array_equal(getattr(compiled, name), getattr(python, name)), name
+
+
+def test_rrt_calls_reject_a_model_they_cannot_drive():
+    """A continuous joint (2 coordinates, 1 velocity) after the base: a clear ValueError."""
+    module = _native_or_skip()
+    model = pin.Model()
+    base = model.addJoint(0, pin.JointModelPlanar(), pin.SE3.Identity(), "base")
+    model.appendBodyToJoint(base, pin.Inertia.Random(), pin.SE3.Identity())
+    arm = model.addJoint(base, pin.JointModelRUBZ(), pin.SE3.Identity(), "arm")
+    model.appendBodyToJoint(arm, pin.Inertia.Random(), pin.SE3.Identity())
+    gmodel = pin.GeometryModel()
+    with pytest.raises(ValueError, match="as many coordinates as velocities"):
+        module.RrtCalls(
+            model, model.createData(), model.createData(), gmodel, pin.GeometryData(gmodel)
+        )

@@ -21,6 +21,7 @@
 #include <boost/python.hpp>
 
 #include <cstdint>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -478,6 +479,114 @@ private:
   const bool * b_bad = nullptr;
 };
 
+
+// The Pinocchio and Coal calls of one RRT sub-step (planners/rrt.py, _EdgeKernel.substep),
+// for the compiled edge growth of planners/_rrt_kernel.py, which calls them by address:
+// per sub-step crba at two joint vectors, integrate, and computeDistances with its forward
+// kinematics. They are the calls (and argument types) of the Python bindings that
+// _EdgeKernel makes, so the results are the same bit for bit (tests/test_native.py).
+class RrtCalls
+{
+public:
+  // model, gmodel: the planner's Model and GeometryModel; crba_data: the Data of the CRBA
+  // calls; fk_data, gdata: the Data and GeometryData of the distance pass (every pair).
+  RrtCalls(bp::object model, bp::object crba_data, bp::object fk_data, bp::object gmodel,
+           bp::object gdata)
+  : keep_(bp::make_tuple(model, crba_data, fk_data, gmodel, gdata))
+  , model_(&bp::extract<Model &>(model)())
+  , crba_(&bp::extract<Data &>(crba_data)())
+  , fk_(&bp::extract<Data &>(fk_data)())
+  , gmodel_(&bp::extract<GeometryModel &>(gmodel)())
+  , gdata_(&bp::extract<GeometryData &>(gdata)())
+  , nq_(model_->nq)
+  , nv_(model_->nv)
+  , nbq_(model_->njoints > 1 ? model_->joints[1].nq() : 0)
+  , scratch_(pinocchio::neutral(*model_))
+  , q_(model_->nq)
+  , v_(model_->nv)
+  , out_(model_->nq)
+  {
+    if (model_->njoints < 2)
+      throw BadArray("the model has no base joint");
+    if (nq_ - nbq_ != nv_ - model_->joints[1].nv())
+      throw BadArray("the arm joints must have as many coordinates as velocities");
+  }
+
+  std::uintptr_t address() const { return reinterpret_cast<std::uintptr_t>(this); }
+  std::string last_error() const { return error_; }
+
+  // mass (nv, nv), row-major = crba(model, crba_data, q) with q the neutral base pose and the
+  // arm joints (nv - nb,) given, symmetrised as the bindings return it.
+  int crba(const double * joints, double * mass) noexcept
+  {
+    return guarded([&] {
+      for (Py_ssize_t k = nbq_; k < nq_; ++k)
+        scratch_[k] = joints[k - nbq_];
+      crba_->M.fill(0.0);
+      pinocchio::crba(*model_, *crba_, CRef(scratch_), pinocchio::Convention::LOCAL);
+      crba_->M.triangularView<Eigen::StrictlyLower>() =
+        crba_->M.transpose().triangularView<Eigen::StrictlyLower>();
+      Eigen::Map<Eigen::Matrix<double, -1, -1, Eigen::RowMajor>>(mass, nv_, nv_) = crba_->M;
+    });
+  }
+
+  // out (nq,) = integrate(model, q, v).
+  int integrate(const double * q, const double * v, double * out) noexcept
+  {
+    return guarded([&] {
+      q_ = Eigen::Map<const Vec>(q, nq_);
+      v_ = Eigen::Map<const Vec>(v, nv_);
+      pinocchio::integrate(*model_, q_, v_, out_);
+      Eigen::Map<Vec>(out, nq_) = out_;
+    });
+  }
+
+  // out[0] = the smallest min_distance of every pair after computeDistances(model, fk_data,
+  // gmodel, gdata, q) [m] (inf without pairs).
+  int clearance(const double * q, double * out) noexcept
+  {
+    return guarded([&] {
+      q_ = Eigen::Map<const Vec>(q, nq_);
+      pinocchio::computeDistances(*model_, *fk_, *gmodel_, *gdata_, CRef(q_));
+      double best = std::numeric_limits<double>::infinity();
+      for (const auto & res : gdata_->distanceResults)
+        if (res.min_distance < best)
+          best = res.min_distance;
+      out[0] = best;
+    });
+  }
+
+private:
+  template<typename F>
+  int guarded(F && body) noexcept
+  {
+    try
+    {
+      body();
+      return 0;
+    }
+    catch (const std::exception & e)
+    {
+      error_ = e.what();
+    }
+    catch (...)
+    {
+      error_ = "unknown C++ exception";
+    }
+    return 1;
+  }
+
+  bp::tuple keep_;  // the Python objects the pointers below live in
+  Model * model_;
+  Data * crba_;
+  Data * fk_;
+  GeometryModel * gmodel_;
+  GeometryData * gdata_;
+  Py_ssize_t nq_, nv_, nbq_;
+  Vec scratch_, q_, v_, out_;
+  std::string error_;
+};
+
 // The phases by address, for compiled callers (planners/_lockstep.py, _advance): each takes
 // the Batch (its address), the active slots act[0..n) and, for stages, the stage number.
 extern "C"
@@ -497,6 +606,19 @@ extern "C"
   int ovf_phase_integrate(void * batch, const std::int64_t * act, std::int64_t n, std::int64_t)
   {
     return static_cast<Batch *>(batch)->phase_integrate(act, n);
+  }
+  // The RRT sub-step calls by address: f(calls, a, b, out) on float64 buffers (see RrtCalls).
+  int ovf_rrt_crba(void * calls, const double * joints, const double *, double * mass)
+  {
+    return static_cast<RrtCalls *>(calls)->crba(joints, mass);
+  }
+  int ovf_rrt_integrate(void * calls, const double * q, const double * v, double * out)
+  {
+    return static_cast<RrtCalls *>(calls)->integrate(q, v, out);
+  }
+  int ovf_rrt_clearance(void * calls, const double * q, const double *, double * out)
+  {
+    return static_cast<RrtCalls *>(calls)->clearance(q, out);
   }
 }
 
@@ -524,4 +646,10 @@ BOOST_PYTHON_MODULE(_batch)
     .def("integrate", &Batch::py_integrate)
     .add_property("address", &Batch::address)
     .add_property("last_error", &Batch::last_error);
+  bp::class_<RrtCalls, boost::noncopyable>(
+    "RrtCalls",
+    "The Pinocchio and Coal calls of an RRT sub-step, by address for compiled callers.",
+    bp::init<bp::object, bp::object, bp::object, bp::object, bp::object>())
+    .add_property("address", &RrtCalls::address)
+    .add_property("last_error", &RrtCalls::last_error);
 }

@@ -10,19 +10,33 @@ its series Σ_k (-ad_Ω)^k / (k+1)! (an entire function: it converges for every 
 summed until the terms fall below 1e-18 of the first), instead of Pinocchio's closed form,
 which agrees with it to round-off (~1e-16, tested).
 
+:func:`grow_edge` runs a whole edge (its sub-steps and their bisections) in one compiled call,
+making the Pinocchio/Coal calls of each sub-step through the compiled batch's ``RrtCalls``
+(``ovf_pin/_native/batch.cpp``) by address: the same calls, in the same order, as
+``_EdgeKernel.substep`` makes through the bindings, so the edge ends bit for bit the same.
+
 Base velocity layout is Pinocchio's: (v_x, v_y, ω_z) for a planar base, (v, ω) for a free
 flyer, both in the base frame.
 """
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
+from ovf_pin._native.phases import RRT_CLEARANCE, RRT_CRBA, RRT_INTEGRATE, call_buffers
+
 __all__ = [
+    "EDGE_CALL_FAILED",
+    "EDGE_DONE",
+    "EDGE_REJECTED",
     "certified",
     "chain_of",
     "dexpinv",
+    "grow_block",
+    "grow_edge",
     "link_points",
     "nearest_row",
     "right_jacobian",
@@ -384,3 +398,261 @@ def link_points(
             pos[i] + rot[i, 0] * ee_local[0] + rot[i, 1] * ee_local[1] + rot[i, 2] * ee_local[2]
         )
     return out
+
+
+#: Outcomes of :func:`grow_edge`.
+EDGE_DONE, EDGE_REJECTED, EDGE_CALL_FAILED = 0, 1, 2
+
+
+@numba.njit(cache=True)
+def _substep_end(
+    fns: np.ndarray,
+    calls: int,
+    q: np.ndarray,
+    g: np.ndarray,
+    joints_to: np.ndarray,
+    nbq: int,
+    coeffs: np.ndarray,
+    rotations: np.ndarray,
+    translations: np.ndarray,
+    axes: np.ndarray,
+    kinds: np.ndarray,
+    ee_local: np.ndarray,
+    dim: int,
+) -> tuple[int, np.ndarray, np.ndarray, float, np.ndarray]:  # pragma: no cover - compiled
+    """The end (q, G, clearance, link end points) of one zero-momentum sub-step q -> joints_to.
+
+    ``_EdgeKernel.substep`` before its certificate: CRBA at the middle and end joints,
+    :func:`rkmk_step`, ``integrate`` (joint part set to joints_to exactly), the distance pass
+    and :func:`link_points`. The first entry is 0, or EDGE_CALL_FAILED if a C++ call failed.
+    """
+    nv = q.shape[0] - nbq + g.shape[0]
+    theta_a = q[nbq:]
+    delta = joints_to - theta_a
+    mid = theta_a + 0.5 * delta
+    mass_mid = np.empty((nv, nv))
+    mass_end = np.empty((nv, nv))
+    q_b = np.empty(q.shape[0])
+    clear = np.empty(1)
+    if call_buffers(fns[RRT_CRBA], calls, mid, mid, mass_mid) != 0:
+        return EDGE_CALL_FAILED, q, g, 0.0, np.empty((0, dim))
+    if call_buffers(fns[RRT_CRBA], calls, joints_to, joints_to, mass_end) != 0:
+        return EDGE_CALL_FAILED, q, g, 0.0, np.empty((0, dim))
+    step, g_b = rkmk_step(g, mass_mid, mass_end, delta, coeffs)
+    if call_buffers(fns[RRT_INTEGRATE], calls, q, step, q_b) != 0:
+        return EDGE_CALL_FAILED, q, g, 0.0, np.empty((0, dim))
+    q_b[nbq:] = joints_to  # exact joint end point, as the Python sub-step
+    if call_buffers(fns[RRT_CLEARANCE], calls, q_b, q_b, clear) != 0:
+        return EDGE_CALL_FAILED, q, g, 0.0, np.empty((0, dim))
+    pts = link_points(q_b, nbq, rotations, translations, axes, kinds, ee_local, dim)
+    return 0, q_b, g_b, clear[0], pts
+
+
+@numba.njit(cache=True)
+def grow_edge(
+    fns: np.ndarray,
+    calls: int,
+    q_from: np.ndarray,
+    g_from: np.ndarray,
+    clear_from: float,
+    pts_from: np.ndarray,
+    joints_to: np.ndarray,
+    length: float,
+    resolution: float,
+    max_bisections: int,
+    margin: float,
+    nbq: int,
+    coeffs: np.ndarray,
+    rotations: np.ndarray,
+    translations: np.ndarray,
+    axes: np.ndarray,
+    kinds: np.ndarray,
+    ee_local: np.ndarray,
+    dim: int,
+) -> tuple[int, np.ndarray, np.ndarray, float, np.ndarray]:  # pragma: no cover - compiled
+    """Propagate and certify the edge q_from -> joints_to: ``rrt._grow_edge`` compiled.
+
+    ceil(length / resolution) sub-steps toward equally spaced joint targets; a sub-step
+    whose end touches an obstacle rejects the edge; one whose motion the link-point
+    certificate (:func:`certified`, margin) cannot vouch for is split at its middle joints,
+    first half first, up to ``max_bisections`` times. The order of the sub-steps and splits
+    is that of the recursive ``_EdgeKernel.substep``.
+
+    Args:
+        fns: :func:`ovf_pin._native.phases.rrt_addresses`.
+        calls: The ``RrtCalls`` object's address.
+        q_from: Start configuration (nq,).
+        g_from: G (nb, n) at the start, C-ordered.
+        clear_from: Clearance at the start [m].
+        pts_from: Link end points (n+1, dim) at the start [m], world frame.
+        joints_to: Joint positions (n,) at the end [rad].
+        length: Joint-space length of the edge [rad].
+        resolution: Largest sub-step length [rad].
+        max_bisections: How often a sub-step may be halved.
+        margin: The certificate's margin (``_ARC_MARGIN``).
+        nbq: Base configuration size (4 planar, 7 free flyer).
+        coeffs: :data:`_BERNOULLI`.
+        rotations: Arm joint placements' rotations (n, 3, 3), as :func:`chain_of` gives.
+        translations: Their translations (n, 3) [m].
+        axes: The joints' axes (n, 3).
+        kinds: 0 revolute, 1 prismatic (n,).
+        ee_local: The end-effector point in the last joint's frame (3,) [m].
+        dim: 2 (planar) or 3.
+
+    Returns:
+        (EDGE_DONE, q, G, clearance, points) at the end; EDGE_REJECTED or
+        EDGE_CALL_FAILED (then read ``RrtCalls.last_error``) with the last certified state.
+    """
+    n_sub = max(1, math.ceil(length / resolution))
+    theta0 = q_from[nbq:].copy()
+    n = theta0.shape[0]
+    q, g, clear, pts = q_from.copy(), g_from.copy(), clear_from, pts_from.copy()
+    targets = np.empty((max_bisections + 2, n))  # pending sub-step ends, last on top
+    depths = np.empty(max_bisections + 2, dtype=np.int64)
+    for k in range(1, n_sub + 1):
+        targets[0] = theta0 + (joints_to - theta0) * (k / n_sub)
+        depths[0] = max_bisections
+        top = 0
+        while top >= 0:
+            target = targets[top].copy()
+            depth = depths[top]
+            top -= 1
+            code, q_b, g_b, clear_b, pts_b = _substep_end(
+                fns, calls, q, g, target, nbq, coeffs, rotations, translations, axes, kinds,
+                ee_local, dim,
+            )  # fmt: skip
+            if code != 0:
+                return code, q, g, clear, pts
+            if clear_b <= 0.0:
+                return EDGE_REJECTED, q, g, clear, pts
+            if certified(pts, pts_b, clear + clear_b, margin):
+                q, g, clear, pts = q_b, g_b, clear_b, pts_b
+                continue
+            if depth <= 0:
+                return EDGE_REJECTED, q, g, clear, pts
+            top += 1  # the second half, after
+            targets[top] = target
+            depths[top] = depth - 1
+            top += 1  # the first half, now: to the middle joints
+            targets[top] = 0.5 * (q[nbq:] + target)
+            depths[top] = depth - 1
+    return EDGE_DONE, q, g, clear, pts
+
+
+@numba.njit(cache=True)
+def grow_block(
+    fns: np.ndarray,
+    calls: int,
+    block: np.ndarray,
+    kd_index: np.ndarray,
+    kd_d2: np.ndarray,
+    state: np.ndarray,
+    limits: np.ndarray,
+    joints: np.ndarray,
+    q: np.ndarray,
+    parent: np.ndarray,
+    ee: np.ndarray,
+    cost: np.ndarray,
+    reactions: np.ndarray,
+    clears: np.ndarray,
+    points: np.ndarray,
+    growth: np.ndarray,
+    nbq: int,
+    coeffs: np.ndarray,
+    rotations: np.ndarray,
+    translations: np.ndarray,
+    axes: np.ndarray,
+    kinds: np.ndarray,
+    ee_local: np.ndarray,
+    dim: int,
+) -> int:  # pragma: no cover - compiled
+    """The plain tree's growth loop of ``RRTPlanner.build`` over one block of samples, compiled.
+
+    Per sample, as the Python loop: the nearest vertex (the KD-tree's answer for the sample,
+    unless a vertex added since the tree was built is strictly nearer, :func:`nearest_row`),
+    the step toward the sample shortened to ``step``, :func:`grow_edge`, and the new vertex
+    written into the growth arrays. Returns to Python (which rebuilds the KD-tree, reports
+    progress and draws the next block) when the block is used up, when the vertices not in
+    the KD-tree reach ``rebuild_every``, when the count is a multiple of ``report_every``, or
+    when the tree is full or the samples exhausted.
+
+    Args:
+        fns: :func:`ovf_pin._native.phases.rrt_addresses`.
+        calls: The ``RrtCalls`` object's address.
+        block: The samples (B, n) [rad].
+        kd_index: The KD-tree's nearest vertex per sample (B,) (ignored while ``state[5]``
+            is 0: no KD-tree yet).
+        kd_d2: Its squared distance per sample (B,) [rad^2].
+        state: int64 (6,), updated: next sample j, vertex count, samples, rejected edges,
+            the vertices in the KD-tree [0, indexed), whether there is a KD-tree.
+        limits: int64 (4,): capacity, max samples, rebuild_every, report_every.
+        joints: Joint positions (capacity, n) [rad]; rows [0, count) valid, new vertices
+            appended (as in every growth array below).
+        q: Configurations (capacity, nq).
+        parent: Parent vertex (capacity,) int64.
+        ee: End-effector positions (capacity, dim) [m], world frame.
+        cost: Joint-space path length from the root (capacity,) [rad].
+        reactions: G (capacity, nb, n).
+        clears: Clearances (capacity,) [m].
+        points: Link end points (capacity, n+1, dim) [m], world frame.
+        growth: step [rad], resolution [rad], max bisections, certificate margin.
+        nbq: As :func:`grow_edge`.
+        coeffs: As :func:`grow_edge`.
+        rotations: As :func:`grow_edge`.
+        translations: As :func:`grow_edge`.
+        axes: As :func:`grow_edge`.
+        kinds: As :func:`grow_edge`.
+        ee_local: As :func:`grow_edge`.
+        dim: As :func:`grow_edge`.
+
+    Returns:
+        0, or EDGE_CALL_FAILED if a C++ call failed (read ``RrtCalls.last_error``).
+    """
+    j, count, samples, rejected = state[0], state[1], state[2], state[3]
+    indexed, has_kd = state[4], state[5]
+    cap, max_samples, rebuild_every, report_every = limits[0], limits[1], limits[2], limits[3]
+    step, resolution, depth, margin = growth[0], growth[1], int(growth[2]), growth[3]
+    code = 0
+    while count < cap and samples < max_samples and j < block.shape[0]:
+        samples += 1
+        best_i, best_d = -1, np.inf
+        if has_kd != 0:
+            best_i, best_d = kd_index[j], kd_d2[j]
+        k = nearest_row(joints, indexed, count, block[j], best_d)
+        if k >= 0:
+            best_i = k
+        x = block[j]
+        j += 1
+        theta_i = joints[best_i]
+        delta = x - theta_i
+        length = math.sqrt(np.dot(delta, delta))  # BLAS ddot, as numpy's ``delta @ delta``
+        if length < 1e-12:
+            rejected += 1
+            continue
+        if length > step:
+            delta *= step / length
+            length = step
+        code, q_new, g_new, clear_new, pts_new = grow_edge(
+            fns, calls, q[best_i], reactions[best_i], clears[best_i], points[best_i],
+            theta_i + delta, length, resolution, depth, margin, nbq, coeffs, rotations,
+            translations, axes, kinds, ee_local, dim,
+        )  # fmt: skip
+        if code == EDGE_CALL_FAILED:
+            break
+        if code == EDGE_REJECTED:
+            code = 0
+            rejected += 1
+            continue
+        joints[count] = q_new[nbq:]
+        q[count] = q_new
+        parent[count] = best_i
+        ee[count] = pts_new[-1]
+        cost[count] = cost[best_i] + length
+        reactions[count] = g_new
+        clears[count] = clear_new
+        points[count] = pts_new
+        count += 1
+        if count - indexed >= rebuild_every or count % report_every == 0:
+            break
+    state[0], state[1], state[2], state[3] = j, count, samples, rejected
+    return code

@@ -50,6 +50,8 @@ import pinocchio as pin
 from scipy.linalg.lapack import dgesv as _dgesv
 from scipy.spatial import cKDTree
 
+from ovf_pin import _native
+from ovf_pin._native import phases
 from ovf_pin.errors import PlanningInputError, TrajectoryError
 from ovf_pin.model import CollisionMode
 from ovf_pin.planners import _rrt_kernel
@@ -64,6 +66,10 @@ _ARC_MARGIN = 1.05
 _SAMPLE_BLOCK = 256
 #: Largest number of resolved-rate steps of one goal-biased extension.
 _GOAL_STEPS = 10
+#: Vertices added before the joint-space KD-tree is rebuilt (they are searched by brute force
+#: until then): a rebuild costs O(N log N), the brute force O(buffer) per sample; at 100 000
+#: case-1 vertices 4096 spends about as much on each, ~1 s in all, against ~3 s with 1000.
+_REBUILD_EVERY = 4096
 _ARG1 = pin.ArgumentPosition.ARG1
 
 
@@ -220,12 +226,12 @@ class _NearestIndex:
     ``cKDTree.query`` for many samples instead of one call per sample, the answer unchanged.
     """
 
-    def __init__(self, points: np.ndarray, rebuild_every: int = 1000):
+    def __init__(self, points: np.ndarray, rebuild_every: int | None = None):
         self._points = points  # (capacity, n), rows [0, count) valid
         self._count = 0
         self._indexed = 0
         self._kd: cKDTree | None = None
-        self._rebuild_every = rebuild_every
+        self._rebuild_every = _REBUILD_EVERY if rebuild_every is None else int(rebuild_every)
         self._block: np.ndarray | None = None  # samples (B, n) prefetched against the KD-tree
         self._block_d2: list[float] = []
         self._block_i: list[int] = []
@@ -234,13 +240,35 @@ class _NearestIndex:
     def add(self, count: int) -> None:
         self._count = count
         if count - self._indexed >= self._rebuild_every:
-            self._kd = cKDTree(self._points[:count])
+            # Unbalanced, uncompacted: built about twice as fast; the nearest vertex and its
+            # distance are the same (exact search either way).
+            self._kd = cKDTree(self._points[:count], balanced_tree=False, compact_nodes=False)
             self._indexed = count
 
     def prefetch(self, block: np.ndarray) -> None:
         """Remember the samples (B, n) that :meth:`nearest_in_block` will be asked about."""
         self._block = block
         self._block_kd = None
+
+    def block_answers(self, j: int) -> tuple[np.ndarray, np.ndarray, bool]:
+        """The KD-tree's nearest vertex and squared distance (B,) for rows >= j of the block.
+
+        For :func:`~ovf_pin.planners._rrt_kernel.grow_block`: the numbers
+        :meth:`nearest_in_block` starts from (re-queried when the KD-tree was rebuilt), and
+        whether there is a KD-tree yet.
+        """
+        if self._kd is None:
+            return np.zeros(len(self._block), np.int64), np.zeros(len(self._block)), False
+        if self._block_kd is not self._kd:
+            d, i = self._kd.query(self._block[j:])
+            self._block_d2 = [0.0] * j + [float(x) ** 2 for x in d]
+            self._block_i = [0] * j + i.tolist()
+            self._block_kd = self._kd
+            self._answers = (
+                np.array(self._block_i, dtype=np.int64),
+                np.array(self._block_d2, dtype=float),
+            )
+        return (*self._answers, True)
 
     def nearest_in_block(self, j: int) -> int:
         """Nearest vertex to row ``j`` of the prefetched block (same answer as a single query)."""
@@ -312,6 +340,15 @@ class _EdgeKernel:
                 self._chain = _rrt_kernel.chain_of(model, joint_ids)
             except ValueError:  # a joint type the compiled kinematics does not know
                 self._chain = None
+        # Whole edges in one compiled call (the paper's segments and the compiled link
+        # points), its Pinocchio/Coal calls through the native batch; else sub-step by
+        # sub-step from Python (the same numbers, slower).
+        self._calls = None
+        if not self._generic and self._chain is not None and (native := _native.load()):
+            self._calls = native.RrtCalls(
+                model, self._crba_data, self._fk_data, self._gmodel, self._gdata
+            )
+            self._fns = phases.rrt_addresses(native)
 
     def reaction(self, joints: np.ndarray) -> np.ndarray:
         """G (nb, n) = -M_bb^-1 M_bm at joint positions ``joints`` (n,)."""
@@ -344,6 +381,31 @@ class _EdgeKernel:
             pts[k] = placement.translation[:dim]
         pts[-1] = self._ee_placement.act(self._ee_local)[:dim]
         return float(clearance), pts
+
+    def grow(
+        self,
+        q_from: np.ndarray,
+        g_from: np.ndarray,
+        clear_from: float,
+        pts_from: np.ndarray,
+        joints_to: np.ndarray,
+        length: float,
+        resolution: float,
+        max_bisections: int,
+    ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
+        """:func:`_grow_edge` in one compiled call (only when ``self._calls`` is set)."""
+        calls = self._calls
+        code, q, g, clear, pts = _rrt_kernel.grow_edge(
+            self._fns, calls.address, q_from, np.ascontiguousarray(g_from), float(clear_from),
+            pts_from, joints_to, float(length), float(resolution), int(max_bisections),
+            _ARC_MARGIN, self.nbq, _rrt_kernel._BERNOULLI, *self._chain, self._ee_local,
+            self.dim,
+        )  # fmt: skip
+        if code == _rrt_kernel.EDGE_DONE:
+            return q, g, clear, pts
+        if code == _rrt_kernel.EDGE_REJECTED:
+            return None
+        raise RuntimeError(f"the native RRT sub-step failed: {calls.last_error}")
 
     def substep(
         self,
@@ -433,6 +495,18 @@ def _grow_edge(
     Returns:
         (q (nq,), G (nb, n), clearance [m], link end points (n+1, dim)) at the end.
     """
+    if kernel._calls is not None:
+        try:
+            return kernel.grow(
+                q_from, g_from, clear_from, pts_from, joints_to, length, resolution,
+                max_bisections,
+            )  # fmt: skip
+        except ZeroDivisionError:
+            raise PlanningInputError(
+                f"singular base inertia or RKMK Jacobian on the edge from joints "
+                f"{q_from[kernel.nbq :].tolist()} to {np.asarray(joints_to).tolist()}; check "
+                "the URDF's satellite <inertial>"
+            ) from None
     n_sub = max(1, math.ceil(length / resolution))
     theta_a = q_from[kernel.nbq :]
     q, g, clear, pts = q_from, g_from, clear_from, pts_from
@@ -470,29 +544,31 @@ class _Growth:
         self.ee = np.empty((capacity, robot.dim))
         self.cost = np.empty(capacity)
         self.blocked = np.zeros(capacity, dtype=bool)  # goal extension from it failed
-        # G (nb, n), clearance [m] and link end points (n+1, dim) of each vertex.
-        self._reactions: list[Any] = [None] * capacity
-        self._clears = [0.0] * capacity
-        self._points: list[Any] = [None] * capacity
         self.joints[0], self.q[0], self.parent[0], self.cost[0] = q0[nbq:], q0, -1, 0.0
-        self._reactions[0] = kernel.reaction(self.joints[0])
-        self._clears[0], self._points[0] = kernel.clearance_and_points(q0)
+        g0 = kernel.reaction(self.joints[0])
+        clear0, pts0 = kernel.clearance_and_points(q0)
+        # G (cap, nb, n), clearance (cap,) [m] and link end points (cap, n+1, dim) [m] (the
+        # checker's witnesses with real geometry) of each vertex: where its edges start.
+        self.reactions = np.empty((capacity, *g0.shape))
+        self.clears = np.empty(capacity)
+        self.points = np.empty((capacity, *pts0.shape))
+        self.reactions[0], self.clears[0], self.points[0] = g0, clear0, pts0
         self.ee[0] = robot.ee_position(q0)
-        if self._clears[0] <= 0.0:
+        if clear0 <= 0.0:
             raise PlanningInputError("the initial state touches an enlarged obstacle")
         self.count = 1
 
     def start_of(self, i: int) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
         """(q, G, clearance, link end points) of vertex i: where its edges start."""
-        return self.q[i], self._reactions[i], self._clears[i], self._points[i]
+        return self.q[i], self.reactions[i], float(self.clears[i]), self.points[i]
 
     def add(
         self, edge: tuple[np.ndarray, np.ndarray, float, np.ndarray], i: int, length: float
     ) -> int:
         """Append the end of a certified edge from vertex i; returns the new vertex count."""
         k = self.count
-        q_new, self._reactions[k], self._clears[k], pts = edge
-        self._points[k] = pts
+        q_new, self.reactions[k], self.clears[k], pts = edge
+        self.points[k] = pts
         self.joints[k] = q_new[self._nbq :]
         self.q[k] = q_new
         self.parent[k] = i
@@ -630,7 +706,10 @@ class RRTPlanner(Planner):
         # of the plain tree.
         coin = np.random.default_rng([int(o.seed), 1]) if goal is not None else None
         block, j = np.empty((0, n)), 0
-        while grown.count < cap and samples < max_samples:
+        compiled = goal is None and kernel._calls is not None  # the same tree, faster
+        if compiled:
+            samples, rejected = self._grow_compiled(grown, index, rng, max_samples, progress)
+        while not compiled and grown.count < cap and samples < max_samples:
             samples += 1
             if coin is not None and coin.random() < o.goal_bias:
                 added = self._toward_goal(grown, index, goal)
@@ -681,6 +760,50 @@ class RRTPlanner(Planner):
         )
         self._tree = tree
         return tree
+
+    def _grow_compiled(
+        self,
+        grown: _Growth,
+        index: _NearestIndex,
+        rng: np.random.Generator,
+        max_samples: int,
+        progress: Callable[[int], None] | None,
+    ) -> tuple[int, int]:
+        """The plain tree's loop of :meth:`build` in compiled blocks; (samples, rejected).
+
+        :func:`~ovf_pin.planners._rrt_kernel.grow_block` runs the samples of a block until
+        the KD-tree is due for a rebuild or progress for a report; here the blocks are drawn
+        (the same stream), the KD-tree rebuilt and queried, and progress reported, as the
+        Python loop does.
+        """
+        o, kernel = self.options, grown.kernel
+        n, cap = grown.joints.shape[1], grown.capacity
+        lo, hi = self._sample_lo, self._sample_hi
+        state = np.array([0, grown.count, 0, 0, index._indexed, 0], dtype=np.int64)
+        limits = np.array([cap, max_samples, index._rebuild_every, 1000], dtype=np.int64)
+        growth = np.array([o.step, o.resolution, o.max_bisections, _ARC_MARGIN], dtype=float)
+        block = np.empty((0, n))
+        while state[1] < cap and state[2] < max_samples:
+            if state[0] == len(block):
+                block = rng.uniform(lo, hi, size=(_SAMPLE_BLOCK, n))
+                index.prefetch(block)
+                state[0] = 0
+            kd_index, kd_d2, has_kd = index.block_answers(int(state[0]))
+            state[4], state[5] = index._indexed, int(has_kd)
+            before = int(state[1])
+            code = _rrt_kernel.grow_block(
+                kernel._fns, kernel._calls.address, block, kd_index, kd_d2, state, limits,
+                grown.joints, grown.q, grown.parent, grown.ee, grown.cost, grown.reactions,
+                grown.clears, grown.points, growth, kernel.nbq, _rrt_kernel._BERNOULLI,
+                *kernel._chain, kernel._ee_local, kernel.dim,
+            )  # fmt: skip
+            if code != 0:
+                raise RuntimeError(f"the native RRT sub-step failed: {kernel._calls.last_error}")
+            count = grown.count = int(state[1])
+            index.add(count)
+            if progress is not None and count != before and count % 1000 == 0:
+                progress(count)
+        return int(state[2]), int(state[3])
 
     def _toward_goal(self, grown: _Growth, index: _NearestIndex, goal: np.ndarray) -> int:
         """Goal-biased extension: resolved-rate steps from the vertex nearest P_T in task space.

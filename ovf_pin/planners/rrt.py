@@ -31,7 +31,11 @@ Speed: the sub-step algebra (G at the middle and end, the RKMK4 stages with the 
 right Jacobian, the certificate, the link end points and the nearest-neighbour buffer) runs
 compiled (:mod:`ovf_pin.planners._rrt_kernel`, numba) around the Pinocchio CRBA, integrate and
 Coal distance calls; the tree is the one of the plain NumPy formulation kept in
-``tests/rrt_reference.py`` (same parents and joints, base poses within 1e-15).
+``tests/rrt_reference.py`` (same parents and joints, base poses within 1e-15). With the
+compiled batch of :mod:`ovf_pin._native` (and the paper's segments), whole edges and the plain
+tree's whole growth loop run compiled too, those calls made by C++ (``RrtCalls``): the same
+tree bit for bit, about 3x faster; Python then only draws the sample blocks and rebuilds
+the KD-tree.
 """
 
 from __future__ import annotations

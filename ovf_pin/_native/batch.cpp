@@ -105,6 +105,27 @@ std::vector<T *> pointers(const bp::object & seq, const char * what)
   return out;
 }
 
+// body(); return 0, or 1 with the exception's message in error (for callers by address,
+// which cannot take a C++ exception).
+template<typename F>
+int run_guarded(std::string & error, F && body) noexcept
+{
+  try
+  {
+    body();
+    return 0;
+  }
+  catch (const std::exception & e)
+  {
+    error = e.what();
+  }
+  catch (...)
+  {
+    error = "unknown C++ exception";
+  }
+  return 1;
+}
+
 bp::object item(const bp::dict & d, const char * key)
 {
   if (!d.has_key(key))
@@ -409,20 +430,7 @@ private:
       error_ = "the batch's arrays are not bound (call bind first)";
       return 1;
     }
-    try
-    {
-      body();
-      return 0;
-    }
-    catch (const std::exception & e)
-    {
-      error_ = e.what();
-    }
-    catch (...)
-    {
-      error_ = "unknown C++ exception";
-    }
-    return 1;
+    return run_guarded(error_, body);
   }
 
   void check_pair(std::size_t k) const
@@ -560,20 +568,7 @@ private:
   template<typename F>
   int guarded(F && body) noexcept
   {
-    try
-    {
-      body();
-      return 0;
-    }
-    catch (const std::exception & e)
-    {
-      error_ = e.what();
-    }
-    catch (...)
-    {
-      error_ = "unknown C++ exception";
-    }
-    return 1;
+    return run_guarded(error_, body);
   }
 
   bp::tuple keep_;  // the Python objects the pointers below live in

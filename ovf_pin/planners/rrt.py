@@ -263,26 +263,28 @@ class _NearestIndex:
         """
         if self._kd is None:
             return np.zeros(len(self._block), np.int64), np.zeros(len(self._block)), False
-        if self._block_kd is not self._kd:
-            d, i = self._kd.query(self._block[j:])
-            self._block_d2 = [0.0] * j + [float(x) ** 2 for x in d]
-            self._block_i = [0] * j + i.tolist()
-            self._block_kd = self._kd
+        if self._requery(j):
             self._answers = (
                 np.array(self._block_i, dtype=np.int64),
                 np.array(self._block_d2, dtype=float),
             )
         return (*self._answers, True)
 
+    def _requery(self, j: int) -> bool:
+        """Query rows >= j of the block again if the KD-tree was rebuilt; whether it was."""
+        if self._block_kd is self._kd:
+            return False
+        d, i = self._kd.query(self._block[j:])
+        self._block_d2 = [0.0] * j + [float(x) ** 2 for x in d]
+        self._block_i = [0] * j + i.tolist()
+        self._block_kd = self._kd
+        return True
+
     def nearest_in_block(self, j: int) -> int:
         """Nearest vertex to row ``j`` of the prefetched block (same answer as a single query)."""
         best_i, best_d = -1, math.inf
         if self._kd is not None:
-            if self._block_kd is not self._kd:  # KD-tree rebuilt: query the rest of the block
-                d, i = self._kd.query(self._block[j:])
-                self._block_d2 = [0.0] * j + [float(x) ** 2 for x in d]
-                self._block_i = [0] * j + i.tolist()
-                self._block_kd = self._kd
+            self._requery(j)
             best_i, best_d = self._block_i[j], self._block_d2[j]
         lo, hi = self._indexed, self._count
         if hi > lo:

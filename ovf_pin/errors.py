@@ -14,7 +14,16 @@ class OvfPinError(Exception):
 
 
 class ModelError(OvfPinError):
-    """The robot model cannot be built or used (malformed URDF, unknown frame, bad joint)."""
+    """The robot model cannot be built or used (malformed URDF, unknown frame, bad joint).
+
+    Attributes:
+        key: The scenario-file key of the input at fault (e.g. ``"robot.locked_joints"``),
+            when the error is about one; the scenario loader reports it.
+    """
+
+    def __init__(self, message: str, *, key: str | None = None):
+        super().__init__(message)
+        self.key = key
 
 
 class ConfigurationError(OvfPinError):

@@ -15,7 +15,11 @@ The obstacles, enlarged by the safe zone, are Coal boxes fixed in the world (a p
 rectangle becomes a prism of depth :data:`PLANAR_DEPTH` about the plane z = 0, so in-plane
 distances are exact). When the robot was mounted on a :class:`~ovf_pin.mounting.Satellite`,
 the satellite body (its box; planar: its rectangle) is checked against every arm body that is
-neither fixed to it nor on the first moving joint. In ``URDF`` mode, non-adjacent links are
+neither fixed to it nor on the first moving joint; in ``URDF`` mode the geometry fixed to the
+satellite and on the first moving joint is measured against it at rest: deeper than
+:data:`MOUNT_TOLERANCE` inside is a buried mount (refused, naming the link and the mount
+offset that clears it), touching within it is contact by design (not checked), and a first
+moving link clear of it at rest is checked like the others. In ``URDF`` mode, non-adjacent links are
 checked against each other (self-collision), minus the pairs the robot's SRDF disables. One
 Pinocchio ``GeometryModel`` holds every pair and ``pin.computeDistances`` evaluates them all in
 one call.
@@ -59,6 +63,13 @@ PLANAR_DEPTH = 100.0
 
 #: Name of the satellite body's geometry object (as mounting.py names it).
 SATELLITE_OBJECT = "satellite_body"
+
+#: Depth [m] to which collision geometry fixed to the satellite or on the first moving joint
+#: may reach into the satellite body at rest: such a pair touches by design (a base plate
+#: flush with the mount face; real meshes reach up to ~3 mm below their frame) and is not
+#: checked. Deeper is a buried mount, refused at load. A robot's
+#: ``description["mount_tolerance"]`` (``mount_arm(mount_tolerance=...)``) overrides it.
+MOUNT_TOLERANCE = 0.005
 
 _SQRT2 = math.sqrt(2.0)
 
@@ -224,6 +235,9 @@ class CollisionChecker:
         safe_zone: z_Γ [m]; every query uses the obstacles enlarged by it (each side length
             + z_Γ), except where a method says otherwise. Satellite and self contacts use the
             real geometry.
+        rest: The configuration (nq,) at which the mount is measured (the scenario's initial
+            state); default: the satellite at the origin and every joint at 0 (clipped to
+            its limits).
         convex_hulls: In ``URDF`` mode, replace meshes by their convex hulls (default; about
             300 times faster per separated pair, conservative, true penetration depths).
             ``False`` keeps the triangle meshes (Coal then gives no penetration depth).
@@ -231,7 +245,8 @@ class CollisionChecker:
     Raises:
         GeometryError: Obstacles of the wrong dimension, a negative safe zone, or ``URDF``
             mode without collision geometry on the arm.
-        ModelError: An SRDF that cannot be read, a mesh without a convex hull.
+        ModelError: An SRDF that cannot be read, a mesh without a convex hull, a mount that
+            buries geometry in the satellite (key ``robot.mount_xyz``).
     """
 
     def __init__(
@@ -241,8 +256,10 @@ class CollisionChecker:
         safe_zone: float = 0.0,
         *,
         convex_hulls: bool = True,
+        rest: np.ndarray | None = None,
     ):
         self.robot = robot
+        self._rest = None if rest is None else robot.check_q(rest)
         self.safe_zone = as_nonnegative(safe_zone, "safe zone", error=GeometryError)
         self.obstacles: tuple[Box, ...] = tuple(obstacles)
         for i, box in enumerate(self.obstacles):
@@ -321,9 +338,14 @@ class CollisionChecker:
                 self.base_pairs.append(len(gmodel.collisionPairs))
                 gmodel.addCollisionPair(pin.CollisionPair(first_fixed + f, first_obstacle + i))
         self.satellite_pairs: list[int] = []
+        #: (object name, rest distance [m]) of the geometry that touches the satellite body
+        #: by design (within the mount tolerance): not checked.
+        self.mount_contacts: tuple[tuple[str, float], ...] = ()
         if robot.satellite is not None:
+            clear_at_rest = self._check_mount(arm, fixed)
             for a in range(n_arm):
-                if self._arm_joint[a] >= 3:  # neither on the satellite nor on its first joint
+                # Beyond the first moving joint always; on it where clear of the body at rest.
+                if self._arm_joint[a] >= 3 or a in clear_at_rest:
                     self.satellite_pairs.append(len(gmodel.collisionPairs))
                     gmodel.addCollisionPair(pin.CollisionPair(a, first_fixed))
         self.self_pairs: list[int] = []
@@ -359,6 +381,81 @@ class CollisionChecker:
         # The planar kernel reads _pairs[k][i] (one object per link): segments and capsules.
         self._pairs = per_object if self.mode is not CollisionMode.URDF else None
         self._build_certificate(arm, fixed, first_fixed)
+
+    def _rest_configuration(self) -> np.ndarray:
+        """The configuration at which the mount is measured (see ``rest``)."""
+        if self._rest is not None:
+            return self._rest
+        robot = self.robot
+        joints = np.clip(np.zeros(robot.n_joints), robot.lower_limits, robot.upper_limits)
+        base = [0.0, 0.0, 0.0] if robot.dim == 2 else [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+        return robot.configuration(base, joints)
+
+    def _check_mount(
+        self, arm: list[pin.GeometryObject], fixed: list[pin.GeometryObject]
+    ) -> set[int]:
+        """Measure the mount (URDF mode); returns the first-link objects clear of the body.
+
+        Raises:
+            ModelError: Geometry deeper than the mount tolerance inside the satellite body.
+        """
+        if self.mode is not CollisionMode.URDF:
+            return set()  # a segment or capsule of link 0 starts at the mount by construction
+        robot = self.robot
+        tol = float(robot.description.get("mount_tolerance", MOUNT_TOLERANCE))
+        sat = self._satellite_object()
+        data = robot.model.createData()
+        pin.forwardKinematics(robot.model, data, self._rest_configuration())
+        frame = data.oMi[1]  # the satellite frame
+        body = frame * sat.placement
+        candidates = [(a, obj) for a, obj in enumerate(arm) if obj.parentJoint == 2]
+        candidates += [(None, obj) for obj in fixed if obj.name != SATELLITE_OBJECT]
+        clear, contacts, buried = set(), [], []
+        for a, obj in candidates:
+            place = data.oMi[obj.parentJoint] * obj.placement
+            d = _signed_distance(obj.geometry, place, sat.geometry, body)
+            if d < -tol:
+                buried.append((d, obj, frame.inverse() * place))
+            elif d <= 0.0:
+                contacts.append((obj.name, d))
+            elif a is not None:
+                clear.add(a)
+        self.mount_contacts = tuple(contacts)
+        if buried:
+            d, obj, place_sat = min(buried, key=lambda b: b[0])
+            raise ModelError(
+                f"the mount buries the arm in the satellite: {_link_of(robot, obj)} (collision "
+                f"object {obj.name!r}) reaches {-d * 1e3:.1f} mm inside the satellite body at "
+                f"rest, more than the mount tolerance of {tol * 1e3:.1f} mm. "
+                + self._mount_advice(obj, place_sat, sat, tol),
+                key="robot.mount_xyz",
+            )
+        return clear
+
+    def _mount_advice(
+        self, obj: pin.GeometryObject, place_sat: pin.SE3, sat: pin.GeometryObject, tol: float
+    ) -> str:
+        """A mount offset that clears ``obj`` (placed at ``place_sat`` in the satellite frame)."""
+        mount = np.asarray(self.robot.description.get("mount_xyz", (0.0, 0.0, 0.0)), float)
+        half = np.asarray(sat.geometry.halfSide, dtype=float)
+        ratio = np.abs(mount) / half
+        axis = int(np.argmax(ratio)) if np.any(ratio > 0.0) else 2
+        normal = np.zeros(3)
+        normal[axis] = 1.0 if mount[axis] >= 0.0 else -1.0
+        shift = 0.0
+        for _ in range(40):  # move out along the face normal until the object clears
+            moved = pin.SE3(place_sat.rotation, place_sat.translation + shift * normal)
+            d = _signed_distance(obj.geometry, moved, sat.geometry, sat.placement)
+            if d >= -0.5 * tol:
+                break
+            shift += -d - 0.5 * tol + 1e-4
+        suggested = mount + normal * math.ceil(shift * 1e4) / 1e4
+        face = ("+" if normal[axis] > 0 else "-") + "xyz"[axis]
+        return (
+            f"Move the mount {shift * 1e3:.1f} mm out along the satellite's {face} face normal, "
+            f"e.g. mount_xyz = {[round(float(x), 4) for x in suggested]} (satellite frame, [m]), "
+            "or raise mount_tolerance if this contact is meant"
+        )
 
     def _satellite_object(self) -> pin.GeometryObject:
         """The satellite box on joint 1 (planar: its rectangle as a deep prism)."""
@@ -941,6 +1038,30 @@ class CollisionChecker:
             if box.contains(p):
                 return i
         return None
+
+
+def _signed_distance(
+    shape_a: coal.CollisionGeometry,
+    place_a: pin.SE3,
+    shape_b: coal.CollisionGeometry,
+    place_b: pin.SE3,
+) -> float:
+    """Signed distance [m] between two placed Coal shapes (negative: penetration depth)."""
+    req = coal.DistanceRequest()
+    req.enable_signed_distance = True
+    req.gjk_tolerance = 1e-9
+    res = coal.DistanceResult()
+    tf_a = coal.Transform3s(place_a.rotation, place_a.translation)
+    tf_b = coal.Transform3s(place_b.rotation, place_b.translation)
+    return float(coal.distance(shape_a, tf_a, shape_b, tf_b, req, res))
+
+
+def _link_of(robot: FreeFloatingRobot, obj: pin.GeometryObject) -> str:
+    """'link NAME' of a collision object (the frame it hangs on), for messages."""
+    frames = robot.model.frames
+    if 0 <= obj.parentFrame < len(frames):
+        return f"link {frames[obj.parentFrame].name!r}"
+    return f"the body of joint {robot.model.names[obj.parentJoint]!r}"
 
 
 def _convex_hull(mesh: coal.BVHModelBase, name: str) -> coal.ConvexBase:

@@ -534,15 +534,20 @@ class FreeFloatingRobot:
             names = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
             raise ModelError(
                 f"{self.urdf_path}: no frame named '{name}'; frames of links are: "
-                + ", ".join(names)
+                + ", ".join(names),
+                key="robot.ee_frame",
             )
-        fid = model.getFrameId(name)
+        # A link's frame wins over a joint's of the same name (URDFs may share names).
+        same = [i for i, f in enumerate(model.frames) if f.name == name]
+        links = [i for i in same if model.frames[i].type == pin.FrameType.BODY]
+        fid = (links or same)[0]
         parent = model.frames[fid].parentJoint
         if parent != model.njoints - 1:
             raise ModelError(
                 f"{self.urdf_path}: end-effector frame '{name}' is attached to joint "
                 f"'{model.names[parent]}', not to the last joint "
-                f"'{model.names[model.njoints - 1]}'; pick a frame on the last link"
+                f"'{model.names[model.njoints - 1]}'; pick a frame on the last link",
+                key="robot.ee_frame",
             )
         return fid
 

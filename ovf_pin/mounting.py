@@ -102,6 +102,16 @@ def _positive_number(value: Any, name: str) -> float:
     return x
 
 
+def _nonnegative_number(value: Any, name: str) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ModelError(f"{name} must be a number >= 0, got {value!r}") from None
+    if isinstance(value, bool) or not np.isfinite(x) or x < 0.0:
+        raise ModelError(f"{name} must be a number >= 0, got {value!r}")
+    return x
+
+
 def _positive_triple(value: Any, name: str) -> tuple[float, float, float]:
     try:
         arr = np.array(value, dtype=float)
@@ -221,6 +231,44 @@ def _free_name(name: str, taken: set[str]) -> str:
     return candidate
 
 
+def _unique_frame_names(model: pin.Model) -> dict[str, str]:
+    """Give every frame of ``model`` its own name, in place; returns {URDF joint name: new name}.
+
+    A URDF may name a joint like a link (a fixed joint ``gripperStator`` to the link
+    ``gripperStator``, a revolute joint ``gripper`` beside the link ``gripper``): Pinocchio then
+    has two frames of one name, and ``getFrameId``, ``buildReducedModel`` and ``appendModel``
+    refuse it. The link keeps its name (it is what ``ee_frame`` names); the other frames of
+    that name become ``<name>_joint`` (a joint, whose joint is renamed with it) or
+    ``<name>_frame``, with ``_2``, ``_3``... if those are taken too.
+    """
+    names = [f.name for f in model.frames]
+    counts: dict[str, int] = {}
+    for n in names:
+        counts[n] = counts.get(n, 0) + 1
+    taken = set(names) | set(model.names)
+    renamed: dict[str, str] = {}
+    for i, frame in enumerate(model.frames):
+        name = frame.name
+        if counts[name] < 2:
+            continue
+        keep = [j for j, f in enumerate(model.frames) if f.name == name and f.type == pin.BODY]
+        if (keep and keep[0] == i) or (not keep and names.index(name) == i):
+            continue  # the link (or, without one, the first frame) keeps the name
+        is_joint = frame.type in (pin.JOINT, pin.FIXED_JOINT)
+        base = f"{name}_joint" if is_joint else f"{name}_frame"
+        new, k = base, 1
+        while new in taken:
+            k += 1
+            new = f"{base}_{k}"
+        taken.add(new)
+        model.frames[i].name = new
+        if frame.type == pin.JOINT and model.names[frame.parentJoint] == name:
+            model.names[frame.parentJoint] = new
+        if is_joint:
+            renamed[name] = new
+    return renamed
+
+
 def _satellite_model(
     satellite: Satellite,
     base: BaseType,
@@ -273,6 +321,7 @@ def mount_arm(
     capsule_radius: float = 0.0,
     srdf: str | Path | None = None,
     visual: bool = False,
+    mount_tolerance: float | None = None,
 ) -> FreeFloatingRobot:
     """Mount an arm on a satellite and return the free-floating system.
 
@@ -292,6 +341,10 @@ def mount_arm(
         srdf: SRDF with disabled self-collision pairs; a known arm's by default.
         visual: Load the visual meshes now; otherwise ``robot.visual_model`` loads them when
             first asked for (the viewer), since DAE meshes take seconds.
+        mount_tolerance: Depth [m] to which the arm's collision geometry fixed to the
+            satellite or on its first joint may reach into the satellite body at rest
+            (contact by design, not checked); deeper is refused as a buried mount when a
+            scenario is built. Default :data:`~ovf_pin.geometry.MOUNT_TOLERANCE` (5 mm).
 
     Raises:
         ModelError: Unknown arm or frame, a branch left unlocked (the message gives the
@@ -320,6 +373,7 @@ def mount_arm(
         "collision": collision,
         "capsule_radius": capsule_radius,
         "srdf": srdf,
+        "mount_tolerance": mount_tolerance,
     }
     original_arm = arm
     if isinstance(arm, (str, Path)) and str(arm).lower() in KNOWN_ARMS and not Path(arm).is_file():
@@ -350,6 +404,8 @@ def mount_arm(
             "arm must be a URDF path, a known arm name, a pinocchio.Model or a tuple "
             f"(model, collision_model, visual_model); got {type(arm).__name__}"
         )
+    arm_model = pin.Model(arm_model)  # a copy: the caller's model is never modified
+    renamed = _unique_frame_names(arm_model)
     if isinstance(arm_model, pin.Model) and any(
         arm_model.joints[j].nq != arm_model.joints[j].nv for j in range(1, arm_model.njoints)
     ):
@@ -358,13 +414,17 @@ def mount_arm(
         arm_model, unbounded = unbound_to_revolute(arm_model)
     if ee_frame is None:
         if spec is None:
-            raise ModelError("give ee_frame: the name of the end-effector frame of the arm")
+            raise ModelError(
+                "give ee_frame: the name of the end-effector frame of the arm",
+                key="robot.ee_frame",
+            )
         ee_frame = spec.ee_frame
     if not arm_model.existFrame(ee_frame):
         names = [f.name for f in arm_model.frames if f.type in (pin.BODY, pin.OP_FRAME)]
         raise ModelError(
             f"{source or 'arm'}: no frame named '{ee_frame}'; frames of links are: "
-            + ", ".join(names)
+            + ", ".join(names),
+            key="robot.ee_frame",
         )
     locks = dict(spec.locked_joints) if (spec is not None and locked_joints is None) else {}
     locks.update(dict(locked_joints or {}))
@@ -372,40 +432,51 @@ def mount_arm(
     lock_ids = []
     q_ref = pin.neutral(arm_model)
     for name, value in locks.items():
-        if not arm_model.existJointName(name):
+        model_name = name if arm_model.existJointName(name) else renamed.get(name, name)
+        if not arm_model.existJointName(model_name):
             movable = [arm_model.names[j] for j in range(1, arm_model.njoints)]
             raise ModelError(
                 f"locked joint '{name}' is not a joint of the arm; its joints are: "
-                + ", ".join(movable)
+                + ", ".join(movable),
+                key="robot.locked_joints",
             )
-        jid = arm_model.getJointId(name)
+        jid = arm_model.getJointId(model_name)
         jm = arm_model.joints[jid]
         try:
             x = float(value)
         except (TypeError, ValueError):
             raise ModelError(
-                f"locked joint '{name}': value must be a number, got {value!r}"
+                f"locked joint '{name}': value must be a number, got {value!r}",
+                key="robot.locked_joints",
             ) from None
         lo = arm_model.lowerPositionLimit[jm.idx_q]
         hi = arm_model.upperPositionLimit[jm.idx_q]
         if not np.isfinite(x) or not lo <= x <= hi:
             raise ModelError(
-                f"locked joint '{name}' = {value!r} is outside its limits [{lo}, {hi}]"
+                f"locked joint '{name}' = {value!r} is outside its limits "
+                f"[{float(lo)}, {float(hi)}]",
+                key="robot.locked_joints",
             )
         q_ref[jm.idx_q] = x
         lock_ids.append(jid)
     ee_joint = arm_model.frames[arm_model.getFrameId(ee_frame)].parentJoint
     chain = set(_chain_to(arm_model, ee_joint))
-    free = [arm_model.names[j] for j in range(1, arm_model.njoints) if j not in lock_ids]
+    original = {new: old for old, new in renamed.items()}  # model joint name -> URDF's
+    free = [
+        original.get(arm_model.names[j], arm_model.names[j])
+        for j in range(1, arm_model.njoints)
+        if j not in lock_ids
+    ]
     free_mimic = [n for n in free if n in mimic]
     if free_mimic:
         name = free_mimic[0]
         raise ModelError(
             f"joint '{name}' mimics '{mimic[name]}'; ovf_pin does not couple joints: lock both, "
-            f"e.g. locked_joints = {{ {name} = 0.0, {mimic[name]} = 0.0 }}"
+            f"e.g. locked_joints = {{ {name} = 0.0, {mimic[name]} = 0.0 }}",
+            key="robot.locked_joints",
         )
     off_chain = [
-        arm_model.names[j]
+        original.get(arm_model.names[j], arm_model.names[j])
         for j in range(1, arm_model.njoints)
         if j not in lock_ids and j not in chain
     ]
@@ -413,7 +484,8 @@ def mount_arm(
         line = ", ".join(f"{n} = 0.0" for n in off_chain)
         raise ModelError(
             f"{source or 'arm'}: joint(s) {off_chain} branch off the chain to '{ee_frame}'; "
-            f"lock them: locked_joints = {{ {line} }}"
+            f"lock them: locked_joints = {{ {line} }}",
+            key="robot.locked_joints",
         )
     geoms = [g for g in (arm_col, arm_vis) if g is not None]
     if lock_ids:
@@ -452,6 +524,10 @@ def mount_arm(
         "collision": mode.value,
         "capsule_radius": float(capsule_radius),
     }
+    if mount_tolerance is not None:
+        description["mount_tolerance"] = float(
+            _nonnegative_number(mount_tolerance, "mount_tolerance [m]")
+        )
     robot = FreeFloatingRobot.from_model(
         model,
         ee_frame,

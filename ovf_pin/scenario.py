@@ -194,9 +194,10 @@ class Scenario:
         except OvfPinError as exc:
             raise ScenarioError(str(exc), path=self.path, key="initial.joints") from None
         try:
-            checker = CollisionChecker(robot, self.obstacles, self.safe_zone)
+            checker = CollisionChecker(robot, self.obstacles, self.safe_zone, rest=q)
         except OvfPinError as exc:
-            raise ScenarioError(str(exc), path=self.path, key="obstacles") from None
+            key = getattr(exc, "key", None) or "obstacles"
+            raise ScenarioError(str(exc), path=self.path, key=key) from None
         pairs = checker.colliding_pairs(q)
         if pairs:
             names = ", ".join(
@@ -285,6 +286,7 @@ _MOUNT_KEYS = {
     "collision",
     "capsule_radius",
     "srdf",
+    "mount_tolerance",
 }
 
 
@@ -345,26 +347,51 @@ class _Reader:
         return arr
 
     def angle_vector(
-        self, table: Mapping[str, Any], key: str, length: int, where: str, required: bool
+        self,
+        table: Mapping[str, Any],
+        key: str,
+        length: int,
+        where: str,
+        required: bool,
+        *,
+        orientation: bool = True,
     ) -> np.ndarray | None:
-        """A vector under ``key`` [rad] or ``key_deg`` [deg], converted to radians."""
+        """A vector under ``key`` [rad] or ``key_deg`` [deg], converted to radians.
+
+        ``orientation``: the angles describe an orientation (roll, pitch, yaw), so a value
+        beyond 2π in radians is taken for degrees written under the radian key and refused.
+        """
         deg_key = f"{key}_deg"
         if key in table and deg_key in table:
             raise self.fail(self.key(where, key), f"give either '{key}' or '{deg_key}', not both")
         if key in table:
-            return self.vector(table, key, length, where)
+            values = self.vector(table, key, length, where)
+            if orientation:
+                self._not_degrees(values, key, deg_key, where)
+            return values
         if deg_key in table:
             return np.deg2rad(self.vector(table, deg_key, length, where))
         if required:
             raise self.fail(self.key(where, key), f"missing '{key}' (radians) or '{deg_key}'")
         return None
 
+    def _not_degrees(self, values: np.ndarray, key: str, deg_key: str, where: str) -> None:
+        """Refuse radians beyond 2π under an orientation key: degrees under the wrong key."""
+        if np.any(np.abs(values) > 2.0 * np.pi):
+            raise self.fail(
+                self.key(where, key),
+                f"{values.tolist()} are radians beyond 2π: these look like degrees; write "
+                f"them as {deg_key} = {values.tolist()}, or give radians",
+            )
+
     def angle(self, table: Mapping[str, Any], key: str, where: str) -> float:
         deg_key = f"{key}_deg"
         if key in table and deg_key in table:
             raise self.fail(self.key(where, key), f"give either '{key}' or '{deg_key}', not both")
         if key in table:
-            return self.number(table, key, where)
+            value = self.number(table, key, where)
+            self._not_degrees(np.array([value]), key, deg_key, where)
+            return value
         if deg_key in table:
             return float(np.deg2rad(self.number(table, deg_key, where)))
         return 0.0
@@ -518,6 +545,11 @@ def _load_mounted(
         srdf = (reader.path.parent / tab["srdf"]).resolve()
         if not srdf.is_file():
             raise reader.fail("robot.srdf", f"SRDF file not found: {srdf}")
+    tolerance = None
+    if "mount_tolerance" in tab:
+        tolerance = reader.number(tab, "mount_tolerance", "robot")
+        if tolerance < 0.0:
+            raise reader.fail("robot.mount_tolerance", f"must be >= 0 [m], got {tolerance}")
     try:
         return mount_arm(
             arm_source,
@@ -531,15 +563,11 @@ def _load_mounted(
             collision=collision or "urdf",
             capsule_radius=radius,
             srdf=srdf,
+            mount_tolerance=tolerance,
         )
     except OvfPinError as exc:
-        text = str(exc)
-        key = (
-            "robot.ee_frame"
-            if "frame" in text
-            else ("robot.locked_joints" if "locked_joints" in text or "lock" in text else "robot")
-        )
-        raise reader.fail(key, text) from None
+        key = getattr(exc, "key", None) or "robot"
+        raise reader.fail(key, str(exc)) from None
 
 
 def _load_initial(reader: _Reader, doc: Mapping[str, Any], robot: FreeFloatingRobot) -> State:
@@ -553,7 +581,9 @@ def _load_initial(reader: _Reader, doc: Mapping[str, Any], robot: FreeFloatingRo
         else {"base_pose", "base_position", "base_rpy", "base_rpy_deg"}
     )
     reader.check_keys(tab, allowed, w)
-    joints = reader.angle_vector(tab, "joints", robot.n_joints, w, required=True)
+    joints = reader.angle_vector(
+        tab, "joints", robot.n_joints, w, required=True, orientation=False
+    )
     if planar:
         if "base_pose_deg" in tab:
             raise reader.fail(

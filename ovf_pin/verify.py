@@ -139,7 +139,7 @@ def perturbed_robot(
             body.mass * fm[j - 1], body.lever.copy(), body.inertia * fi[j - 1]
         )
     if payload > 0.0:
-        frame = model.frames[model.getFrameId(robot.ee_frame)]
+        frame = model.frames[robot._ee_frame_id]
         point = pin.Inertia(payload, frame.placement.translation.copy(), np.zeros((3, 3)))
         model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + point
     out = copy.copy(robot)

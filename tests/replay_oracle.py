@@ -32,9 +32,11 @@ overlap, so a colliding pair gets two depths: a lower bound (the deepest triangl
 separating the solid separates each of its triangles) and an upper bound (the depth between the
 mesh's convex hull and the box, by GJK/EPA).
 
-Satellite-body pairs: the satellite box against every arm geometry that is neither fixed to the
-satellite nor on the first moving joint (those touch the mount face by design). Obstacle pairs:
-every geometry (satellite box and arm root included) against every real box.
+Satellite-body pairs: the satellite box against every arm geometry, except those that touch it
+by design: geometry fixed to the satellite or on the first moving joint whose hull reaches at
+most ``mount_tolerance`` (5 mm unless the scenario says) into the box at the initial state (a
+base plate flush with the mount face). Deeper is reported as a penetration (a buried mount).
+Obstacle pairs: every geometry (satellite box and arm root included) against every real box.
 """
 
 from __future__ import annotations
@@ -115,6 +117,8 @@ class MountDescription:
         mount_rpy: Arm root frame roll, pitch, yaw in the satellite frame (3,) [rad].
         ee_frame: End-effector frame name.
         locked_joints: Joint name -> locked value [rad] or [m].
+        mount_tolerance: Depth [m] to which geometry fixed to the satellite or on the first
+            moving joint may reach into the satellite box at rest (contact by design).
     """
 
     urdf: Path
@@ -126,6 +130,7 @@ class MountDescription:
     mount_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
     ee_frame: str = "tool0"
     locked_joints: Mapping[str, float] = field(default_factory=dict)
+    mount_tolerance: float = 0.005
 
 
 def box_inertia(mass: float, size: Sequence[float]) -> tuple[float, float, float]:
@@ -146,6 +151,7 @@ def arm_description(
     ee_frame: str | None = None,
     locked_joints: Mapping[str, float] | None = None,
     package_dirs: Sequence[str | Path] = (),
+    mount_tolerance: float = 0.005,
 ) -> MountDescription:
     """A :class:`MountDescription` for a known arm name or a URDF path."""
     dirs = [Path(d) for d in package_dirs]
@@ -172,6 +178,7 @@ def arm_description(
         mount_rpy=tuple(float(x) for x in mount_rpy),
         ee_frame=ee_frame or default_ee,
         locked_joints=dict(default_locks if locked_joints is None else locked_joints),
+        mount_tolerance=float(mount_tolerance),
     )
 
 
@@ -299,6 +306,7 @@ def read_scenario(path: str | Path) -> ScenarioDescription:
         ee_frame=rob.get("ee_frame"),
         locked_joints=rob.get("locked_joints"),
         package_dirs=[(path.parent / d).resolve() for d in rob.get("package_dirs", [])],
+        mount_tolerance=rob.get("mount_tolerance", 0.005),
     )
     ini = doc["initial"]
     if "base_pose" in ini:
@@ -519,7 +527,10 @@ class OracleModel:
         )
         if sorted(self.chain) != sorted(self.joint_names):
             raise ValueError(f"free joints {self.joint_names} are not the chain {self.chain}")
-        self.ee_id = self.model.getFrameId(mount.ee_frame)
+        # A link's frame wins over a joint's of the same name (URDFs may share names).
+        same = [i for i, f in enumerate(self.model.frames) if f.name == mount.ee_frame]
+        links = [i for i in same if self.model.frames[i].type == pin.FrameType.BODY]
+        self.ee_id = (links or same or [self.model.nframes])[0]
         if self.ee_id >= self.model.nframes:
             raise ValueError(f"no frame {mount.ee_frame!r}")
         self.geometry = None if geom is None else self._add_boxes(geom, boxes)
@@ -548,17 +559,19 @@ class OracleModel:
                 coal.Box(*size),
             )
             self.box_ids.append(geom.addGeometryObject(obj))
-        first_moving = 2
         self.pair_kind: list[str] = []
+        self.pair_joint: list[int] = []  # the arm geometry's joint (1: fixed to the satellite)
         for i in arm:
             g = geom.geometryObjects[i]
-            if i != sat_box and g.parentJoint > first_moving:
+            if i != sat_box:
                 geom.addCollisionPair(pin.CollisionPair(sat_box, i))
                 self.pair_kind.append("satellite")
+                self.pair_joint.append(int(g.parentJoint))
         for b in self.box_ids:
             for i in arm:
                 geom.addCollisionPair(pin.CollisionPair(i, b))
                 self.pair_kind.append("obstacle")
+                self.pair_joint.append(int(geom.geometryObjects[i].parentJoint))
         # Bounding-sphere radius of each arm geometry about its own frame [m].
         self.radius = np.zeros(geom.ngeoms)
         for i in arm:
@@ -730,21 +743,35 @@ class OracleModel:
     def check(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per collision pair at ``q``: (mesh collision flag, hull distance [m]).
 
-        Collisions: ``pinocchio.computeCollisions`` on the meshes (exact for triangles against
-        the solid boxes). Distances: ``pinocchio.computeDistances`` on the convex hulls (fast;
-        a lower bound of the mesh distance, since a hull contains its mesh; negative: the
-        hulls' penetration depth). :meth:`mesh_distance` gives the exact one of a pair.
+        Distances: ``pinocchio.computeDistances`` on the convex hulls (fast; a lower bound of
+        the mesh distance, since a hull contains its mesh; negative: the hulls' penetration
+        depth). Collisions: ``pinocchio.computeCollision`` on the meshes (exact for triangles
+        against the solid boxes) of the pairs whose hulls touch (separated hulls have
+        separated meshes). :meth:`mesh_distance` gives the exact distance of a pair.
         """
         model, data = self.model, self.data
         gm, gd, hm, hd = self.geometry, self.geometry_data, self.hulls, self.hull_data
         pin.forwardKinematics(model, data, q)
         pin.updateGeometryPlacements(model, data, gm, gd)
         pin.updateGeometryPlacements(model, data, hm, hd)
-        pin.computeCollisions(gm, gd, False)
-        hit = np.array([r.isCollision() for r in gd.collisionResults])
         pin.computeDistances(hm, hd)
         hull = np.array([r.min_distance for r in hd.distanceResults])
+        hit = np.zeros(len(hull), dtype=bool)
+        for p in map(int, np.flatnonzero(hull <= 0.0)):
+            hit[p] = bool(pin.computeCollision(gm, gd, p))
         return hit, hull
+
+    def mount_contacts(self, q: np.ndarray) -> np.ndarray:
+        """Per collision pair, whether it touches by design at rest ``q`` (not checked).
+
+        A satellite pair of geometry fixed to the satellite (joint 1) or on the first moving
+        joint (joint 2) whose hull distance at ``q`` is in [-mount_tolerance, 0].
+        """
+        _, hull = self.check(q)
+        tol = self.mount.mount_tolerance
+        kind = np.array(self.pair_kind)
+        joint = np.array(self.pair_joint)
+        return (kind == "satellite") & (joint <= 2) & (hull >= -tol) & (hull <= 0.0)
 
     def mesh_distance(self, pair: int) -> float:
         """Distance [m] between the meshes of a pair (``pinocchio.computeDistance``).
@@ -905,7 +932,8 @@ def replay(
             excess = max(excess, float(np.max(lo - path[:, i])), float(np.max(path[:, i] - hi)))
     # 3. dense collision checks along every segment.
     kinds = np.array(om.pair_kind)
-    masks = {kind: kinds == kind for kind in ("obstacle", "satellite")}
+    by_design = om.mount_contacts(np.concatenate([desc.base_pose, joints0]))
+    masks = {kind: (kinds == kind) & ~by_design for kind in ("obstacle", "satellite")}
     best = {"obstacle": (math.inf, ""), "satellite": (math.inf, "")}
     deepest: dict[int, tuple[float, float, float, float]] = {}
     checks = 0
@@ -939,7 +967,7 @@ def replay(
                     d = min(float(hull[j]), 0.0)
                     if d < best[kind][0]:
                         best[kind] = (d, om.pair_name(j))
-            for j in map(int, np.flatnonzero(hit)):
+            for j in map(int, np.flatnonzero(hit & ~by_design)):
                 # Upper bound: the deepest hull penetration seen. Lower bound: the deepest
                 # triangle contact, recomputed when the hull depth has grown by 1 mm.
                 up = max(-float(hull[j]), 0.0)

@@ -342,7 +342,8 @@ def test_named_pairs_ur5(ur5):
     assert frozenset(("shoulder_link_0", "upper_arm_link_0")) not in self_pairs
     assert frozenset(("shoulder_link_0", "forearm_link_0")) in self_pairs
     sat = {next(iter(p - {SATELLITE_OBJECT})) for p in names(checker.satellite_pairs)}
-    assert sat == {
+    assert sat == {  # the shoulder is 24 mm clear of the face at rest: checked too
+        "shoulder_link_0",
         "upper_arm_link_0",
         "forearm_link_0",
         "wrist_1_link_0",
@@ -368,7 +369,7 @@ def test_named_pairs_panda(panda):
     """Panda: the expected self and satellite pairs by name.
 
     Panda: link0-link2 and link5-link6 not checked (SRDF, adjacent), link1-hand is; the
-    satellite meets link2 and beyond, not link0 or link1.
+    satellite meets link1 (clear of the face at rest) and beyond, not link0 (fixed to it).
     """
     checker = CollisionChecker(panda, [])
     g = checker.geometry_model
@@ -382,7 +383,8 @@ def test_named_pairs_panda(panda):
     assert frozenset(("panda_link1_0", "panda_hand_0")) in self_pairs
     sat = {objs[g.collisionPairs[p].first].name for p in checker.satellite_pairs}
     assert "panda_link2_0" in sat and "panda_hand_0" in sat
-    assert "panda_link1_0" not in sat and "panda_link0_0" not in sat
+    assert "panda_link1_0" in sat  # on the first joint, 141 mm clear of the face at rest
+    assert "panda_link0_0" not in sat  # fixed to the satellite: it touches the face by design
 
 
 def test_without_srdf_every_non_adjacent_pair(tmp_path):

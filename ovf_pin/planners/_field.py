@@ -34,10 +34,26 @@ from ovf_pin.planners._kernel import FieldKernel, Frame, norm, rk4_step
 from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.trajectory import Trajectory
 
-__all__ = ["MAX_SUBSTEPS", "STIFF_RATIO", "FieldOptions", "FieldPlanner", "StepContext"]
+__all__ = [
+    "AUTO_RATIO",
+    "MAX_SUBSTEPS",
+    "PAPER_G_U",
+    "STIFF_RATIO",
+    "FieldOptions",
+    "FieldPlanner",
+    "StepContext",
+    "default_torque_gain",
+    "reduced_inertia_min",
+]
 
 #: Above this g_u t_RK / λ_min(H*) the torque loop is sub-stepped (2 is where it blows up).
 STIFF_RATIO = 2.0
+#: The paper's torque gain g_u [N m s/rad] (Section 4.3): the default wherever the arm takes it.
+PAPER_G_U = 50.0
+#: An unset g_u is chosen so that g_u t_RK / λ_min(H*) at the initial state is at most this:
+#: at most this many sub-steps at the start, leaving MAX_SUBSTEPS / AUTO_RATIO for λ_min to
+#: shrink along the path.
+AUTO_RATIO = 16.0
 #: Beyond this many sub-steps per t_RK the guard gives up: the attempt ends as ``diverged``
 #: with the ratio in the message, before integrating.
 MAX_SUBSTEPS = 64
@@ -56,7 +72,10 @@ class FieldOptions(PlannerOptions):
         g_A2: Attractive exponent rate of eq. (24) [1/m].
         g_A3: Attractive offset of eq. (24).
         g_v: Gain from virtual force to end-point velocity in eq. (32) [m/s per unit force].
-        g_u: Torque gain of eq. (33) [N m s/rad].
+        g_u: Torque gain of eq. (33) [N m s/rad]. ``None`` (the default): the paper's 50 where
+            the arm takes it, else the gain that puts g_u t_RK / λ_min(H*) at the initial
+            state at :data:`AUTO_RATIO` (:func:`default_torque_gain`); the planner's
+            ``options.g_u`` holds the value used. The paper's arms take 50.
         t_RK: RK4 step; the torque is held constant over it [s].
         k_step: Maximal number of RK4 steps per attempt.
         epsilon: Allowed final end-effector error ε [m].
@@ -95,7 +114,7 @@ class FieldOptions(PlannerOptions):
     g_A2: float = 70.0
     g_A3: float = 1.0
     g_v: float = 1.0
-    g_u: float = 50.0
+    g_u: float | None = None
     t_RK: float = 0.001
     k_step: int = 2000
     epsilon: float = 0.002
@@ -109,7 +128,9 @@ class FieldOptions(PlannerOptions):
 
     def validate(self) -> None:
         """Positive gains, steps and tolerances; a known engine."""
-        self._positive("g_u", "t_RK", "k_step", "epsilon", "t_f", "max_rate")
+        self._positive("t_RK", "k_step", "epsilon", "t_f", "max_rate")
+        if self.g_u is not None:
+            self._positive("g_u")
         self._nonnegative("g_v", "damping_sigma", "damping_lambda")
         if self.engine not in ENGINES:
             raise PlanningInputError(
@@ -173,13 +194,48 @@ def joint_limit_message(robot: Any, q: np.ndarray, j: int) -> str:
     return f"joint(s) {bad} left their range at step {j}"
 
 
-def stiff_message(ratio: float, n_sub: int, j: int) -> str:
-    """The stiffness guard gives up: more than MAX_SUBSTEPS sub-steps would be needed."""
+def stiff_message(ratio: float, n_sub: int, j: int, g_u: float) -> str:
+    """The stiffness guard gives up: more than MAX_SUBSTEPS sub-steps would be needed.
+
+    Args:
+        ratio: g_u t_RK / λ_min(H*) at step j.
+        n_sub: The sub-steps it would need.
+        j: Step index.
+        g_u: The torque gain used [N m s/rad]; the message gives the largest one this state
+            takes (MAX_SUBSTEPS sub-steps).
+    """
+    largest = g_u * MAX_SUBSTEPS / ratio
     return (
         f"g_u t_RK / λ_min(H*) = {ratio:.3g} at step {j}: the torque loop would "
-        f"need {n_sub} RK4 sub-steps per t_RK (more than {MAX_SUBSTEPS}); g_u is "
-        "too stiff for t_RK on this arm: lower g_u or t_RK"
+        f"need {n_sub} RK4 sub-steps per t_RK (more than {MAX_SUBSTEPS}); g_u = {g_u:.4g} is "
+        f"too stiff for t_RK on this arm: this state takes g_u <= {largest:.4g} N m s/rad "
+        "(or a smaller t_RK); leave g_u unset to have it chosen from the arm's inertia"
     )
+
+
+def reduced_inertia_min(robot: Any, q: np.ndarray) -> float:
+    """λ_min(H*) [kg m^2]: the smallest eigenvalue of H* = M_mm - M_mb M_bb^-1 M_bm at q (nq,).
+
+    H* is the joint-space inertia of the free-floating arm at zero momentum (the base
+    reacting); the torque loop's stiffness ratio is g_u t_RK / λ_min(H*).
+    """
+    import pinocchio as pin
+
+    nb = robot.nb
+    mass = pin.crba(robot.model, robot.model.createData(), np.asarray(q, dtype=float))
+    mass = np.triu(mass) + np.triu(mass, 1).T
+    h_star = mass[nb:, nb:] - mass[nb:, :nb] @ np.linalg.solve(mass[:nb, :nb], mass[:nb, nb:])
+    return float(np.linalg.eigvalsh(h_star)[0])
+
+
+def default_torque_gain(robot: Any, q: np.ndarray, t_rk: float) -> float:
+    """The g_u [N m s/rad] an unset option takes: min(50, AUTO_RATIO λ_min(H*(q)) / t_RK).
+
+    The paper's 50 wherever g_u t_RK / λ_min(H*) <= AUTO_RATIO at q (nq,), the initial
+    state; below that the gain scales with the arm's smallest reduced inertia, so that a
+    light wrist is sub-stepped (:data:`STIFF_RATIO`) instead of refused.
+    """
+    return min(PAPER_G_U, AUTO_RATIO * reduced_inertia_min(robot, q) / t_rk)
 
 
 def diverged_message(max_rate: float, j: int) -> str:
@@ -255,6 +311,10 @@ class FieldPlanner(Planner):
 
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
         super().__init__(scenario, options, **overrides)
+        if self.options.g_u is None:
+            sc = self.scenario
+            gain = default_torque_gain(sc.robot, sc.initial.q, self.options.t_RK)
+            self.options = self.options.replace(g_u=gain)
         self._kernel = FieldKernel(self.scenario)
 
     def _plan(self, target: np.ndarray) -> PlanResult:
@@ -383,7 +443,7 @@ class FieldPlanner(Planner):
             n_sub = substep_split(ratio)  # the stiffness guard
             if n_sub > MAX_SUBSTEPS:
                 status = Status.DIVERGED
-                message = stiff_message(ratio, n_sub, j)
+                message = stiff_message(ratio, n_sub, j, g_u)
                 break
             substeps = max(substeps, n_sub)
             q_next, v_next = advance(robot, q, v, out, g_u, dt, n_sub)

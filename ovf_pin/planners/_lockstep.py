@@ -1147,7 +1147,7 @@ class LockstepField:
             extras["stall_point"] = self.rec_ee[s, j].tolist()
         elif code == _STIFF:
             ratio = float(self.aux[s])
-            status, message = Status.DIVERGED, stiff_message(ratio, math.ceil(ratio), j)
+            status, message = Status.DIVERGED, stiff_message(ratio, math.ceil(ratio), j, o.g_u)
         else:  # -1: the new state was not accepted
             status, message = Status.DIVERGED, diverged_message(o.max_rate, j)
         n_rec = j + 1

@@ -331,7 +331,7 @@ class _EdgeKernel:
         self._joint_placements = [
             self._fk_data.oMi[robot.joint_id(k)] for k in range(robot.n_joints)
         ]
-        frame = model.frames[model.getFrameId(robot.ee_frame)]
+        frame = model.frames[robot._ee_frame_id]
         self._ee_placement = self._fk_data.oMi[frame.parentJoint]
         self._ee_local = frame.placement.translation.copy()
         self.n_points = robot.n_joints + 1

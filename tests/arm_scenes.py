@@ -1,0 +1,172 @@
+"""Scenes for every serial arm of example-robot-data, written as a user writes them.
+
+Each scene is a scenario file (TOML) in a folder of the caller's: the arm's URDF by path (not
+by a name ovf_pin knows), its end-effector frame and locked gripper joints as read from the
+URDF, mounted on the +z face of a satellite whose mass suits the arm, one box near the path,
+and a target that the arm reaches by a short joint motion. The initial joints and the target
+come from a seeded search (:func:`arm_scene`), so the scenes do not depend on tuned numbers.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ArmCase:
+    """An arm of example-robot-data as a user names it.
+
+    Attributes:
+        urdf: Path under the package's ``robots`` folder.
+        ee_frame: End-effector frame (a link of the URDF).
+        locked: Joints off the chain to ``ee_frame`` (grippers) with their values [rad] or [m].
+        mass: Satellite mass [kg].
+        side: Satellite cube side [m].
+    """
+
+    urdf: str
+    ee_frame: str
+    locked: dict[str, float]
+    mass: float
+    side: float
+
+
+#: Every arm of example-robot-data with a serial chain to an end-effector frame.
+ARM_CASES: dict[str, ArmCase] = {
+    "ur3": ArmCase("ur_description/urdf/ur3_robot.urdf", "tool0", {}, 60.0, 0.6),
+    "ur5": ArmCase("ur_description/urdf/ur5_robot.urdf", "tool0", {}, 150.0, 0.8),
+    "ur10": ArmCase("ur_description/urdf/ur10_robot.urdf", "tool0", {}, 500.0, 1.2),
+    "z1": ArmCase("z1_description/urdf/z1.urdf", "gripperStator", {"jointGripper": 0.0}, 50.0, 0.6),
+    "so100": ArmCase("so_arm_description/urdf/so100.urdf", "gripper", {"gripper": 0.0}, 8.0, 0.3),
+    "so101": ArmCase(
+        "so_arm_description/urdf/so101.urdf", "gripper_frame_link", {"gripper": 0.0}, 8.0, 0.3
+    ),
+    "kinova": ArmCase(
+        "kinova_description/robots/kinova.urdf", "j2s6s200_end_effector", {}, 100.0, 0.8
+    ),
+    "xarm7": ArmCase("xarm_description/urdf/xarm7.urdf", "link_eef", {}, 200.0, 0.8),
+    "panda": ArmCase(
+        "panda_description/urdf/panda.urdf",
+        "panda_hand_tcp",
+        {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0},
+        150.0,
+        0.8,
+    ),
+}
+
+
+def share_dir() -> Path:
+    """``share/`` of example-robot-data (``package://example-robot-data/...`` resolves there)."""
+    dist = importlib.metadata.distribution("example-robot-data")
+    for f in dist.files or []:
+        p = Path(str(f))
+        if p.name == "package.xml" and p.parent.name == "example-robot-data":
+            return Path(str(dist.locate_file(p))).resolve().parent.parent
+    raise FileNotFoundError("example-robot-data has no share/example-robot-data/package.xml")
+
+
+def scenario_text(
+    case: ArmCase,
+    joints: np.ndarray,
+    target: np.ndarray,
+    boxes: list[tuple[np.ndarray, np.ndarray]],
+    *,
+    mount_z: float | None = None,
+) -> str:
+    """The scenario file of an arm scene (TOML), with absolute paths."""
+    share = share_dir()
+    urdf = share / "example-robot-data" / "robots" / case.urdf
+    z = case.side / 2 if mount_z is None else mount_z
+    locks = ", ".join(f"{k} = {v!r}" for k, v in case.locked.items())
+    lines = [
+        f'name = "{Path(case.urdf).stem}_scene"',
+        "safe_zone = 0.02",
+        "[satellite]",
+        f"mass = {case.mass!r}",
+        f"size = [{case.side!r}, {case.side!r}, {case.side!r}]",
+        "[robot]",
+        f'arm_urdf = "{urdf.as_posix()}"',
+        f'package_dirs = ["{share.as_posix()}"]',
+        f"mount_xyz = [0.0, 0.0, {z!r}]",
+        'base = "free_flyer"',
+        f'ee_frame = "{case.ee_frame}"',
+        f"locked_joints = {{ {locks} }}",
+        "[initial]",
+        "base_position = [0.0, 0.0, 0.0]",
+        "base_rpy = [0.0, 0.0, 0.0]",
+        f"joints = {[float(x) for x in joints]!r}",
+    ]
+    for k, (center, size) in enumerate(boxes):
+        lines += [
+            "[[obstacles]]",
+            f'name = "box{k}"',
+            f"center = {[float(x) for x in center]!r}",
+            f"size = {[float(x) for x in size]!r}",
+        ]
+    lines += ["[target]", f"default = {[float(x) for x in target]!r}"]
+    return "\n".join(lines) + "\n"
+
+
+def arm_scene(name: str, folder: Path, seed: int = 0) -> Path:
+    """Write the scene of arm ``name`` into ``folder``; returns the scenario file.
+
+    The initial joints are the first seeded draw, within the middle 70 % of each joint's
+    range, that is free of collisions and puts the end effector 5 cm or more above the mount
+    face; the target is the end effector after a joint step of norm 0.4 rad from there, and a
+    0.05 m cube sits 0.12 m beside the middle of the straight line to the target.
+    """
+    from ovf_pin import FreeFloatingRobot, load_scenario
+    from ovf_pin.errors import ScenarioError
+    from ovf_pin.geometry import CollisionChecker
+    from ovf_pin.mounting import Satellite
+
+    case = ARM_CASES[name]
+    share = share_dir()
+    robot = FreeFloatingRobot.mounted(
+        str(share / "example-robot-data" / "robots" / case.urdf),
+        satellite=Satellite(case.mass, (case.side,) * 3),
+        mount_xyz=(0.0, 0.0, case.side / 2),
+        base="free_flyer",
+        ee_frame=case.ee_frame,
+        locked_joints=case.locked,
+        package_dirs=[str(share)],
+    )
+    checker = CollisionChecker(robot, [], 0.0)
+    rng = np.random.default_rng(seed)
+    lo = np.where(np.isfinite(robot.lower_limits), robot.lower_limits, -np.pi)
+    hi = np.where(np.isfinite(robot.upper_limits), robot.upper_limits, np.pi)
+    base = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+
+    def valid(theta: np.ndarray) -> bool:
+        q = robot.configuration(base, theta)
+        return (
+            robot.ee_position(q)[2] > case.side / 2 + 0.05
+            and not checker.colliding_objects(q)
+            and bool(np.all((theta > lo) & (theta < hi)))
+        )
+
+    path = folder / f"{name}.toml"
+    for _ in range(2000):
+        theta0 = lo + (hi - lo) * (0.15 + 0.7 * rng.random(robot.n_joints))
+        if not valid(theta0):
+            continue
+        step = rng.normal(size=robot.n_joints)
+        theta1 = theta0 + 0.4 * step / np.linalg.norm(step)
+        if not valid(theta1):
+            continue
+        ee0 = robot.ee_position(robot.configuration(base, theta0))
+        target = robot.ee_position(robot.configuration(base, theta1))
+        side = np.cross(target - ee0, [0.0, 0.0, 1.0])
+        side = side / (np.linalg.norm(side) or 1.0)
+        box = (0.5 * (ee0 + target) + 0.12 * side, np.full(3, 0.05))
+        path.write_text(scenario_text(case, theta0, target, [box]), encoding="utf-8")
+        try:
+            load_scenario(path)  # the box may touch the arm at the start: draw again
+        except ScenarioError:
+            continue
+        return path
+    raise RuntimeError(f"no scene found for {name}")  # pragma: no cover - seeded

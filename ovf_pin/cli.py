@@ -184,12 +184,12 @@ def _fmt(vec: Sequence[float] | None, digits: int = 4) -> str:
     )
 
 
-def _base_line(result: PlanResult) -> str:
-    """The final base pose with its units: planar (x, y, yaw), spatial position + roll/pitch/yaw."""
-    pose = result.final_base
+def _base_line(pose: Any, dim: int) -> str:
+    """A base pose with its units: planar (x, y, yaw), spatial position + roll/pitch/yaw."""
     if pose is None:
         return "-"
-    if pose.shape[0] == 3:
+    pose = np.asarray(pose, dtype=float)
+    if dim == 2:
         return f"{_fmt(pose)} (x, y [m], yaw [rad])"
     import pinocchio as pin
 
@@ -198,23 +198,52 @@ def _base_line(result: PlanResult) -> str:
     return f"{_fmt(pose[:3])} m (x, y, z), roll/pitch/yaw {_fmt(rpy)} rad"
 
 
-def _human_summary(result: PlanResult, scenario_name: str) -> str:
+def _human_summary(
+    result: PlanResult, scenario_name: str, written: dict[str, Any] | None = None
+) -> str:
+    """The printout of ``plan``; ``written``: the figures of the file written (``--out``)."""
     s = result.summary()
+    if written is not None:
+        s.update(written)
     clearance = s["min_clearance_m"]
+    if s["final_ee"] is None:
+        final = "  final ee     none (nothing was integrated)"
+    else:
+        final = f"  final ee     {_fmt(s['final_ee'])} m  (error {s['final_error_m']:.2e} m)"
     lines = [
         f"{result.method.upper()} on {scenario_name}: {result.status.value}"
         + (f" ({result.message})" if result.message else ""),
         f"  target       {_fmt(s['target'])} m",
-        f"  final ee     {_fmt(s['final_ee'])} m  (error {s['final_error_m'] or 0:.2e} m)",
-        f"  final joints {_fmt(s['final_joints'])} rad",
-        f"  final base   {_base_line(result)}",
-        f"  gamma        {s['gamma']}",
+        final,
+    ]
+    if s["final_joints"] is not None:
+        lines.append(f"  final joints {_fmt(s['final_joints'])} rad")
+        lines.append(f"  final base   {_base_line(s['final_base'], result.target.shape[0])}")
+    if s["gamma"] is not None:
+        lines.append(f"  gamma        {s['gamma']}")
+    elif s.get("closest_gamma") is not None:
+        tried = len(s.get("attempts") or [])
+        lines.append(
+            f"  gamma        none succeeded ({tried} γ set(s) tried; the closest run had "
+            f"{s['closest_gamma']})"
+        )
+    lines += [
         f"  steps        {s['steps']}",
         "  clearance    "
         + ("inf (no obstacles)" if clearance is None else f"{clearance:.4f} m")
         + " (min to enlarged obstacles)",
         f"  planning     {s['planning_time_s']:.3f} s",
     ]
+    if written is not None:
+        raw = result.summary()
+        lines.append(
+            f"  written file {written['trajectory_rows']} rows over "
+            f"{written['trajectory_duration_s']:.6g} s; final ee, joints, base and clearance "
+            "above are the file's (the planner's path: error "
+            f"{raw['final_error_m']:.2e} m, clearance "
+            + ("inf" if raw["min_clearance_m"] is None else f"{raw['min_clearance_m']:.4f} m")
+            + ")"
+        )
     return "\n".join(lines)
 
 
@@ -421,8 +450,14 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         written = timing.trajectory.write(args.out)
     if args.verify:
         verification = cli_extra.plan_verification(args, scenario, planner, result, timing)
+    figures = None
+    if written is not None:
+        figures = cli_extra.written_figures(scenario, timing.trajectory, result.target)
     if args.json:
         out = result.summary()
+        if figures is not None:  # the file's figures; the planner's path's under their key
+            out["planner_path"] = {k: out[k] for k in cli_extra.TRAJECTORY_FIGURES}
+            out.update(figures)
         out["scenario"] = scenario.name
         out["trajectory_file"] = None if written is None else str(written)
         out["timing"] = None if timing is None else cli_extra.timing_dict(timing, shortcut_info)
@@ -430,7 +465,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             out["verify"] = verification
         print(json.dumps(_json_ready(out), indent=2, allow_nan=False))
     else:
-        print(_human_summary(result, scenario.name))
+        print(_human_summary(result, scenario.name, figures))
         for line in cli_extra.timing_lines(timing):
             print(line)
         for line in cli_extra.verify_lines(verification) if args.verify else []:

@@ -36,6 +36,7 @@ __all__ = [
     "timing_dict",
     "timing_lines",
     "verify_lines",
+    "written_figures",
 ]
 
 _PLOT_SUFFIXES = (".png", ".svg", ".pdf")
@@ -124,6 +125,43 @@ def plan_timing(
     if not getattr(args, "time_optimal", False):
         t_f = float(planner.options.to_dict().get("t_f", 20.0))
     return retime(planner.scenario.robot, traj, t_f), shortcut_info
+
+
+#: The figures of a plan that describe its trajectory (``--json`` keys).
+TRAJECTORY_FIGURES = ("final_ee", "final_error_m", "final_joints", "final_base", "min_clearance_m")
+
+
+def written_figures(scenario: Scenario, trajectory: Any, target: Any) -> dict[str, Any]:
+    """The figures of a written trajectory, recomputed from its rows.
+
+    Args:
+        scenario: The scenario planned (its checker measures the clearance).
+        trajectory: The :class:`~ovf_pin.trajectory.Trajectory` written (``--out``).
+        target: P_T (dim,) [m], world frame.
+
+    Returns:
+        ``final_ee``, ``final_error_m`` (|P_ee(last row) - P_T| [m]), ``final_joints``,
+        ``final_base``, ``min_clearance_m`` (the smallest distance to the enlarged obstacles
+        over the rows [m], ``None`` without obstacles), ``trajectory_rows`` and
+        ``trajectory_duration_s`` [s].
+    """
+    import math
+
+    import numpy as np
+
+    robot = scenario.robot
+    ee = robot.ee_position(trajectory.q[-1])
+    checker = scenario.checker
+    clearance = min((checker.min_clearance(q) for q in trajectory.q), default=math.inf)
+    return {
+        "final_ee": [float(x) for x in ee],
+        "final_error_m": float(np.linalg.norm(ee - np.asarray(target, dtype=float))),
+        "final_joints": [float(x) for x in trajectory.joints[-1]],
+        "final_base": [float(x) for x in trajectory.base_pose[-1]],
+        "min_clearance_m": float(clearance) if math.isfinite(clearance) else None,
+        "trajectory_rows": len(trajectory),
+        "trajectory_duration_s": float(trajectory.duration),
+    }
 
 
 def timing_dict(timing: RetimeResult, shortcut_info: dict[str, Any] | None) -> dict[str, Any]:

@@ -318,6 +318,7 @@ def test_unreachable_human_output(capsys):
     assert code == 1
     assert "unreachable" in out
     assert "Traceback" not in err
+    assert "nothing was integrated" in out and "error 0.00e+00" not in out
 
 
 # ---------------------------------------------------------------------------- console script
@@ -333,3 +334,55 @@ def test_console_script_help():
     assert proc.returncode == 0
     for flag in ("--target", "--json", "--out", "--tf", "--set", "--method"):
         assert flag in proc.stdout
+
+
+# ---------------------------------------------------------------------- what --json describes
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ("case1",),
+        ("case1", "--method", "apf", "--target", "0.9", "0.3"),
+        ("case1", "--method", "rrt", "--vertices", "20000", "--seed", "0"),
+        ("spatial_demo",),
+    ],
+    ids=["ovf", "apf", "rrt", "ovf-3d"],
+)
+def test_json_figures_are_those_of_the_written_file(capsys, tmp_path, argv):
+    """Final ee, error, joints, base and clearance in --json are recomputed from the file.
+
+    The planner's own path's figures are beside them under ``planner_path``. The recomputation
+    reads the CSV back and uses the scenario's forward kinematics and collision checker.
+    """
+    out_file = tmp_path / "plan.csv"
+    code, out, _ = run(capsys, "plan", *argv, "--json", "--out", str(out_file))
+    doc = json.loads(out)
+    assert code == 0 and doc["success"], doc["message"]
+    assert doc["trajectory_file"] == str(out_file)
+    scenario = load_scenario(argv[0])
+    traj = Trajectory.read(out_file)
+    ee = scenario.robot.ee_position(traj.q[-1])
+    target = np.array(doc["target"])
+    np.testing.assert_allclose(doc["final_ee"], ee, atol=1e-12)
+    assert doc["final_error_m"] == pytest.approx(np.linalg.norm(ee - target), abs=1e-12)
+    np.testing.assert_allclose(doc["final_joints"], traj.joints[-1], atol=1e-12)
+    np.testing.assert_allclose(doc["final_base"], traj.base_pose[-1], atol=1e-12)
+    clearance = min(scenario.checker.min_clearance(q) for q in traj.q)
+    assert doc["min_clearance_m"] == pytest.approx(clearance, abs=1e-9)
+    assert doc["trajectory_rows"] == len(traj)
+    assert doc["trajectory_duration_s"] == pytest.approx(traj.duration)
+    assert set(doc["planner_path"]) == {
+        "final_ee",
+        "final_error_m",
+        "final_joints",
+        "final_base",
+        "min_clearance_m",
+    }
+
+
+def test_a_failure_prints_no_gamma_none(capsys):
+    """An OVF failure says how many γ sets were tried; APF prints no γ line at all."""
+    code, out, _ = run(capsys, "plan", "case1", "--set", "k_step=5")
+    assert code == 1 and "gamma None" not in out
+    assert "none succeeded (8 γ set(s) tried; the closest run had [" in out
+    code, out, _ = run(capsys, "plan", "case1", "--method", "apf")
+    assert code == 1 and "gamma" not in out

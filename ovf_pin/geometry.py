@@ -261,15 +261,23 @@ class CollisionChecker:
         self.robot = robot
         self._rest = None if rest is None else robot.check_q(rest)
         self.safe_zone = as_nonnegative(safe_zone, "safe zone", error=GeometryError)
-        self.obstacles: tuple[Box, ...] = tuple(obstacles)
-        for i, box in enumerate(self.obstacles):
-            if not isinstance(box, Box):
-                raise GeometryError(f"obstacle {i} is a {type(box).__name__}, not a Box")
-            if box.dim != robot.dim:
-                raise GeometryError(
-                    f"obstacle {i} ({box.name!r}) is {box.dim}D but the robot moves in "
-                    f"{robot.dim}D; use Box.{'planar' if robot.dim == 2 else 'spatial'}"
-                )
+        world = tuple(obstacles)
+        attached = tuple(robot.satellite.appendages) if robot.satellite is not None else ()
+        for kind, boxes in (("obstacle", world), ("satellite appendage", attached)):
+            for i, box in enumerate(boxes):
+                if not isinstance(box, Box):
+                    raise GeometryError(f"{kind} {i} is a {type(box).__name__}, not a Box")
+                if box.dim != robot.dim:
+                    raise GeometryError(
+                        f"{kind} {i} ({box.name!r}) is {box.dim}D but the robot moves in "
+                        f"{robot.dim}D; use Box.{'planar' if robot.dim == 2 else 'spatial'}"
+                    )
+        #: Number of world-fixed obstacles: ``obstacles[:n_world]``; the others are the
+        #: satellite's appendages (they move with it).
+        self.n_world = len(world)
+        self.appendages_local: tuple[Box, ...] = attached
+        #: World obstacles, then the appendages at the rest pose (``rest``) in the world frame.
+        self.obstacles: tuple[Box, ...] = world + self._attached_world(attached)
         self.enlarged: tuple[Box, ...] = tuple(b.enlarged(self.safe_zone) for b in self.obstacles)
         self.mode: CollisionMode = robot.collision_mode
         self.convex_hulls = bool(convex_hulls)
@@ -306,19 +314,20 @@ class CollisionChecker:
             gmodel.addGeometryObject(obj)
         first_obstacle = gmodel.ngeoms
         for i, box in enumerate(self.enlarged):
-            if box.dim == 2:
-                size = [box.size[0], box.size[1], PLANAR_DEPTH]
-                rot = np.eye(3)
-                rot[:2, :2] = box.rotation
-                center = [box.center[0], box.center[1], 0.0]
-            else:
-                size, rot, center = box.size, box.rotation, box.center
-            obj = pin.GeometryObject(
-                f"obstacle_{i}", 0, pin.SE3(rot, np.asarray(center, float)), coal.Box(*size)
-            )
+            if i < self.n_world:
+                obj = _box_object(f"obstacle_{i}", 0, box)
+            else:  # on the satellite: placed in its frame, moved by its joint
+                local = self.appendages_local[i - self.n_world].enlarged(self.safe_zone)
+                obj = _box_object(f"obstacle_{i}", 1, local)
             gmodel.addGeometryObject(obj)
         first_fixed = gmodel.ngeoms
         for obj in fixed:
+            gmodel.addGeometryObject(obj)
+        # The appendages at their real size, against the world obstacles.
+        attached_real = [
+            _box_object(f"appendage_{k}", 1, box) for k, box in enumerate(self.appendages_local)
+        ]
+        for obj in attached_real:
             gmodel.addGeometryObject(obj)
         n_arm = len(arm)
         self._arm_joint = [int(obj.parentJoint) for obj in arm]
@@ -333,8 +342,8 @@ class CollisionChecker:
             [per_object[a][i] for a in range(n_arm)] for i in range(m)
         ]
         self.base_pairs: list[int] = []
-        for f in range(len(fixed)):
-            for i in range(m):
+        for f in range(len(fixed) + len(attached_real)):
+            for i in range(self.n_world):  # the appendages are fixed to the satellite too
                 self.base_pairs.append(len(gmodel.collisionPairs))
                 gmodel.addCollisionPair(pin.CollisionPair(first_fixed + f, first_obstacle + i))
         self.satellite_pairs: list[int] = []
@@ -380,7 +389,35 @@ class CollisionChecker:
         ]
         # The planar kernel reads _pairs[k][i] (one object per link): segments and capsules.
         self._pairs = per_object if self.mode is not CollisionMode.URDF else None
-        self._build_certificate(arm, fixed, first_fixed)
+        attached_enlarged = [
+            gmodel.geometryObjects[first_obstacle + i] for i in range(self.n_world, m)
+        ]
+        self._build_certificate(
+            arm,
+            fixed + attached_real + attached_enlarged,
+            first_fixed,
+            range(first_obstacle + self.n_world, first_obstacle + m),
+        )
+
+    def _attached_world(self, attached: tuple[Box, ...]) -> tuple[Box, ...]:
+        """The appendages (satellite frame) as world boxes at the rest configuration."""
+        if not attached:
+            return ()
+        robot = self.robot
+        data = robot.model.createData()
+        pin.forwardKinematics(robot.model, data, self._rest_configuration())
+        frame = data.oMi[1]
+        out = []
+        for box in attached:
+            if box.dim == 2:
+                rot = frame.rotation[:2, :2]
+                center = rot @ box.center + frame.translation[:2]
+                angle = box.angle + math.atan2(rot[1, 0], rot[0, 0])
+                out.append(Box.planar(center, box.size[0], box.size[1], angle, box.name))
+            else:
+                center = frame.rotation @ box.center + frame.translation
+                out.append(Box.spatial(center, box.size, frame.rotation @ box.rotation, box.name))
+        return tuple(out)
 
     def _rest_configuration(self) -> np.ndarray:
         """The configuration at which the mount is measured (see ``rest``)."""
@@ -518,13 +555,18 @@ class CollisionChecker:
         return {frozenset((names[p.first], names[p.second])) for p in every.collisionPairs}
 
     def _build_certificate(
-        self, arm: list[pin.GeometryObject], fixed: list[pin.GeometryObject], first_fixed: int
+        self,
+        arm: list[pin.GeometryObject],
+        fixed: list[pin.GeometryObject],
+        first_fixed: int,
+        attached: range = range(0),
     ) -> None:
         """Bodies, bounding spheres and body pairs for :meth:`motion_bound`.
 
         Body indices: links 0..n-1 (segments/capsules mode) or one sphere per joint carrying
         arm objects (URDF mode), then the sphere of the objects fixed to the satellite (joint
-        1), then the static world (bound 0).
+        1: ``fixed``, the appendages included), then the static world (bound 0).
+        ``attached``: geometry indices in the obstacle range that are on the satellite.
         """
         robot = self.robot
         n = robot.n_joints
@@ -569,7 +611,7 @@ class CollisionChecker:
         world = self._n_bodies
 
         def body_of(index: int) -> int:
-            if index >= first_fixed:
+            if index >= first_fixed or index in attached:
                 return n_links + joint_body[1]
             if index < len(arm):
                 j = int(arm[index].parentJoint)
@@ -1038,6 +1080,21 @@ class CollisionChecker:
             if box.contains(p):
                 return i
         return None
+
+
+def _box_object(name: str, joint: int, box: Box) -> pin.GeometryObject:
+    """A Coal box of ``box`` on ``joint`` (0: the world; 1: the satellite, ``box`` in its frame).
+
+    A planar rectangle becomes a prism of depth :data:`PLANAR_DEPTH` about the plane z = 0.
+    """
+    if box.dim == 2:
+        size = [box.size[0], box.size[1], PLANAR_DEPTH]
+        rot = np.eye(3)
+        rot[:2, :2] = box.rotation
+        center = [box.center[0], box.center[1], 0.0]
+    else:
+        size, rot, center = box.size, box.rotation, box.center
+    return pin.GeometryObject(name, joint, pin.SE3(rot, np.asarray(center, float)), coal.Box(*size))
 
 
 def _signed_distance(

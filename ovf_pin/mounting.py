@@ -25,6 +25,7 @@ import pinocchio as pin
 from ovf_pin.errors import MissingDependencyError, ModelError
 from ovf_pin.model import BaseType, CollisionMode, FreeFloatingRobot
 from ovf_pin.model_check import check_urdf_file
+from ovf_pin.obstacles import Box
 from ovf_pin.urdf_loading import load_urdf
 
 __all__ = [
@@ -48,15 +49,21 @@ class Satellite:
     """The satellite body: a rigid box centred on the satellite frame, which is its CoM.
 
     Attributes:
-        mass: Mass [kg].
+        mass: Mass [kg], appendages included.
         size: Side lengths (3,) [m] along the satellite frame's axes.
         inertia: Principal moments (ixx, iyy, izz) [kg m^2] about the CoM, or ``None`` for the
-            uniform box of that mass and size.
+            uniform box of that mass and size (give them when the appendages matter).
+        appendages: Boxes fixed to the satellite (solar arrays, antennas, a docking fixture),
+            each a :class:`~ovf_pin.obstacles.Box` in the satellite frame (spatial for a
+            free-flying base, planar for a planar one). They move with the satellite; the arm
+            avoids them as it avoids the obstacles (safe zone included) and they are checked
+            against the obstacles. Their mass is in ``mass`` and ``inertia``.
     """
 
     mass: float
     size: tuple[float, float, float]
     inertia: tuple[float, float, float] | None = None
+    appendages: tuple[Box, ...] = ()
 
     def __post_init__(self) -> None:
         mass = _positive_number(self.mass, "satellite mass [kg]")
@@ -73,6 +80,14 @@ class Satellite:
                     "the other two)"
                 )
             object.__setattr__(self, "inertia", inertia)
+        appendages = tuple(self.appendages)
+        for i, box in enumerate(appendages):
+            if not isinstance(box, Box):
+                raise ModelError(
+                    f"satellite appendage {i} is a {type(box).__name__}, not a Box (use "
+                    "Box.spatial or Box.planar, in the satellite frame)"
+                )
+        object.__setattr__(self, "appendages", appendages)
 
     @property
     def principal_inertia(self) -> np.ndarray:
@@ -84,12 +99,23 @@ class Satellite:
         return m / 12.0 * np.array([b * b + c * c, a * a + c * c, a * a + b * b])
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready description."""
-        return {
+        """JSON-ready description (``appendages`` only when there are some)."""
+        out: dict[str, Any] = {
             "mass": self.mass,
             "size": list(self.size),
             "inertia": None if self.inertia is None else list(self.inertia),
         }
+        if self.appendages:
+            out["appendages"] = [
+                {
+                    "name": box.name,
+                    "center": box.center.tolist(),
+                    "size": box.size.tolist(),
+                    "rotation": box.rotation.tolist(),
+                }
+                for box in self.appendages
+            ]
+        return out
 
 
 def _positive_number(value: Any, name: str) -> float:

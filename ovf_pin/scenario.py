@@ -83,6 +83,7 @@ BUNDLED_SCENARIOS = (
     "spatial_wall",
     "ur5_satellite",
     "panda_satellite",
+    "ur5_solar_array",
 )
 
 
@@ -201,7 +202,8 @@ class Scenario:
         pairs = checker.colliding_pairs(q)
         if pairs:
             names = ", ".join(
-                f"link {k} with obstacle {i} ({self.obstacles[i].name or i})" for k, i in pairs
+                f"link {k} with obstacle {i} ({checker.obstacles[i].name or i})"
+                for k, i in pairs
             )
             raise ScenarioError(
                 f"initial state is in collision with the enlarged obstacles: {names}; move "
@@ -211,7 +213,7 @@ class Scenario:
             )
         body = robot.satellite_box(q)
         if body is not None:
-            for i, big in enumerate(checker.enlarged):
+            for i, big in enumerate(checker.enlarged[: checker.n_world]):  # not appendages
                 if big.dim == body.dim and boxes_overlap(body, big):
                     raise ScenarioError(
                         f"obstacle {self.obstacles[i].name or i} (enlarged by the safe zone) "
@@ -250,8 +252,17 @@ class Scenario:
 
     @property
     def enlarged_obstacles(self) -> tuple[Box, ...]:
-        """Obstacles enlarged by the safe zone (what the planners avoid)."""
-        return self.checker.enlarged
+        """The world obstacles enlarged by the safe zone (``obstacles``, one to one)."""
+        return self.checker.enlarged[: self.checker.n_world]
+
+    @property
+    def field_obstacles(self) -> tuple[Box, ...]:
+        """What the planners avoid: the obstacles, then the satellite's appendages.
+
+        The appendages are at their initial pose, in the world frame; real size (the checker
+        enlarges them by the safe zone).
+        """
+        return self.checker.obstacles
 
     def options_for(self, planner: str) -> dict[str, Any]:
         """The option overrides this scenario gives for ``planner`` (may be empty)."""
@@ -458,7 +469,7 @@ def _package_dirs(reader: _Reader, tab: Mapping[str, Any]) -> list[str]:
     return [str((reader.path.parent / d).resolve()) for d in dirs]
 
 
-def _load_satellite(reader: _Reader, doc: Mapping[str, Any]) -> Any:
+def _load_satellite(reader: _Reader, doc: Mapping[str, Any], dim: int = 3) -> Any:
     from ovf_pin.mounting import Satellite
 
     if "satellite" not in doc:
@@ -467,7 +478,7 @@ def _load_satellite(reader: _Reader, doc: Mapping[str, Any]) -> Any:
             "missing table [satellite] (mass [kg], size [m]): a mounted arm needs its satellite",
         )
     sat = reader.table(doc, "satellite")
-    reader.check_keys(sat, {"mass", "size", "inertia"}, "satellite")
+    reader.check_keys(sat, {"mass", "size", "inertia", "appendages"}, "satellite")
     for key in ("mass", "size"):
         if key not in sat:
             raise reader.fail(f"satellite.{key}", "missing")
@@ -478,8 +489,13 @@ def _load_satellite(reader: _Reader, doc: Mapping[str, Any]) -> Any:
     inertia = None
     if "inertia" in sat:
         inertia = reader.vector(sat, "inertia", 3, "satellite")
+    appendages = _load_boxes(
+        reader, sat.get("appendages", []), "satellite.appendages", dim, "appendage "
+    )
     try:
-        return Satellite(mass, tuple(size), None if inertia is None else tuple(inertia))
+        return Satellite(
+            mass, tuple(size), None if inertia is None else tuple(inertia), appendages
+        )
     except OvfPinError as exc:
         raise reader.fail("satellite", str(exc)) from None
 
@@ -496,7 +512,8 @@ def _load_mounted(
             "urdf (urdf means: the URDF's root link is the satellite)",
         )
     reader.check_keys(tab, _MOUNT_KEYS, "robot")
-    satellite = _load_satellite(reader, doc)
+    base_name = tab.get("base", "free_flyer")
+    satellite = _load_satellite(reader, doc, 2 if base_name == "planar" else 3)
     if ("arm_urdf" in tab) == ("arm" in tab):
         raise reader.fail(
             "robot.arm_urdf",
@@ -612,18 +629,27 @@ def _load_initial(reader: _Reader, doc: Mapping[str, Any], robot: FreeFloatingRo
 def _load_obstacles(
     reader: _Reader, doc: Mapping[str, Any], robot: FreeFloatingRobot
 ) -> tuple[Box, ...]:
-    raw = doc.get("obstacles", [])
+    return _load_boxes(reader, doc.get("obstacles", []), "obstacles", robot.dim, "Γ")
+
+
+def _load_boxes(
+    reader: _Reader, raw: Any, where: str, dim: int, prefix: str
+) -> tuple[Box, ...]:
+    """An array of box tables ``[[where]]``: planar (dim 2) or spatial (dim 3).
+
+    Unnamed boxes are called ``prefix`` + their number (from 1).
+    """
     if not isinstance(raw, list):
-        raise reader.fail("obstacles", "must be an array of tables: [[obstacles]]")
+        raise reader.fail(where, f"must be an array of tables: [[{where}]]")
     boxes = []
     for i, tab in enumerate(raw):
-        w = f"obstacles[{i}]"
+        w = f"{where}[{i}]"
         if not isinstance(tab, dict):
             raise reader.fail(w, "must be a table")
-        name = tab.get("name", f"Γ{i + 1}")
+        name = tab.get("name", f"{prefix}{i + 1}")
         if not isinstance(name, str):
             raise reader.fail(f"{w}.name", "must be a string")
-        if robot.dim == 2:
+        if dim == 2:
             reader.check_keys(tab, {"name", "center", "width", "height", "angle", "angle_deg"}, w)
             for key in ("center", "width", "height"):
                 if key not in tab:

@@ -349,7 +349,8 @@ def verify(
     o = options or VerifyOptions()
     robot = scenario.robot
     target = np.asarray(target, dtype=float)
-    checkers = (scenario.checker, CollisionChecker(robot, scenario.obstacles, 0.0))
+    real = CollisionChecker(robot, scenario.obstacles, 0.0, rest=scenario.initial.q)
+    checkers = (scenario.checker, real)
     nominal_dyn = ReducedDynamics(robot)
     dt = o.step_for(plan.duration_s)
     reference = plan.law.sample_many(dt * np.arange(math.ceil((plan.duration_s + o.settle_s) / dt)))

@@ -119,6 +119,8 @@ class MountDescription:
         locked_joints: Joint name -> locked value [rad] or [m].
         mount_tolerance: Depth [m] to which geometry fixed to the satellite or on the first
             moving joint may reach into the satellite box at rest (contact by design).
+        appendages: Boxes fixed to the satellite: (centre (3,) [m], sides (3,) [m], rotation
+            (3, 3) box to satellite frame).
     """
 
     urdf: Path
@@ -131,6 +133,7 @@ class MountDescription:
     ee_frame: str = "tool0"
     locked_joints: Mapping[str, float] = field(default_factory=dict)
     mount_tolerance: float = 0.005
+    appendages: tuple[tuple[np.ndarray, np.ndarray, np.ndarray], ...] = ()
 
 
 def box_inertia(mass: float, size: Sequence[float]) -> tuple[float, float, float]:
@@ -152,6 +155,7 @@ def arm_description(
     locked_joints: Mapping[str, float] | None = None,
     package_dirs: Sequence[str | Path] = (),
     mount_tolerance: float = 0.005,
+    appendages: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]] = (),
 ) -> MountDescription:
     """A :class:`MountDescription` for a known arm name or a URDF path."""
     dirs = [Path(d) for d in package_dirs]
@@ -179,6 +183,7 @@ def arm_description(
         ee_frame=ee_frame or default_ee,
         locked_joints=dict(default_locks if locked_joints is None else locked_joints),
         mount_tolerance=float(mount_tolerance),
+        appendages=tuple(appendages),
     )
 
 
@@ -307,6 +312,7 @@ def read_scenario(path: str | Path) -> ScenarioDescription:
         locked_joints=rob.get("locked_joints"),
         package_dirs=[(path.parent / d).resolve() for d in rob.get("package_dirs", [])],
         mount_tolerance=rob.get("mount_tolerance", 0.005),
+        appendages=[_box_table(b) for b in sat.get("appendages", [])],
     )
     ini = doc["initial"]
     if "base_pose" in ini:
@@ -323,10 +329,7 @@ def read_scenario(path: str | Path) -> ScenarioDescription:
     joints = (
         np.deg2rad(ini["joints_deg"]) if "joints_deg" in ini else np.array(ini["joints"], float)
     )
-    boxes = []
-    for ob in doc.get("obstacles", []):
-        orpy = np.deg2rad(ob["rpy_deg"]) if "rpy_deg" in ob else ob.get("rpy", [0.0] * 3)
-        boxes.append((np.array(ob["center"], float), np.array(ob["size"], float), rpy_matrix(orpy)))
+    boxes = [_box_table(ob) for ob in doc.get("obstacles", [])]
     target = doc.get("target", {}).get("default")
     return ScenarioDescription(
         mount,
@@ -335,6 +338,12 @@ def read_scenario(path: str | Path) -> ScenarioDescription:
         tuple(boxes),
         None if target is None else np.array(target, dtype=float),
     )
+
+
+def _box_table(tab: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(centre, sides, rotation) of a spatial box table (``center``, ``size``, ``rpy[_deg]``)."""
+    rpy = np.deg2rad(tab["rpy_deg"]) if "rpy_deg" in tab else tab.get("rpy", [0.0] * 3)
+    return (np.array(tab["center"], float), np.array(tab["size"], float), rpy_matrix(rpy))
 
 
 # ---------------------------------------------------------------------- the combined URDF
@@ -428,6 +437,17 @@ def combined_urdf(mount: MountDescription, *, with_visuals: bool = False) -> str
     col = ET.SubElement(sat, "collision", name=SATELLITE_BOX)
     ET.SubElement(col, "origin", xyz="0 0 0", rpy="0 0 0")
     ET.SubElement(ET.SubElement(col, "geometry"), "box", size=" ".join(map(repr, mount.size)))
+    for k, (center, size, rot) in enumerate(mount.appendages):  # after the body box
+        col = ET.SubElement(sat, "collision", name=f"oracle_appendage_{k}")
+        ET.SubElement(
+            col,
+            "origin",
+            xyz=" ".join(repr(float(x)) for x in center),
+            rpy=" ".join(repr(float(x)) for x in matrix_rpy(rot)),
+        )
+        ET.SubElement(
+            ET.SubElement(col, "geometry"), "box", size=" ".join(repr(float(x)) for x in size)
+        )
     mj = ET.SubElement(out, "joint", name="oracle_mount", type="fixed")
     ET.SubElement(mj, "parent", link=SATELLITE_LINK)
     ET.SubElement(mj, "child", link=roots[0])
@@ -542,13 +562,16 @@ class OracleModel:
     def _add_boxes(
         self, geom: pin.GeometryModel, boxes: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]]
     ) -> pin.GeometryModel:
-        arm = list(range(geom.ngeoms))
-        # Pinocchio names a link's collision objects "<link>_<index>".
-        sat_box = next(
+        # Pinocchio names a link's collision objects "<link>_<index>": the satellite's body
+        # box first, then its appendages.
+        on_satellite = [
             i
             for i, g in enumerate(geom.geometryObjects)
             if g.name.startswith(SATELLITE_LINK + "_") and isinstance(g.geometry, coal.Box)
-        )
+        ]
+        sat_box = on_satellite[0]
+        self.appendage_ids = on_satellite[1 : 1 + len(self.mount.appendages)]
+        arm = [i for i in range(geom.ngeoms) if i not in self.appendage_ids]
         self.box_ids = []
         for k, (center, size, rot) in enumerate(boxes):
             obj = pin.GeometryObject(
@@ -567,18 +590,24 @@ class OracleModel:
                 geom.addCollisionPair(pin.CollisionPair(sat_box, i))
                 self.pair_kind.append("satellite")
                 self.pair_joint.append(int(g.parentJoint))
-        for b in self.box_ids:
+        for a in self.appendage_ids:  # against the arm off the satellite
             for i in arm:
+                if geom.geometryObjects[i].parentJoint >= 2:
+                    geom.addCollisionPair(pin.CollisionPair(a, i))
+                    self.pair_kind.append("appendage")
+                    self.pair_joint.append(int(geom.geometryObjects[i].parentJoint))
+        for b in self.box_ids:
+            for i in arm + self.appendage_ids:
                 geom.addCollisionPair(pin.CollisionPair(i, b))
                 self.pair_kind.append("obstacle")
                 self.pair_joint.append(int(geom.geometryObjects[i].parentJoint))
         # Bounding-sphere radius of each arm geometry about its own frame [m].
         self.radius = np.zeros(geom.ngeoms)
-        for i in arm:
+        for i in arm + self.appendage_ids:
             shape = geom.geometryObjects[i].geometry
             shape.computeLocalAABB()
             self.radius[i] = float(np.linalg.norm(shape.aabb_center)) + float(shape.aabb_radius)
-        self.moving = np.array(arm)
+        self.moving = np.array(arm + self.appendage_ids)
         return geom
 
     # -- configurations
@@ -833,6 +862,9 @@ class ReplayReport:
         joint_limit_violation: Largest excess of a joint over its URDF limits [rad] or [m].
         checks: Configurations checked.
         max_motion: Largest point displacement between consecutive checks [m].
+        min_distance_appendages: Smallest arm-to-appendage distance [m] (inf: none), the same
+            way.
+        closest_appendage_pair: Pair names at ``min_distance_appendages``.
     """
 
     base_position_error: float
@@ -847,6 +879,8 @@ class ReplayReport:
     joint_limit_violation: float
     checks: int
     max_motion: float
+    min_distance_appendages: float = math.inf
+    closest_appendage_pair: str = ""
 
     @property
     def max_depth(self) -> float:
@@ -865,7 +899,8 @@ class ReplayReport:
             f"{self.ee_vs_trajectory * 1e3:.3g} mm), clearance obstacles "
             f"{self.min_distance_obstacles * 1e3:.1f} mm ({self.closest_obstacle_pair}), "
             f"satellite {self.min_distance_satellite * 1e3:.1f} mm "
-            f"({self.closest_satellite_pair}), "
+            f"({self.closest_satellite_pair}), appendages "
+            f"{self.min_distance_appendages * 1e3:.1f} mm ({self.closest_appendage_pair}), "
             f"{self.checks} checks (<= {self.max_motion * 1e3:.2f} mm apart), joint limit excess "
             f"{self.joint_limit_violation:.2g}; penetrations: {pen or 'none'}"
         )
@@ -933,15 +968,16 @@ def replay(
     # 3. dense collision checks along every segment.
     kinds = np.array(om.pair_kind)
     by_design = om.mount_contacts(np.concatenate([desc.base_pose, joints0]))
-    masks = {kind: (kinds == kind) & ~by_design for kind in ("obstacle", "satellite")}
-    best = {"obstacle": (math.inf, ""), "satellite": (math.inf, "")}
+    kinds_checked = ("obstacle", "satellite", "appendage")
+    masks = {kind: (kinds == kind) & ~by_design for kind in kinds_checked}
+    best = {kind: (math.inf, "") for kind in kinds_checked}
     deepest: dict[int, tuple[float, float, float, float]] = {}
     checks = 0
     worst_motion = 0.0
     segments = [(k, k + 1) for k in range(len(path) - 1)] or [(0, 0)]
     if not collisions:
         segments = []
-        best = {"obstacle": (math.nan, ""), "satellite": (math.nan, "")}
+        best = {kind: (math.nan, "") for kind in kinds_checked}
     for k, b in segments:
         step = path[b] - path[k]
         n_sub = max(1, math.ceil(np.max(np.abs(step)) / 0.002))
@@ -990,6 +1026,8 @@ def replay(
         min_distance_satellite=best["satellite"][0],
         closest_obstacle_pair=best["obstacle"][1],
         closest_satellite_pair=best["satellite"][1],
+        min_distance_appendages=best["appendage"][0],
+        closest_appendage_pair=best["appendage"][1],
         penetrations=penetrations,
         joint_limit_violation=max(excess, 0.0),
         checks=checks,

@@ -183,7 +183,8 @@ def collision_message(scenario: Any, columns: int, hit: int, j: int) -> str:
     """A link (``columns`` joints move it; 0 is the satellite) touched enlarged obstacle hit."""
     link = int(columns) - 1
     body = f"link {link}" if link >= 0 else "the satellite"
-    return f"{body} touched enlarged obstacle {scenario.obstacles[hit].name or hit} at step {j}"
+    name = scenario.field_obstacles[hit].name or hit
+    return f"{body} touched enlarged obstacle {name} at step {j}"
 
 
 def joint_limit_message(robot: Any, q: np.ndarray, j: int) -> str:

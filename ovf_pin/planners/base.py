@@ -349,7 +349,7 @@ class Planner(ABC):
         if i is not None:
             real = sc.checker.obstacle_containing(target, enlarged=False) is not None
             where = "inside" if real else "in the safe zone of"
-            name = sc.obstacles[i].name or str(i)
+            name = sc.field_obstacles[i].name or str(i)
             return Status.TARGET_IN_OBSTACLE, f"target {target.tolist()} is {where} obstacle {name}"
         body, reach, com = self._start_geometry()
         if body is not None and body.contains(target):

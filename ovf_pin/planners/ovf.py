@@ -637,7 +637,7 @@ class OVFPlanner(FieldPlanner):
 
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
         super().__init__(scenario, options, **overrides)
-        m = len(self.scenario.obstacles)
+        m = len(self.scenario.field_obstacles)
         if self.options.gamma is not None and len(self.options.gamma) != m:
             raise PlanningInputError(
                 f"option gamma has {len(self.options.gamma)} entries; the scenario has {m} "
@@ -675,14 +675,14 @@ class OVFPlanner(FieldPlanner):
         if self.options.gamma_order == "geometric":
             sc = self.scenario
             start = sc.robot.ee_position(sc.initial.q)
-            centers = [b.center for b in sc.obstacles]
+            centers = [b.center for b in sc.field_obstacles]
             return geometric_gamma_order(gamma_sets(len(centers)), start, target, centers)
-        return gamma_sets(len(self.scenario.obstacles))
+        return gamma_sets(len(self.scenario.field_obstacles))
 
     def axes(self, target: np.ndarray) -> np.ndarray:
         """The axes â_i (m, 3) of :func:`rotation_axes` for a target (ẑ in the plane)."""
         sc = self.scenario
-        m = len(sc.obstacles)
+        m = len(sc.field_obstacles)
         if sc.robot.dim == 2:
             return np.tile(_Z, (m, 1))
         start = self.__dict__.get("_axes_start")
@@ -690,7 +690,7 @@ class OVFPlanner(FieldPlanner):
             q0 = np.array(sc.initial.q, dtype=float)
             start = self._axes_start = (
                 np.array(self._kernel.evaluate(q0).ee, dtype=float),
-                np.array([b.center for b in sc.obstacles], dtype=float).reshape(m, 3),
+                np.array([b.center for b in sc.field_obstacles], dtype=float).reshape(m, 3),
                 np.array(sc.robot.base_rotation(q0), dtype=float),
             )
         ee0, centres, rot = start
@@ -699,7 +699,7 @@ class OVFPlanner(FieldPlanner):
     def _field(self, gammas: Sequence[int], axes: np.ndarray | None = None) -> Field:
         """The OVF joint-rate law (eqs. 24-32) for one γ set and the axes â_i (m, 3)."""
         n = self.scenario.robot.n_joints
-        m = len(self.scenario.obstacles)
+        m = len(self.scenario.field_obstacles)
         g = np.array(gammas, dtype=float)
         a = np.tile(_Z, (m, 1)) if axes is None else np.asarray(axes, dtype=float)
         par = self._par

@@ -259,7 +259,7 @@ def make_figures(
 
     ovf = paths.results.get("ovf")
     gamma = ovf.extras.get("gamma") if ovf is not None else None
-    gamma = tuple(gamma) if gamma else gamma_set(1, len(scenario.obstacles))
+    gamma = tuple(gamma) if gamma else gamma_set(1, len(scenario.field_obstacles))
     fig, ax = plt.subplots(figsize=(6.5, 5.0))
     fig_vector_field(ax, scenario, gamma, target)
     save(fig, "fig5_vector_field")

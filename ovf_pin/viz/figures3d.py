@@ -58,6 +58,16 @@ def _satellite_box(scenario: Scenario, q: np.ndarray) -> Box | None:
     return Box.spatial(q[:3], sat.size, robot.base_rotation(q))
 
 
+def _appendage_boxes(scenario: Scenario, q: np.ndarray) -> list[Box]:
+    """The satellite's appendages in the world frame at configuration q."""
+    robot = scenario.robot
+    rot, pos = robot.base_rotation(q), np.asarray(q[:3], dtype=float)
+    return [
+        Box.spatial(rot @ b.center + pos, b.size, rot @ b.rotation, b.name)
+        for b in robot.satellite.appendages
+    ]
+
+
 def _scene(ax: Any, scenario: Scenario, q: np.ndarray, alpha: float = 1.0) -> None:
     for box, big in zip(scenario.obstacles, scenario.enlarged_obstacles, strict=True):
         draw_box_3d(ax, big, facecolor=COLORS["safe_zone"], alpha=0.08, edgecolor="none")
@@ -67,6 +77,10 @@ def _scene(ax: Any, scenario: Scenario, q: np.ndarray, alpha: float = 1.0) -> No
         draw_box_3d(
             ax, sat, facecolor=COLORS["satellite"], alpha=0.15 * alpha, edgecolor="k", lw=0.3
         )
+        for box in _appendage_boxes(scenario, q):
+            draw_box_3d(
+                ax, box, facecolor=COLORS["satellite"], alpha=0.5 * alpha, edgecolor="k", lw=0.3
+            )
     pts = scenario.robot.points(q)
     ax.plot(pts[:, 0], pts[:, 1], pts[:, 2], "-o", color=COLORS["arm"], lw=2, ms=2, alpha=alpha)
 

@@ -231,6 +231,13 @@ def build_scene(
         sc.set_object(f"/{ROOT}/safe_zones/{i}", g, zone)
         sc.set_transform(f"/{ROOT}/safe_zones/{i}", t)
     sc.set_object(f"/{ROOT}/satellite", geom.Box(satellite_size(robot).tolist()), grey)
+    satellite = getattr(robot, "satellite", None)
+    panel = geom.MeshLambertMaterial(color=0x2B4C7E)
+    for k, box in enumerate(satellite.appendages if satellite is not None else ()):
+        # A child of the satellite node: its transform (satellite frame) moves with it.
+        g, t = _box_geometry(geom, box)
+        sc.set_object(f"/{ROOT}/satellite/appendages/{k}", g, panel)
+        sc.set_transform(f"/{ROOT}/satellite/appendages/{k}", t)
     parts = _visual_parts(robot, robot_style)
     if parts is not None:
         for part in parts:

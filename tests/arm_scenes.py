@@ -26,6 +26,8 @@ class ArmCase:
         locked: Joints off the chain to ``ee_frame`` (grippers) with their values [rad] or [m].
         mass: Satellite mass [kg].
         side: Satellite cube side [m].
+        collision: The scenario's ``collision`` key (``"segments"`` for a URDF without
+            collision geometry).
     """
 
     urdf: str
@@ -33,9 +35,11 @@ class ArmCase:
     locked: dict[str, float]
     mass: float
     side: float
+    collision: str = "urdf"
 
 
-#: Every arm of example-robot-data with a serial chain to an end-effector frame.
+#: Every arm of example-robot-data with a serial chain to an end-effector frame (the double
+#: pendulum's URDF gives its joints the range [0, 0]: it cannot move, so it is not one).
 ARM_CASES: dict[str, ArmCase] = {
     "ur3": ArmCase("ur_description/urdf/ur3_robot.urdf", "tool0", {}, 60.0, 0.6),
     "ur5": ArmCase("ur_description/urdf/ur5_robot.urdf", "tool0", {}, 150.0, 0.8),
@@ -49,6 +53,12 @@ ARM_CASES: dict[str, ArmCase] = {
         "kinova_description/robots/kinova.urdf", "j2s6s200_end_effector", {}, 100.0, 0.8
     ),
     "xarm7": ArmCase("xarm_description/urdf/xarm7.urdf", "link_eef", {}, 200.0, 0.8),
+    "asr_twodof": ArmCase(
+        "asr_twodof_description/urdf/TwoDofs.urdf", "Tip", {}, 20.0, 0.4, "segments"
+    ),
+    "finger_edu": ArmCase(
+        "finger_edu_description/robots/finger_edu.urdf", "finger_tip_link", {}, 10.0, 0.3
+    ),
     "panda": ArmCase(
         "panda_description/urdf/panda.urdf",
         "panda_hand_tcp",
@@ -74,13 +84,11 @@ def scenario_text(
     joints: np.ndarray,
     target: np.ndarray,
     boxes: list[tuple[np.ndarray, np.ndarray]],
-    *,
-    mount_z: float | None = None,
 ) -> str:
     """The scenario file of an arm scene (TOML), with absolute paths."""
     share = share_dir()
     urdf = share / "example-robot-data" / "robots" / case.urdf
-    z = case.side / 2 if mount_z is None else mount_z
+    z = case.side / 2
     locks = ", ".join(f"{k} = {v!r}" for k, v in case.locked.items())
     lines = [
         f'name = "{Path(case.urdf).stem}_scene"',
@@ -92,6 +100,7 @@ def scenario_text(
         f'arm_urdf = "{urdf.as_posix()}"',
         f'package_dirs = ["{share.as_posix()}"]',
         f"mount_xyz = [0.0, 0.0, {z!r}]",
+        f'collision = "{case.collision}"',
         'base = "free_flyer"',
         f'ee_frame = "{case.ee_frame}"',
         f"locked_joints = {{ {locks} }}",
@@ -134,6 +143,7 @@ def arm_scene(name: str, folder: Path, seed: int = 0) -> Path:
         ee_frame=case.ee_frame,
         locked_joints=case.locked,
         package_dirs=[str(share)],
+        collision=case.collision,
     )
     checker = CollisionChecker(robot, [], 0.0)
     rng = np.random.default_rng(seed)

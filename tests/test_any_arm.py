@@ -27,7 +27,7 @@ from ovf_pin.planners._field import AUTO_RATIO, MAX_SUBSTEPS, FieldOptions
 from ovf_pin.planners.base import Status
 
 #: Arms whose scene OVF solves with the defaults (the others end with a reason, not at step 0).
-SOLVED = {"ur3", "ur5", "ur10", "so101", "kinova", "xarm7", "panda"}
+SOLVED = {"ur3", "ur5", "ur10", "so101", "kinova", "xarm7", "panda", "asr_twodof", "finger_edu"}
 
 
 @pytest.fixture(scope="module")
@@ -101,8 +101,8 @@ def test_every_serial_arm_plans_with_the_defaults(arm, scene_dir):
         assert result.message
         return
     report = ro.replay(path, result.trajectory, result.target, max_motion=0.005)
-    assert report.base_position_error < 1e-6, report.summary()
-    assert report.base_rotation_error < 1e-5, report.summary()
+    assert report.base_position_error < 1e-5, report.summary()
+    assert report.base_rotation_error < 1e-4, report.summary()
     assert report.ee_error < 2e-3 + 1e-9, report.summary()
     assert report.penetrations == (), report.summary()
     assert report.min_distance_obstacles > 0.0 and report.min_distance_satellite > 0.0

@@ -219,6 +219,10 @@ def _human_summary(
     if s["final_joints"] is not None:
         lines.append(f"  final joints {_fmt(s['final_joints'])} rad")
         lines.append(f"  final base   {_base_line(s['final_base'], result.target.shape[0])}")
+        lines.append(
+            f"  attitude     {s['attitude_final_deg']:.3f} deg at the end, "
+            f"{s['attitude_max_deg']:.3f} deg at most (satellite rotation from its start)"
+        )
     if s["gamma"] is not None:
         lines.append(f"  gamma        {s['gamma']}")
     elif s.get("closest_gamma") is not None:

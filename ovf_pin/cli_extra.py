@@ -128,7 +128,15 @@ def plan_timing(
 
 
 #: The figures of a plan that describe its trajectory (``--json`` keys).
-TRAJECTORY_FIGURES = ("final_ee", "final_error_m", "final_joints", "final_base", "min_clearance_m")
+TRAJECTORY_FIGURES = (
+    "final_ee",
+    "final_error_m",
+    "final_joints",
+    "final_base",
+    "min_clearance_m",
+    "attitude_final_deg",
+    "attitude_max_deg",
+)
 
 
 def written_figures(scenario: Scenario, trajectory: Any, target: Any) -> dict[str, Any]:
@@ -142,8 +150,9 @@ def written_figures(scenario: Scenario, trajectory: Any, target: Any) -> dict[st
     Returns:
         ``final_ee``, ``final_error_m`` (|P_ee(last row) - P_T| [m]), ``final_joints``,
         ``final_base``, ``min_clearance_m`` (the smallest distance to the enlarged obstacles
-        over the rows [m], ``None`` without obstacles), ``trajectory_rows`` and
-        ``trajectory_duration_s`` [s].
+        over the rows [m], ``None`` without obstacles), ``attitude_final_deg`` and
+        ``attitude_max_deg`` (the satellite's rotation from its first row [deg]),
+        ``trajectory_rows`` and ``trajectory_duration_s`` [s].
     """
     import math
 
@@ -159,6 +168,8 @@ def written_figures(scenario: Scenario, trajectory: Any, target: Any) -> dict[st
         "final_joints": [float(x) for x in trajectory.joints[-1]],
         "final_base": [float(x) for x in trajectory.base_pose[-1]],
         "min_clearance_m": float(clearance) if math.isfinite(clearance) else None,
+        "attitude_final_deg": float(np.degrees(trajectory.attitude_change()[-1])),
+        "attitude_max_deg": float(np.degrees(trajectory.attitude_change().max())),
         "trajectory_rows": len(trajectory),
         "trajectory_duration_s": float(trajectory.duration),
     }

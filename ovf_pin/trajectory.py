@@ -128,6 +128,18 @@ class Trajectory:
             return np.column_stack([self.q[:, 0], self.q[:, 1], yaw])
         return self.q[:, :7].copy()
 
+    def attitude_change(self) -> np.ndarray:
+        """Rotation angle (N,) [rad] of the satellite frame from its orientation at row 0.
+
+        Planar: |ψ_k - ψ_0| (unwrapped). Spatial: the angle of R_0^T R_k, in [0, π].
+        """
+        if self.base_type == BaseType.PLANAR.value:
+            yaw = self.base_pose[:, 2]
+            return np.abs(yaw - yaw[0])
+        quat = self.q[:, 3:7] / np.linalg.norm(self.q[:, 3:7], axis=1, keepdims=True)
+        dot = np.abs(quat @ quat[0])  # |<q_0, q_k>| = cos(angle / 2)
+        return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
+
     def base_columns(self) -> list[str]:
         """Names of the base-pose columns of :attr:`base_pose`."""
         if self.base_type == BaseType.PLANAR.value:

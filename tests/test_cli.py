@@ -376,6 +376,8 @@ def test_json_figures_are_those_of_the_written_file(capsys, tmp_path, argv):
         "final_joints",
         "final_base",
         "min_clearance_m",
+        "attitude_final_deg",
+        "attitude_max_deg",
     }
 
 

@@ -129,6 +129,16 @@ class PlanResult:
         """Final base pose: [x, y, yaw] (planar) or [x, y, z, qx, qy, qz, qw], or ``None``."""
         return None if self.trajectory is None else self.trajectory.base_pose[-1].copy()
 
+    def attitude_figures(self) -> dict[str, float | None]:
+        """The satellite's rotation [deg] from its initial orientation: final and largest.
+
+        Keys ``attitude_final_deg`` and ``attitude_max_deg`` (``None`` without a trajectory).
+        """
+        if self.trajectory is None:
+            return {"attitude_final_deg": None, "attitude_max_deg": None}
+        change = np.degrees(self.trajectory.attitude_change())
+        return {"attitude_final_deg": float(change[-1]), "attitude_max_deg": float(change.max())}
+
     def summary(self) -> dict[str, Any]:
         """A JSON-ready dict of the result (no trajectory arrays)."""
 
@@ -149,6 +159,7 @@ class PlanResult:
                 else float(np.linalg.norm(self.trajectory.ee[-1] - self.target))
             ),
             "gamma": self.extras.get("gamma"),
+            **self.attitude_figures(),
             "steps": self.steps,
             "planning_time_s": self.planning_time_s,
             "min_clearance_m": _json_float(self.min_clearance_m),

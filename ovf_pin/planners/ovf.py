@@ -7,7 +7,7 @@ force F_R (eq. 31); the target pulls the end effector with F_A (eq. 24). Joint r
 from eq. (32) and torques from eq. (33); the free-floating dynamics are integrated with RK4.
 The 2^m γ sets are tried in the order of eq. (29) until one reaches the target.
 
-Readings of the paper that reproduce its numbers (see the README):
+Readings of the paper that reproduce its numbers (docs/readings.md):
     * η̂_i points from the obstacle's closest point P_D to the arm's closest point P_r, away
       from the obstacle (eq. 26 calls it the gradient of U; eq. 30 needs this sign).
     * J_Di of a point on link j (eq. 32): columns of joints 1..j of the generalized Jacobian at

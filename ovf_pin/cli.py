@@ -97,6 +97,13 @@ def build_parser() -> argparse.ArgumentParser:
         description="Plan a trajectory from the scenario's initial state to a target.",
     )
     _add_planner_args(plan)
+    plan.set_defaults(method=None)  # resolved per scenario: auto on a [satellite], else ovf
+    plan.add_argument(
+        "--budget",
+        type=float,
+        metavar="SECONDS",
+        help="auto: wall time for all its methods together (default 30 s; 0: no limit)",
+    )
     plan.add_argument(
         "--target",
         nargs="+",
@@ -294,9 +301,16 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
     for name in ("vertices", "seed"):
         value = getattr(args, name)
         if value is not None:
-            if args.method != "rrt":
-                raise OvfPinError(f"--{name} is an RRT option; add --method rrt")
+            if args.method not in ("rrt", "auto"):
+                raise OvfPinError(f"--{name} is an RRT option; add --method rrt (or auto)")
             overrides[name] = value
+    budget = getattr(args, "budget", None)
+    if budget is not None:
+        if args.method != "auto":
+            raise OvfPinError("--budget is an option of --method auto")
+        if not math.isfinite(budget) or budget < 0.0:
+            raise OvfPinError(f"--budget must be a time >= 0 [s] (0: no limit), got {budget}")
+        overrides["budget"] = budget
     seed = overrides.get("seed")
     if isinstance(seed, int) and not isinstance(seed, bool) and not 0 <= seed < 2**63:
         raise OvfPinError(f"--seed must be an integer from 0 to 2**63 - 1, got {seed}")
@@ -325,6 +339,10 @@ def _cmd_map(args: argparse.Namespace) -> int:
     from ovf_pin.backends import make_backend
     from ovf_pin.study import run_map
 
+    if args.method == "auto":
+        raise OvfPinError(
+            "map --method auto is not available: a map measures one method (ovf, apf or rrt)"
+        )
     scenario = load_scenario(args.scenario)
     overrides = _overrides(args)
     grid = scenario.grid
@@ -442,6 +460,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     _check_out(args.out, (".csv", ".npz"))
     _check_tf(args.tf)
     scenario = load_scenario(args.scenario)
+    if args.method is None:  # a mounted arm's scene: whichever method finds a plan
+        args.method = "auto" if scenario.robot.satellite is not None else "ovf"
     overrides = _overrides(args)
     planner = make_planner(args.method, scenario, **overrides)
     check_option_sizes(planner.options.to_dict())

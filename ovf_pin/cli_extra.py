@@ -116,10 +116,11 @@ def plan_timing(
     if result.trajectory is None:
         return None, None
     traj, shortcut_info = result.trajectory, None
-    if planner.name == "rrt":
+    producer = getattr(planner, "producer", None) or planner  # auto: the method that planned
+    if producer.name == "rrt":
         from ovf_pin.planners.shortcut import shortcut
 
-        short = shortcut(planner, traj, result.target)
+        short = shortcut(producer, traj, result.target)
         traj, shortcut_info = short.trajectory, short.to_dict()
     t_f = None
     if not getattr(args, "time_optimal", False):

@@ -11,6 +11,7 @@ from typing import Any
 
 from ovf_pin.errors import UnknownPlannerError
 from ovf_pin.planners.apf import APFOptions, APFPlanner
+from ovf_pin.planners.auto import AutoOptions, AutoPlanner
 from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.planners.ovf import OVFOptions, OVFPlanner
 from ovf_pin.planners.rrt import RRTOptions, RRTPlanner, RRTTree
@@ -20,6 +21,7 @@ REGISTRY: dict[str, type[Planner]] = {
     OVFPlanner.name: OVFPlanner,
     APFPlanner.name: APFPlanner,
     RRTPlanner.name: RRTPlanner,
+    AutoPlanner.name: AutoPlanner,
 }
 
 
@@ -53,6 +55,8 @@ __all__ = [
     "APFOptions",
     "APFPlanner",
     "Attempt",
+    "AutoOptions",
+    "AutoPlanner",
     "OVFOptions",
     "OVFPlanner",
     "PlanResult",

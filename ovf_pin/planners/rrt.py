@@ -96,6 +96,8 @@ class RRTOptions(PlannerOptions):
             default 7 mm is half the spacing of the paper's 64 x 64 grid.
         seed: Seed of the ``numpy.random.Generator`` that samples the joint space.
         max_samples: Give up growing after this many samples (0: 50 x vertices).
+        time_limit: Stop growing after this wall time [s] (0: no limit). A tree cut by time
+            depends on the machine's speed; the default keeps the tree a function of the seed.
         t_f: Time of motion the returned path is retimed to for output [s].
         goal_bias: Probability per iteration of a goal-biased extension instead of a random
             one (beyond the paper, for 6-7-DoF arms; 0: the paper's RRT). The vertex whose
@@ -120,6 +122,7 @@ class RRTOptions(PlannerOptions):
     t_f: float = 20.0
     goal_bias: float = 0.0
     goal_step: float = 0.02
+    time_limit: float = 0.0
 
     def validate(self) -> None:
         """At least one vertex besides the root; positive lengths; tolerance >= 0."""
@@ -132,7 +135,9 @@ class RRTOptions(PlannerOptions):
             raise PlanningInputError(
                 f"option goal_bias is a probability in [0, 1], got {self.goal_bias!r}"
             )
-        self._nonnegative("tolerance", "connect_radius", "max_bisections", "max_samples", "seed")
+        self._nonnegative(
+            "tolerance", "connect_radius", "max_bisections", "max_samples", "seed", "time_limit"
+        )
 
 
 @dataclass
@@ -713,9 +718,14 @@ class RRTPlanner(Planner):
         coin = np.random.default_rng([int(o.seed), 1]) if goal is not None else None
         block, j = np.empty((0, n)), 0
         compiled = goal is None and kernel._calls is not None  # the same tree, faster
+        deadline = start + o.time_limit if o.time_limit > 0.0 else math.inf
         if compiled:
-            samples, rejected = self._grow_compiled(grown, index, rng, max_samples, progress)
+            samples, rejected = self._grow_compiled(
+                grown, index, rng, max_samples, progress, deadline
+            )
         while not compiled and grown.count < cap and samples < max_samples:
+            if deadline < math.inf and time.perf_counter() > deadline:
+                break
             samples += 1
             if coin is not None and coin.random() < o.goal_bias:
                 added = self._toward_goal(grown, index, goal)
@@ -774,6 +784,7 @@ class RRTPlanner(Planner):
         rng: np.random.Generator,
         max_samples: int,
         progress: Callable[[int], None] | None,
+        deadline: float = math.inf,
     ) -> tuple[int, int]:
         """The plain tree's loop of :meth:`build` in compiled blocks; (samples, rejected).
 
@@ -790,6 +801,8 @@ class RRTPlanner(Planner):
         growth = np.array([o.step, o.resolution, o.max_bisections, _ARC_MARGIN], dtype=float)
         block = np.empty((0, n))
         while state[1] < cap and state[2] < max_samples:
+            if deadline < math.inf and time.perf_counter() > deadline:
+                break
             if state[0] == len(block):
                 block = rng.uniform(lo, hi, size=(_SAMPLE_BLOCK, n))
                 index.prefetch(block)

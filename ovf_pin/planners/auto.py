@@ -1,0 +1,159 @@
+"""``auto``: the paper's planners as a portfolio within a time budget.
+
+A user wants a plan when one exists, whichever method finds it. ``auto`` runs OVF over its γ
+sets first (tens of milliseconds when it succeeds), then, in the time left, a goal-biased RRT
+(a tree grown toward the target, certified edge by edge on the real geometry). It returns the
+first success, with ``extras["planned_by"]`` naming the method that produced it; a failure says
+what each method reached (``extras["portfolio"]``: status, message, final distance, time) and
+carries the trajectory that ended closest to the target.
+
+Each method reads its own options from the scenario (``[planner.ovf]``, ``[planner.rrt]``);
+``auto``'s options choose the budget, the order, and the RRT stage's size and seed. With a
+budget the RRT tree depends on the machine's speed (it stops growing when the time is up);
+``budget = 0`` removes the time limit and makes the portfolio deterministic.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ovf_pin.errors import PlanningInputError
+from ovf_pin.planners.base import Planner, PlannerOptions, PlanResult
+
+__all__ = ["AutoOptions", "AutoPlanner"]
+
+#: Methods the portfolio may run, in their default order.
+PORTFOLIO = ("ovf", "rrt")
+#: The RRT stage's defaults where the scenario sets none.
+RRT_DEFAULTS = {"vertices": 20_000, "goal_bias": 0.1}
+
+
+@dataclass(frozen=True)
+class AutoOptions(PlannerOptions):
+    """Options of the portfolio.
+
+    Attributes:
+        budget: Wall time [s] for all methods together; 0: no limit (deterministic). A method
+            started within the budget finishes its current attempt (OVF its γ set); the RRT
+            stops growing when the budget is spent.
+        methods: The methods, in order (a subset of ``"ovf"``, ``"rrt"``).
+        vertices: The RRT stage's vertex cap (0: the scenario's ``[planner.rrt]`` value, else
+            20 000).
+        seed: The RRT stage's seed (``None``: the scenario's, else 0).
+        t_f: Time of motion the returned path is retimed to for output [s].
+    """
+
+    budget: float = 30.0
+    methods: tuple[str, ...] = PORTFOLIO
+    vertices: int = 0
+    seed: int | None = None
+    t_f: float = 20.0
+
+    def validate(self) -> None:
+        """A non-negative budget, known methods, no repeats."""
+        self._nonnegative("budget", "vertices")
+        self._positive("t_f")
+        methods = tuple(self.methods)
+        unknown = [m for m in methods if m not in PORTFOLIO]
+        if not methods or unknown or len(set(methods)) != len(methods):
+            raise PlanningInputError(
+                f"option methods must list some of {', '.join(PORTFOLIO)} once each, got "
+                f"{list(self.methods)!r}"
+            )
+        object.__setattr__(self, "methods", methods)
+
+
+class AutoPlanner(Planner):
+    """Runs OVF, then a goal-biased RRT, within a time budget (see the module docstring).
+
+    After :meth:`plan`, :attr:`producer` is the planner whose result was returned (its
+    options and, for RRT, its tree are what a shortcut or retiming of the result needs).
+    """
+
+    name = "auto"
+    Options = AutoOptions
+
+    def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
+        super().__init__(scenario, options, **overrides)
+        self.producer: Planner | None = None
+
+    def _stage(self, method: str, time_left: float | None) -> Planner:
+        from ovf_pin.planners import make_planner
+
+        sc = self.scenario
+        if method != "rrt":
+            return make_planner(method, sc)
+        o = self.options
+        own = sc.options_for("rrt")
+        overrides: dict[str, Any] = {k: v for k, v in RRT_DEFAULTS.items() if k not in own}
+        if o.vertices:
+            overrides["vertices"] = int(o.vertices)
+        if o.seed is not None:
+            overrides["seed"] = int(o.seed)
+        if time_left is not None:
+            overrides["time_limit"] = max(time_left, 1e-3)
+        return make_planner("rrt", sc, **overrides)
+
+    def _plan(self, target: np.ndarray) -> PlanResult:
+        o = self.options
+        start = time.perf_counter()
+        deadline = start + o.budget if o.budget > 0 else None
+        tried: list[dict[str, Any]] = []
+        results: list[tuple[PlanResult, Planner]] = []
+        for method in o.methods:
+            left = None if deadline is None else deadline - time.perf_counter()
+            if left is not None and left <= 0.0:
+                tried.append({"method": method, "status": "not_run", "message": "no time left"})
+                continue
+            stage = self._stage(method, left)
+            t0 = time.perf_counter()
+            result = stage.plan(target)
+            spent = time.perf_counter() - t0
+            error = (
+                None
+                if result.trajectory is None
+                else float(np.linalg.norm(result.trajectory.ee[-1] - target))
+            )
+            tried.append(
+                {
+                    "method": method,
+                    "status": result.status.value,
+                    "message": result.message,
+                    "final_distance_m": error,
+                    "time_s": spent,
+                }
+            )
+            results.append((result, stage))
+            if result.success:
+                self.producer = stage
+                return self._wrap(result, method, tried, "")
+
+        # The first method always runs (the budget is positive or unlimited): results is not
+        # empty. The closest run is the one whose trajectory ended nearest the target.
+        def gap(entry: tuple[PlanResult, Planner]) -> float:
+            traj = entry[0].trajectory
+            return np.inf if traj is None else float(np.linalg.norm(traj.ee[-1] - target))
+
+        result, stage = min(results, key=gap)
+        self.producer = stage
+        summary = "; ".join(
+            f"{t['method']}: {t['status']}"
+            + ("" if t.get("final_distance_m") is None else f" {t['final_distance_m']:.4f} m away")
+            for t in tried
+        )
+        return self._wrap(result, stage.name, tried, f"no method succeeded ({summary})")
+
+    def _wrap(
+        self, result: PlanResult, method: str, tried: list[dict[str, Any]], note: str
+    ) -> PlanResult:
+        """``result`` as the portfolio's: method "auto", the producer in ``extras``."""
+        extras = {**result.extras, "planned_by": method, "portfolio": tried}
+        message = f"{method}: {result.message}"
+        if note:
+            message = f"{note}; closest: {message}"
+        return dataclasses.replace(result, method=self.name, message=message, extras=extras)

@@ -84,22 +84,35 @@ def scenario_text(
     joints: np.ndarray,
     target: np.ndarray,
     boxes: list[tuple[np.ndarray, np.ndarray]],
+    *,
+    name: str | None = None,
+    mass: float | None = None,
+    side: float | None = None,
+    mount_xyz: tuple[float, float, float] | None = None,
+    mount_rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> str:
-    """The scenario file of an arm scene (TOML), with absolute paths."""
+    """The scenario file of an arm scene (TOML), with absolute paths.
+
+    The satellite's mass [kg] and side [m] are the case's unless given; the mount is the
+    centre of its +z face unless ``mount_xyz`` [m] (satellite frame) is given.
+    """
     share = share_dir()
     urdf = share / "example-robot-data" / "robots" / case.urdf
-    z = case.side / 2
+    mass = case.mass if mass is None else mass
+    side = case.side if side is None else side
+    mount = (0.0, 0.0, side / 2) if mount_xyz is None else mount_xyz
     locks = ", ".join(f"{k} = {v!r}" for k, v in case.locked.items())
     lines = [
-        f'name = "{Path(case.urdf).stem}_scene"',
+        f'name = "{name or Path(case.urdf).stem + "_scene"}"',
         "safe_zone = 0.02",
         "[satellite]",
-        f"mass = {case.mass!r}",
-        f"size = [{case.side!r}, {case.side!r}, {case.side!r}]",
+        f"mass = {float(mass)!r}",
+        f"size = [{float(side)!r}, {float(side)!r}, {float(side)!r}]",
         "[robot]",
         f'arm_urdf = "{urdf.as_posix()}"',
         f'package_dirs = ["{share.as_posix()}"]',
-        f"mount_xyz = [0.0, 0.0, {z!r}]",
+        f"mount_xyz = {[float(x) for x in mount]!r}",
+        f"mount_rpy_deg = {[float(x) for x in mount_rpy_deg]!r}",
         f'collision = "{case.collision}"',
         'base = "free_flyer"',
         f'ee_frame = "{case.ee_frame}"',
@@ -152,11 +165,11 @@ def arm_scene(name: str, folder: Path, seed: int = 0) -> Path:
     base = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
 
     def valid(theta: np.ndarray) -> bool:
+        if not np.all((theta > lo) & (theta < hi)):
+            return False
         q = robot.configuration(base, theta)
-        return (
-            robot.ee_position(q)[2] > case.side / 2 + 0.05
-            and not checker.colliding_objects(q)
-            and bool(np.all((theta > lo) & (theta < hi)))
+        return robot.ee_position(q)[2] > case.side / 2 + 0.05 and not (
+            checker.colliding_objects(q)
         )
 
     path = folder / f"{name}.toml"

@@ -262,3 +262,17 @@ def test_radians_that_look_like_degrees_are_refused(tmp_path):
     with pytest.raises(ScenarioError) as err:
         load_scenario(path)
     assert err.value.key == "robot.mount_rpy" and "mount_rpy_deg" in str(err.value)
+
+
+def test_rrt_grows_on_an_arm_with_an_unaligned_joint(scene_dir):
+    """The TriFinger finger's first joint has an unaligned axis: the RRT's chain reads it."""
+    scenario = load_scenario(_scene("finger_edu", scene_dir))
+    kinds = {
+        scenario.robot.model.joints[j].shortname() for j in range(2, scenario.robot.model.njoints)
+    }
+    assert "JointModelRevoluteUnaligned" in kinds
+    result = make_planner("rrt", scenario, goal_bias=0.1, vertices=3000, seed=0).plan()
+    assert result.extras["tree_vertices"] > 1
+    if result.success:
+        report = ro.replay(_scene("finger_edu", scene_dir), result.trajectory, result.target)
+        assert report.penetrations == (), report.summary()

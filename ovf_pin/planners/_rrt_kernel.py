@@ -309,7 +309,7 @@ def chain_of(model, joint_ids: list[int]) -> tuple[np.ndarray, np.ndarray, np.nd
             axes[k, "XYZ".index(kind[1])] = 1.0
             kinds[k] = 0 if kind[0] == "R" else 1
         elif kind in ("RevoluteUnaligned", "PrismaticUnaligned"):
-            axes[k] = np.asarray(joint.axis, dtype=float)
+            axes[k] = np.asarray(joint.extract().axis, dtype=float)
             kinds[k] = 0 if kind[0] == "R" else 1
         else:
             raise ValueError(f"joint {model.names[j]!r} is a {name}: not revolute or prismatic")

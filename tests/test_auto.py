@@ -45,7 +45,7 @@ def test_the_portfolio_returns_the_methods_own_plan():
     alone = make_planner("ovf", scenario).plan()
     assert auto.success and auto.extras["planned_by"] == "ovf"
     np.testing.assert_array_equal(auto.trajectory.q, alone.trajectory.q)
-    assert [t["method"] for t in auto.extras["portfolio"]] == ["ovf"]
+    assert [t["method"] for t in auto.extras["portfolio"]] == ["ovf"]  # it stopped there
 
 
 def test_where_ovf_fails_the_rrt_stage_plans_and_the_replay_agrees(z1_scene):
@@ -81,7 +81,7 @@ def test_rrt_time_limit_stops_the_growth():
     planner = make_planner("rrt", scenario, vertices=1_000_000, time_limit=0.2)
     t0 = time.perf_counter()
     tree = planner.build()
-    assert time.perf_counter() - t0 < 3.0
+    assert time.perf_counter() - t0 < 10.0  # set-up, then 0.2 s of growth
     assert 1 < len(tree) < 1_000_000
 
 

@@ -1,11 +1,11 @@
 """``auto``: the paper's planners as a portfolio within a time budget.
 
 A user wants a plan when one exists, whichever method finds it. ``auto`` runs OVF over its γ
-sets first (tens of milliseconds when it succeeds), then, in the time left, a goal-biased RRT
-(a tree grown toward the target, certified edge by edge on the real geometry). It returns the
-first success, with ``extras["planned_by"]`` naming the method that produced it; a failure says
-what each method reached (``extras["portfolio"]``: status, message, final distance, time) and
-carries the trajectory that ended closest to the target.
+sets first (tens of milliseconds when it succeeds), then APF, then, in the time left, a
+goal-biased RRT (a tree grown toward the target, certified edge by edge on the real
+geometry). It returns the first success, with ``extras["planned_by"]`` naming the method
+that produced it; a failure says what each method reached (``extras["portfolio"]``: status,
+message, final distance, time) and carries the trajectory that ended closest to the target.
 
 Each method reads its own options from the scenario (``[planner.ovf]``, ``[planner.rrt]``);
 ``auto``'s options choose the budget, the order, and the RRT stage's size and seed. With a
@@ -27,8 +27,9 @@ from ovf_pin.planners.base import Planner, PlannerOptions, PlanResult
 
 __all__ = ["AutoOptions", "AutoPlanner"]
 
-#: Methods the portfolio may run, in their default order.
-PORTFOLIO = ("ovf", "rrt")
+#: Methods the portfolio may run, in their default order: OVF, APF (milliseconds; on the
+#: real-arm suite it solves scenes OVF does not), then the goal-biased RRT.
+PORTFOLIO = ("ovf", "apf", "rrt")
 #: The RRT stage's defaults where the scenario sets none.
 RRT_DEFAULTS = {"vertices": 20_000, "goal_bias": 0.1}
 
@@ -41,7 +42,7 @@ class AutoOptions(PlannerOptions):
         budget: Wall time [s] for all methods together; 0: no limit (deterministic). A method
             started within the budget finishes its current attempt (OVF its γ set); the RRT
             stops growing when the budget is spent.
-        methods: The methods, in order (a subset of ``"ovf"``, ``"rrt"``).
+        methods: The methods, in order (a subset of ``"ovf"``, ``"apf"``, ``"rrt"``).
         vertices: The RRT stage's vertex cap (0: the scenario's ``[planner.rrt]`` value, else
             20 000).
         seed: The RRT stage's seed (``None``: the scenario's, else 0).
@@ -69,7 +70,7 @@ class AutoOptions(PlannerOptions):
 
 
 class AutoPlanner(Planner):
-    """Runs OVF, then a goal-biased RRT, within a time budget (see the module docstring).
+    """Runs OVF, APF, then a goal-biased RRT, within a time budget (module docstring).
 
     After :meth:`plan`, :attr:`producer` is the planner whose result was returned (its
     options and, for RRT, its tree are what a shortcut or retiming of the result needs).

@@ -96,8 +96,9 @@ class RRTOptions(PlannerOptions):
             default 7 mm is half the spacing of the paper's 64 x 64 grid.
         seed: Seed of the ``numpy.random.Generator`` that samples the joint space.
         max_samples: Give up growing after this many samples (0: 50 x vertices).
-        time_limit: Stop growing after this wall time [s] (0: no limit). A tree cut by time
-            depends on the machine's speed; the default keeps the tree a function of the seed.
+        time_limit: Stop growing after this wall time of growth [s] (0: no limit). A tree
+            cut by time depends on the machine's speed; the default keeps the tree a function
+            of the seed.
         t_f: Time of motion the returned path is retimed to for output [s].
         goal_bias: Probability per iteration of a goal-biased extension instead of a random
             one (beyond the paper, for 6-7-DoF arms; 0: the paper's RRT). The vertex whose
@@ -718,7 +719,8 @@ class RRTPlanner(Planner):
         coin = np.random.default_rng([int(o.seed), 1]) if goal is not None else None
         block, j = np.empty((0, n)), 0
         compiled = goal is None and kernel._calls is not None  # the same tree, faster
-        deadline = start + o.time_limit if o.time_limit > 0.0 else math.inf
+        # The limit counts the growth, not the set-up (kernels load from their caches).
+        deadline = time.perf_counter() + o.time_limit if o.time_limit > 0.0 else math.inf
         if compiled:
             samples, rejected = self._grow_compiled(
                 grown, index, rng, max_samples, progress, deadline

@@ -452,6 +452,22 @@ _COMMANDS = {
 }
 
 
+def _tolerant_output() -> None:
+    """Let stdout and stderr write what their encoding lacks (δ, Π_Γ) as escapes.
+
+    Under ``PYTHONIOENCODING=ascii`` or a Latin-1 terminal, printing a finished map's summary
+    would otherwise raise UnicodeEncodeError after the work is done.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is None or getattr(stream, "errors", "strict") != "strict":
+            continue
+        try:
+            reconfigure(errors="backslashreplace")
+        except (ValueError, OSError):  # a closed or detached stream: leave it as it is
+            pass
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ovf-pin`` console script.
 
@@ -459,6 +475,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         The exit status: 0, 1 or 2 (see the module docstring). Argument errors exit 2 through
         ``argparse`` (``SystemExit``).
     """
+    _tolerant_output()
     parser = build_parser()
     args = parser.parse_args(argv)
     debug = args.debug or os.environ.get("OVF_PIN_DEBUG", "") not in ("", "0")

@@ -42,6 +42,7 @@ import pinocchio as pin
 
 from ovf_pin._validation import as_nonnegative, as_vector
 from ovf_pin.errors import GeometryError, ModelError
+from ovf_pin.meshes import check_hull_points
 from ovf_pin.model import CollisionMode, FreeFloatingRobot, LinkPoint
 from ovf_pin.obstacles import Box
 
@@ -379,12 +380,20 @@ class CollisionChecker:
                 continue
             shape = obj.geometry
             if self.convex_hulls and isinstance(shape, coal.BVHModelBase):
-                shape = _convex_hull(shape, obj.name)
+                shape = _convex_hull(shape, self._mesh_name(obj))
             copy = pin.GeometryObject(
                 obj.name, int(obj.parentJoint), int(obj.parentFrame), obj.placement, shape
             )
             (arm if obj.parentJoint >= 2 else fixed).append(copy)
         return arm, fixed
+
+    def _mesh_name(self, obj: pin.GeometryObject) -> str:
+        """``"URDF: collision mesh 'FILE' of link 'LINK'"``, for messages."""
+        model = self.robot.model
+        frame = int(obj.parentFrame)
+        link = model.frames[frame].name if 0 < frame < model.nframes else obj.name
+        mesh = obj.meshPath or obj.name
+        return f"{self.robot.urdf_path}: collision mesh '{mesh}' of link '{link}'"
 
     def _self_pair_candidates(
         self, links: list[tuple[int, pin.GeometryObject]]
@@ -943,13 +952,23 @@ class CollisionChecker:
         return None
 
 
-def _convex_hull(mesh: coal.BVHModelBase, name: str) -> coal.ConvexBase:
-    """The convex hull of a triangle mesh (on a clone: the robot's mesh is left as it is)."""
+def _convex_hull(mesh: coal.BVHModelBase, what: str) -> coal.ConvexBase:
+    """The convex hull of a triangle mesh (on a clone: the robot's mesh is left as it is).
+
+    Args:
+        mesh: The collision mesh (Coal BVH), vertices in [m].
+        what: The mesh and its link, for messages.
+
+    Raises:
+        ModelError: The mesh is flat, collinear, a point or not finite (qhull would crash the
+            process on it), or qhull fails.
+    """
+    check_hull_points(np.array(mesh.vertices(), dtype=float), what)
     clone = mesh.clone()
     try:
         clone.buildConvexHull(False, "Qt")
-    except Exception as exc:  # qhull fails on flat or degenerate meshes
+    except Exception as exc:  # qhull's own errors, on what the check above lets through
         raise ModelError(
-            f"collision mesh of '{name}' has no convex hull ({exc}); pass convex_hulls=False"
+            f"{what} has no convex hull ({exc}); fix the mesh or pass convex_hulls=False"
         ) from None
     return clone.convex

@@ -31,7 +31,7 @@ from scipy.linalg.lapack import dgesv as _dgesv
 
 from ovf_pin._validation import as_vector
 from ovf_pin.errors import ConfigurationError, ModelError
-from ovf_pin.model_check import check_model, check_urdf_file
+from ovf_pin.model_check import check_model, check_srdf_file, check_urdf_file
 from ovf_pin.obstacles import Box
 
 __all__ = [
@@ -449,6 +449,9 @@ class FreeFloatingRobot:
             )
         self.package_dirs = list(package_dirs or [])
         self.srdf_path = None if srdf_path is None else Path(srdf_path)
+        if self.srdf_path is not None:
+            links = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+            check_srdf_file(self.srdf_path, links)
         self.unbounded_joints = tuple(unbounded_joints)
         self.description = dict(description or {"urdf": str(self.urdf_path)})
         self._data = model.createData()

@@ -10,7 +10,12 @@ what to fix:
   root link, no cycles, existing parent and child links, one parent per link; numeric finite
   attributes; masses > 0 (or 0 with zero inertia: a massless frame link); inertia tensors
   positive semi-definite and obeying the triangle inequality of principal moments; non-zero
-  finite joint axes; finite limits with lower <= upper; mimic joints that exist.
+  finite joint axes; finite limits with lower <= upper, and effort and velocity given;
+  numbers without spaces around them (urdfdom cannot read ``" -2.9 "``); mesh tags with a
+  filename and a finite, non-zero scale; mimic joints that exist.
+* :func:`check_srdf_file`: an SRDF (disabled self-collision pairs) is XML with a <robot> root
+  whose ``<disable_collisions>`` name two links of the robot (Pinocchio skips a bad entry
+  without a word, so a typo would silently check or skip the wrong pairs).
 * :func:`check_model`: a built ``pinocchio.Model`` (e.g. one not loaded from a URDF): masses,
   inertias, joint axes, position limits, and a mass matrix that is positive definite (every
   joint moves some mass).
@@ -20,6 +25,7 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +33,7 @@ import numpy as np
 
 from ovf_pin.errors import ModelError
 
-__all__ = ["check_model", "check_urdf_file", "check_urdf_text"]
+__all__ = ["check_model", "check_srdf_file", "check_urdf_file", "check_urdf_text"]
 
 _JOINT_TYPES = {"revolute", "continuous", "prismatic", "fixed", "floating", "planar"}
 _INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
@@ -52,6 +58,12 @@ def _number(source: str, where: str, elem: ET.Element, attr: str, default: str |
         raise _fail(
             source, where, f"<{tag} {attr}={raw!r}> is not a number; give a finite number"
         ) from None
+    if raw != raw.strip():  # Python reads " -2.9 ", urdfdom does not (and drops the tag)
+        raise _fail(
+            source,
+            where,
+            f"<{tag} {attr}={raw!r}> has spaces around the number; write {attr}=\"{raw.strip()}\"",
+        )
     if not math.isfinite(value):
         raise _fail(source, where, f"<{tag} {attr}={raw!r}> must be finite")
     return value
@@ -159,6 +171,18 @@ def _check_link(source: str, link: ET.Element, name: str, triangle: bool) -> Non
             geometry = elem.find("geometry")
             if geometry is None:
                 continue
+            mesh = geometry.find("mesh")
+            if mesh is not None:
+                if not (mesh.get("filename") or "").strip():
+                    raise _fail(source, where, f"<{tag}> <mesh> has no 'filename'; give the file")
+                scale = _numbers(source, where, mesh, "scale", "1 1 1", 3)
+                if np.any(scale == 0.0):
+                    raise _fail(
+                        source,
+                        where,
+                        f"<{tag}> <mesh scale={mesh.get('scale')!r}> has a zero factor, which "
+                        "flattens the mesh; give non-zero factors such as '1 1 1'",
+                    )
             box = geometry.find("box")
             if box is not None and np.any(_numbers(source, where, box, "size", None, 3) <= 0):
                 raise _fail(source, where, f"<{tag}> box size must be positive")
@@ -186,6 +210,13 @@ def _check_joint(source: str, joint: ET.Element, name: str, joints: set[str]) ->
     limit = joint.find("limit")
     if limit is not None:
         for attr in ("effort", "velocity"):
+            if attr not in limit.attrib:  # urdfdom drops the joint without naming it
+                raise _fail(
+                    source,
+                    where,
+                    f"<limit> has no '{attr}' attribute; a <limit> needs effort [N or N m] "
+                    f"and velocity [m/s or rad/s], e.g. {attr}=\"100\"",
+                )
             if attr in limit.attrib and _number(source, where, limit, attr, None) < 0.0:
                 raise _fail(source, where, f"<limit {attr}> must be >= 0")
         if kind in ("revolute", "prismatic"):
@@ -333,6 +364,42 @@ def check_urdf_file(path: str | Path, *, triangle: bool = True) -> None:
     except UnicodeDecodeError as exc:
         raise ModelError(f"{path}: not UTF-8 text ({exc}); save the URDF as UTF-8") from None
     check_urdf_text(text, str(path), triangle=triangle)
+
+
+def check_srdf_file(path: str | Path, links: Iterable[str]) -> None:
+    """Validate an SRDF against the links of the robot it is used with.
+
+    Args:
+        path: The SRDF file.
+        links: Names of the robot's links.
+
+    Raises:
+        ModelError: The file cannot be read or parsed, its root is not <robot>, or a
+            ``<disable_collisions>`` lacks ``link1``/``link2`` or names an unknown link; the
+            message names the file and the entry.
+    """
+    path = Path(path)
+    try:
+        root = ET.fromstring(path.read_bytes())
+    except OSError as exc:
+        raise ModelError(f"cannot read SRDF {path}: {exc}") from None
+    except ET.ParseError as exc:
+        raise ModelError(f"{path}: not a valid SRDF: not valid XML ({exc})") from None
+    if root.tag != "robot":
+        raise ModelError(f"{path}: the root element is <{root.tag}>, not <robot>: not an SRDF")
+    known = set(links)
+    for number, entry in enumerate(root.iter("disable_collisions"), start=1):
+        pair = (entry.get("link1"), entry.get("link2"))
+        shown = f"<disable_collisions link1={pair[0]!r} link2={pair[1]!r}> (entry {number})"
+        if not all(pair):
+            raise ModelError(f"{path}: {shown} needs both link1 and link2")
+        unknown = [name for name in pair if name not in known]
+        if unknown:
+            raise ModelError(
+                f"{path}: {shown} names link {unknown[0]!r}, which the robot does not have "
+                f"(links: {', '.join(sorted(known)[:12])}{', ...' if len(known) > 12 else ''}); "
+                "fix the name or use the SRDF of this robot"
+            )
 
 
 def _shortname(joint: Any) -> str:

@@ -53,7 +53,7 @@ import pinocchio as pin
 
 from ovf_pin._overlap import boxes_overlap
 from ovf_pin._validation import as_nonnegative
-from ovf_pin.errors import OvfPinError, ScenarioError
+from ovf_pin.errors import ModelError, OvfPinError, ScenarioError
 from ovf_pin.geometry import CollisionChecker
 from ovf_pin.model import BaseType, FreeFloatingRobot, State
 from ovf_pin.obstacles import Box
@@ -195,6 +195,8 @@ class Scenario:
             raise ScenarioError(str(exc), path=self.path, key="initial.joints") from None
         try:
             checker = CollisionChecker(robot, self.obstacles, self.safe_zone)
+        except ModelError as exc:  # the robot's collision geometry (a mesh, the SRDF)
+            raise ScenarioError(str(exc), path=self.path, key="robot") from None
         except OvfPinError as exc:
             raise ScenarioError(str(exc), path=self.path, key="obstacles") from None
         pairs = checker.colliding_pairs(q)
@@ -370,6 +372,18 @@ class _Reader:
         return 0.0
 
 
+def _resolve(reader: _Reader, key: str, relative: str) -> Path:
+    """``relative`` (to the scenario file) as an absolute path; a symlink loop is refused."""
+    path = reader.path.parent / relative
+    try:
+        return path.resolve()
+    except (OSError, RuntimeError) as exc:  # RuntimeError: a symlink loop (Python < 3.13)
+        raise reader.fail(
+            key, f"cannot resolve {path} ({exc}); a symbolic link points (in a loop) to itself: "
+            "point it at the real file"
+        ) from None
+
+
 def _load_robot(
     reader: _Reader, doc: Mapping[str, Any], urdf_override: Path | None = None
 ) -> FreeFloatingRobot:
@@ -383,7 +397,7 @@ def _load_robot(
             "missing: the path of the URDF (relative to this file) whose root link is the "
             "satellite; or describe the satellite in [satellite] and give [robot] arm_urdf",
         )
-    urdf = urdf_override or (reader.path.parent / tab["urdf"]).resolve()
+    urdf = urdf_override or _resolve(reader, "robot.urdf", tab["urdf"])
     if not urdf.is_file():
         raise reader.fail("robot.urdf", f"URDF file not found: {urdf}")
     base = tab.get("base", "planar")
@@ -428,7 +442,7 @@ def _package_dirs(reader: _Reader, tab: Mapping[str, Any]) -> list[str]:
     dirs = tab.get("package_dirs", [])
     if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
         raise reader.fail("robot.package_dirs", f"must be a list of folder paths, got {dirs!r}")
-    return [str((reader.path.parent / d).resolve()) for d in dirs]
+    return [str(_resolve(reader, "robot.package_dirs", d)) for d in dirs]
 
 
 def _load_satellite(reader: _Reader, doc: Mapping[str, Any]) -> Any:
@@ -488,7 +502,7 @@ def _load_mounted(
     else:
         if not isinstance(tab["arm_urdf"], str):
             raise reader.fail("robot.arm_urdf", "must be a path (a string)")
-        arm_source = (reader.path.parent / tab["arm_urdf"]).resolve()
+        arm_source = _resolve(reader, "robot.arm_urdf", tab["arm_urdf"])
         if not arm_source.is_file():
             raise reader.fail("robot.arm_urdf", f"URDF file not found: {arm_source}")
     base = tab.get("base", "free_flyer")
@@ -515,7 +529,7 @@ def _load_mounted(
     if "srdf" in tab:
         if not isinstance(tab["srdf"], str):
             raise reader.fail("robot.srdf", "must be a path (a string)")
-        srdf = (reader.path.parent / tab["srdf"]).resolve()
+        srdf = _resolve(reader, "robot.srdf", tab["srdf"])
         if not srdf.is_file():
             raise reader.fail("robot.srdf", f"SRDF file not found: {srdf}")
     try:

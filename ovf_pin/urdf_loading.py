@@ -23,6 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from ovf_pin.errors import ModelError
+from ovf_pin.meshes import check_mesh_files, check_vertices, mesh_references
 
 __all__ = ["LoadedURDF", "load_urdf", "mimic_joints", "unbound_to_revolute"]
 
@@ -128,6 +129,21 @@ def unbound_to_revolute(model: pin.Model) -> tuple[pin.Model, tuple[str, ...]]:
     return new, tuple(names)
 
 
+def _check_loaded_meshes(
+    geometry: pin.GeometryModel, model: pin.Model, kind: str, path: Path
+) -> None:
+    """Every mesh Coal loaded has finite vertices (formats not read by :mod:`ovf_pin.meshes`)."""
+    for obj in geometry.geometryObjects:
+        shape = obj.geometry
+        if not hasattr(shape, "vertices") or not obj.meshPath:
+            continue
+        link = model.frames[obj.parentFrame].name if obj.parentFrame < model.nframes else "?"
+        check_vertices(
+            np.array(shape.vertices(), dtype=float),
+            f"{path}: {kind} mesh '{obj.meshPath}' of link '{link}'",
+        )
+
+
 def load_urdf(
     path: str | Path,
     root_joint: pin.JointModel | None = None,
@@ -147,8 +163,9 @@ def load_urdf(
         visual: Load the visual geometry.
 
     Raises:
-        ModelError: The file cannot be parsed, or a mesh cannot be found (the message says
-            which one and where it was looked for).
+        ModelError: The file cannot be parsed, a mesh cannot be found (the message says
+            which one and where it was looked for), or a mesh file is damaged (vertices that
+            are not finite; see :mod:`ovf_pin.meshes`).
     """
     path = Path(path)
     try:
@@ -173,16 +190,24 @@ def load_urdf(
     ):
         if not wanted:
             continue
+        # Coal would crash on a NaN vertex or build garbage from it: check the files first.
+        refs = mesh_references(text, dirs, [key])
+        try:
+            check_mesh_files(refs, dirs)
+        except ModelError as exc:
+            raise ModelError(f"{path}: {exc}") from None
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 geoms[key] = pin.buildGeomFromUrdf(model, str(path), kind, package_dirs=dirs)
         except Exception as exc:
+            meshes = ", ".join(ref.describe() for ref in refs) or "none"
             raise ModelError(
-                f"cannot load the {key} geometry of {path}: {exc}. If its meshes use "
-                "package:// paths, give package_dirs (the folder that holds the package "
-                f"folders); searched: {dirs}"
+                f"cannot load the {key} geometry of {path}: {exc}. Meshes: {meshes}. If its "
+                "meshes use package:// paths, give package_dirs (the folder that holds the "
+                f"package folders); searched: {dirs}"
             ) from exc
+        _check_loaded_meshes(geoms[key], model, key, path)
     model, unbounded = unbound_to_revolute(model)
     return LoadedURDF(
         model, geoms["collision"], geoms["visual"], unbounded, mimic_joints(text), path

@@ -12,6 +12,7 @@ import os
 import re
 import shlex
 import signal
+import struct
 import subprocess
 import sys
 import time
@@ -549,3 +550,205 @@ def test_unexpected_error_asks_for_a_report(monkeypatch, capsys):
     monkeypatch.setenv("OVF_PIN_DEBUG", "1")
     code, _, err = run(capsys, "plan")
     assert code == 1 and "Traceback" in err
+
+
+# ------------------------------------------------------------------ collision meshes
+TETRAHEDRON = [
+    ((0, 0, 0), (1, 0, 0), (0, 1, 0)),
+    ((0, 0, 0), (1, 0, 0), (0, 0, 1)),
+    ((0, 0, 0), (0, 1, 0), (0, 0, 1)),
+    ((1, 0, 0), (0, 1, 0), (0, 0, 1)),
+]
+NAN, INF = float("nan"), float("inf")
+BAD_MESHES = {  # name: (triangles, STL kind, scale, what the message says)
+    "flat_plate": (
+        [((0, 0, 0), (1, 0, 0), (0, 1, 0)), ((1, 0, 0), (1, 1, 0), (0, 1, 0))],
+        "binary",
+        "0.1 0.1 0.1",
+        "plane",
+    ),
+    "collinear": (
+        [((0, 0, 0), (1, 0, 0), (2, 0, 0)), ((0, 0, 0), (3, 0, 0), (2, 0, 0))],
+        "binary",
+        "0.1 0.1 0.1",
+        "line",
+    ),
+    "nan_binary": (
+        [((0, 0, 0), (NAN, 0, 0), (0, 1, 0)), *TETRAHEDRON],
+        "binary",
+        "0.1 0.1 0.1",
+        "not finite",
+    ),
+    "inf_binary": (
+        [((0, 0, 0), (INF, 0, 0), (0, 1, 0)), *TETRAHEDRON],
+        "binary",
+        "0.1 0.1 0.1",
+        "not finite",
+    ),
+    "nan_ascii": (
+        [((0, 0, 0), (NAN, 0, 0), (0, 1, 0)), *TETRAHEDRON],
+        "ascii",
+        "0.1 0.1 0.1",
+        "not finite",
+    ),
+    "zero_scale": (TETRAHEDRON, "binary", "0 0 0", "zero factor"),
+    "nan_scale": (TETRAHEDRON, "binary", "nan 1 1", "scale"),
+}
+
+
+def write_stl(path: Path, triangles, kind: str = "binary") -> None:
+    """An STL file of ``triangles`` (each 3 vertices [file units]), binary or ASCII."""
+    if kind == "binary":
+        data = bytearray(80) + struct.pack("<I", len(triangles))
+        for tri in triangles:
+            data += struct.pack("<3f", 0.0, 0.0, 0.0)
+            for vertex in tri:
+                data += struct.pack("<3f", *vertex)
+            data += b"\0\0"
+        path.write_bytes(bytes(data))
+        return
+    lines = ["solid part"]
+    for tri in triangles:
+        lines += ["facet normal 0 0 0", "outer loop"]
+        lines += [f"vertex {v[0]} {v[1]} {v[2]}" for v in tri]
+        lines += ["endloop", "endfacet"]
+    path.write_text("\n".join([*lines, "endsolid part", ""]), encoding="utf-8")
+
+
+def mesh_scenario(tmp_path: Path, mesh: str = "part.stl", scale: str = "0.1 0.1 0.1") -> Path:
+    """Case 1 with collision = "urdf" and the mesh ``mesh`` (relative path) on both links."""
+    collision = (
+        f'<collision><geometry><mesh filename="{mesh}" scale="{scale}"/></geometry></collision>'
+    )
+    urdf = re.sub(r'(<link name="link[12]">)', r"\1" + collision, URDF_TEXT)
+    text = CASE1_TEXT.replace(
+        'ee_frame = "end_effector"', 'ee_frame = "end_effector"\ncollision = "urdf"'
+    )
+    return scenario_file(tmp_path, text, urdf=urdf)
+
+
+def test_good_mesh_scenario_loads(tmp_path):
+    """The mesh test set-up itself is sound: a tetrahedron mesh loads and gets its hull."""
+    write_stl(tmp_path / "part.stl", TETRAHEDRON)
+    scenario = load_scenario(mesh_scenario(tmp_path))
+    assert scenario.robot.collision_mode.value == "urdf"
+    assert len(scenario.checker.geometry_model.geometryObjects) >= 2
+
+
+@pytest.mark.parametrize("case", sorted(BAD_MESHES))
+def test_degenerate_or_non_finite_mesh_is_refused_not_a_crash(tmp_path, case):
+    """Flat, collinear, NaN/inf (binary and ASCII STL), zero or NaN scale: exit 2 naming the mesh.
+
+    The message names the mesh file and its link (before: qhull crashed the process, exit
+    -11; the NaN scale was reported as 'no link has collision geometry' under 'obstacles').
+    """
+    triangles, kind, scale, says = BAD_MESHES[case]
+    write_stl(tmp_path / "part.stl", triangles, kind)
+    path = mesh_scenario(tmp_path, scale=scale)
+    done = cli("plan", str(path), timeout=300)
+    assert done.returncode == 2, (done.returncode, done.stderr[-2000:])
+    assert says in done.stderr and "link1" in done.stderr, done.stderr
+    if "scale" not in case:
+        assert "part.stl" in done.stderr, done.stderr
+    assert "key 'obstacles'" not in done.stderr and "Traceback" not in done.stderr
+
+
+def test_native_hull_failure_names_the_mesh(monkeypatch, tmp_path):
+    """A failure inside qhull that the checks let through still names the mesh and link."""
+    import coal
+
+    write_stl(tmp_path / "part.stl", TETRAHEDRON)
+    path = mesh_scenario(tmp_path)
+
+    def fail(self, *args):
+        raise RuntimeError("QH6154 qhull precision error")
+
+    monkeypatch.setattr(coal.BVHModelOBBRSS, "buildConvexHull", fail, raising=False)
+    monkeypatch.setattr(coal.BVHModelBase, "buildConvexHull", fail, raising=False)
+    with pytest.raises(ScenarioError, match=r"part\.stl' of link 'link1'.*QH6154"):
+        load_scenario(path)
+
+
+# ------------------------------------------------------------------ URDF and SRDF messages
+def test_urdf_symlink_loop_is_refused(tmp_path):
+    """A URDF path that is a symlink loop: exit 2 naming the key and file (was: internal error)."""
+    os.symlink(tmp_path / "b.urdf", tmp_path / "a.urdf")
+    os.symlink(tmp_path / "a.urdf", tmp_path / "b.urdf")
+    path = tmp_path / "case.toml"
+    path.write_text(CASE1_TEXT.replace("../urdf/planar_2dof.urdf", "a.urdf"), encoding="utf-8")
+    done = cli("plan", str(path))
+    assert done.returncode == 2, (done.returncode, done.stderr)
+    assert "robot.urdf" in done.stderr and "a.urdf" in done.stderr and "loop" in done.stderr
+
+
+LIMIT2 = (
+    '<limit lower="-2.9670597283903604" upper="2.9670597283903604" effort="100" velocity="100"/>'
+)
+BAD_ATTRIBUTES = {
+    "no_velocity": (LIMIT2.replace(' velocity="100"', ""), "'velocity'"),
+    "no_effort": (LIMIT2.replace(' effort="100"', ""), "'effort'"),
+    "spaces": (LIMIT2.replace('"-2.9670597283903604"', '" -2.9 "'), 'lower="-2.9"'),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_ATTRIBUTES))
+def test_urdf_limit_messages_name_the_attribute(tmp_path, capsys, case):
+    """A <limit> without velocity or effort, or a number with spaces: exit 2 naming both.
+
+    The message names the joint and the attribute (before: urdfdom's text named neither).
+    """
+    new, says = BAD_ATTRIBUTES[case]
+    assert URDF_TEXT.count(LIMIT2) == 1
+    path = scenario_file(tmp_path, urdf=URDF_TEXT.replace(LIMIT2, new))
+    code, out, err = run(capsys, "plan", str(path))
+    assert code == 2 and out == ""
+    assert "joint 'joint2'" in err and says in err, err
+
+
+UR5_SCENARIO = (ROOT / "tests" / "data" / "ur5_satellite.toml").read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize(
+    "srdf",
+    [
+        "<robot name='ur5'><disable_collisions link1='base_link' link2='wrist_9' "
+        "reason='Never'/></robot>",
+        "<robot name='ur5'><disable_collisions link1='base_link' ",
+        "<robot name='ur5'><disable_collisions link1='base_link' reason='x'/></robot>",
+    ],
+    ids=["unknown_link", "corrupt", "missing_link2"],
+)
+@pytest.mark.parametrize("collision", ["urdf", "capsules"])
+def test_bad_srdf_is_refused(tmp_path, capsys, srdf, collision):
+    """An SRDF that is not XML, or names a link the robot lacks: exit 2 naming the file.
+
+    The message names the entry too, whatever the collision mode (before: accepted, and
+    ignored outside collision = "urdf").
+    """
+    (tmp_path / "bad.srdf").write_text(srdf, encoding="utf-8")
+    text = re.sub(r"(?m)^collision = .*$", "", UR5_SCENARIO)
+    extra = f'srdf = "bad.srdf"\ncollision = "{collision}"\n'
+    if collision == "capsules":
+        extra += "capsule_radius = 0.03\n"
+    text = text.replace("[robot]\n", "[robot]\n" + extra, 1)
+    path = tmp_path / "ur5.toml"
+    path.write_text(text, encoding="utf-8")
+    code, _, err = run(capsys, "plan", str(path))
+    assert code == 2, err
+    assert "bad.srdf" in err, err
+    if "unknown" in srdf or "wrist_9" in srdf:
+        assert "wrist_9" in err
+
+
+def test_map_summary_survives_an_ascii_stdout(tmp_path):
+    """PYTHONIOENCODING=ascii: a finished map prints δ and Π_Γ escaped and exits 0.
+
+    Before, printing the summary raised UnicodeEncodeError (exit 1) after the work was done.
+    """
+    env = {**os.environ, "PYTHONIOENCODING": "ascii", "OVF_PIN_NATIVE": "0"}
+    done = cli(
+        "map", "case1", "--grid", "2", "--jobs", "1", "--no-plot", "--no-progress",
+        "--out", str(tmp_path / "m"), env=env,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "\\u03b4 = " in done.stdout

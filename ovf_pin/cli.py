@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ovf_pin import __version__, cli_extra
+from ovf_pin import __version__, _jit_cache, _native, cli_extra
 from ovf_pin._limits import check_option_sizes
 from ovf_pin.errors import OvfPinError
 from ovf_pin.planners import available_planners, make_planner
@@ -480,6 +480,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     debug = args.debug or os.environ.get("OVF_PIN_DEBUG", "") not in ("", "0")
     try:
+        _native.mode()  # a bad OVF_PIN_NATIVE is refused before any work
         return _COMMANDS[args.command](args)
     except OvfPinError as exc:
         print(f"ovf-pin: error: {exc}", file=sys.stderr)
@@ -491,6 +492,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("\novf-pin: interrupted", file=sys.stderr)
         return 1
     except Exception as exc:  # a bug in ovf_pin itself: say so, keep the exit status 1
+        cache = _jit_cache.cache_error_message(exc)
+        if cache is not None:  # a damaged numba cache, not a bug: the message says what to do
+            print(f"ovf-pin: error: {cache}", file=sys.stderr)
+            return 2
         if debug:
             traceback.print_exc()
         text = str(exc).splitlines()[0][:300] if str(exc) else ""

@@ -752,3 +752,101 @@ def test_map_summary_survives_an_ascii_stdout(tmp_path):
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert "\\u03b4 = " in done.stdout
+
+
+# ------------------------------------------------------------------ compiled caches
+def test_invalid_native_setting_is_refused_with_the_valid_values():
+    """OVF_PIN_NATIVE=2: exit 2 listing auto|0|1, before any work (was: an internal error)."""
+    done = cli("plan", "case1", env={**os.environ, "OVF_PIN_NATIVE": "2"})
+    assert done.returncode == 2, done.stderr
+    assert "OVF_PIN_NATIVE" in done.stderr and "auto|0|1" in done.stderr
+
+
+BUILD_SCRIPT = """
+import shutil, subprocess, sys
+from ovf_pin import _native
+
+def fake_compiler(cmd, **kw):  # "compiles" by copying the good module to the -o path
+    shutil.copyfile(sys.argv[1], cmd[cmd.index("-o") + 1])
+    return subprocess.CompletedProcess(cmd, 0, "", "")
+
+_native.subprocess.run = fake_compiler
+print(_native._build().__file__)
+"""
+
+
+def test_truncated_native_module_is_rebuilt_not_a_bus_error(tmp_path):
+    """A cached compiled module cut in half is detected by its sidecar and rebuilt.
+
+    Before, the truncated module was loaded as it was: SIGBUS (exit 135) on every run.
+    """
+    from ovf_pin import _native
+
+    module = _native.load()
+    if module is None:
+        pytest.skip("the compiled batch is not available here")
+    good = Path(module.__file__).read_bytes()
+    env = {**os.environ, "OVF_PIN_CACHE": str(tmp_path / "cache")}
+
+    def build() -> subprocess.CompletedProcess:
+        return subprocess.run(
+            [sys.executable, "-c", BUILD_SCRIPT, module.__file__],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env=env,
+        )
+
+    done = build()  # fills the empty cache
+    assert done.returncode == 0, done.stderr[-2000:]
+    target = Path(done.stdout.strip().splitlines()[-1])
+    target.write_bytes(good[: len(good) // 2])  # truncated on disk (no process maps it)
+    done = build()
+    assert done.returncode == 0, (done.returncode, done.stderr[-2000:])
+    assert "compiling" in done.stderr and target.read_bytes() == good
+
+
+def _raise_in_numba_cache() -> None:
+    """Raise UnpicklingError from a frame that looks like numba's cache loader."""
+    code = compile(
+        "import pickle\nraise pickle.UnpicklingError('pickle data was truncated')",
+        "/site-packages/numba/core/caching.py",
+        "exec",
+    )
+    exec(code, {})
+
+
+def test_damaged_numba_cache_is_named_and_cleared(tmp_path, monkeypatch, capsys):
+    """An UnpicklingError from numba's cache: exit 2 naming the cache, damaged entries deleted.
+
+    Before: "internal error: UnpicklingError" on every run, naming neither file nor folder.
+    """
+    import pickle
+
+    import ovf_pin.cli as cli_module
+    from ovf_pin import _jit_cache
+
+    folder = tmp_path / "__pycache__"
+    folder.mkdir()
+    for stem in ("good", "bad"):
+        (folder / f"{stem}.py311.nbi").write_bytes(
+            pickle.dumps("0.68") + pickle.dumps((1.0, {"sig": f"{stem}.py311.1.nbc"}))
+        )
+        (folder / f"{stem}.py311.1.nbc").write_bytes(pickle.dumps(b"x" * 1000))
+    whole = (folder / "bad.py311.1.nbc").read_bytes()
+    (folder / "bad.py311.1.nbc").write_bytes(whole[:-40])  # truncated
+    assert _jit_cache.damaged_entries(folder) == [folder / "bad.py311.nbi"]
+
+    monkeypatch.setattr(_jit_cache, "cache_folders", lambda: [folder])
+
+    def broken(args):
+        _raise_in_numba_cache()
+
+    monkeypatch.setitem(cli_module._COMMANDS, "plan", broken)
+    code, _, err = run(capsys, "plan")
+    assert code == 2, err
+    assert "numba" in err and str(folder) in err and "internal error" not in err
+    assert sorted(p.name for p in folder.iterdir()) == ["good.py311.1.nbc", "good.py311.nbi"]
+    # Undetectable damage (every file a complete pickle): the message names the folder.
+    code, _, err = run(capsys, "plan")
+    assert code == 2 and f"delete the *.nbi and *.nbc files in {folder}" in err

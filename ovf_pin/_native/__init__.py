@@ -11,7 +11,10 @@ The module is compiled on first use against the Pinocchio, Coal, Boost.Python an
 headers that the installed ``pin`` / ``cmeel-eigen`` wheels ship, with the C++ compiler of
 the machine (``$CXX``, else ``g++``), into a cache folder (``$OVF_PIN_CACHE``, else
 ``$XDG_CACHE_HOME/ovf_pin``, else ``~/.cache/ovf_pin``) keyed by the source, the compiler
-flags and the versions; later processes load it from there. Environment ``OVF_PIN_NATIVE``:
+flags and the versions; later processes load it from there. Beside the module a sidecar
+(``_batch*.so.sha256``, written atomically after a successful build) records its size and
+SHA-256: a module that does not match it (truncated on disk, which would crash the process
+with SIGBUS when loaded) is compiled again. Environment ``OVF_PIN_NATIVE``:
 
 * unset or ``auto``: use it when it builds; otherwise warn once and use the Python loop;
 * ``0``: never use it (the Python loop);
@@ -32,13 +35,15 @@ import warnings
 from pathlib import Path
 from types import ModuleType
 
+from ovf_pin.errors import OvfPinError
+
 __all__ = ["NativeBuildError", "build_flags", "load", "mode"]
 
 _SOURCE = Path(__file__).with_name("batch.cpp")
 _CACHE: dict[str, ModuleType | None] = {}
 
 
-class NativeBuildError(RuntimeError):
+class NativeBuildError(OvfPinError, RuntimeError):
     """The compiled batch could not be built or loaded (the message says why)."""
 
 
@@ -46,11 +51,15 @@ def mode() -> str:
     """``OVF_PIN_NATIVE`` as ``"auto"``, ``"0"`` or ``"1"``.
 
     Raises:
-        NativeBuildError: For another value.
+        NativeBuildError: For another value (the message lists the valid ones).
     """
-    value = os.environ.get("OVF_PIN_NATIVE", "auto").strip().lower() or "auto"
+    raw = os.environ.get("OVF_PIN_NATIVE", "auto")
+    value = raw.strip().lower() or "auto"
     if value not in ("auto", "0", "1"):
-        raise NativeBuildError(f"OVF_PIN_NATIVE must be auto, 0 or 1, got {value!r}")
+        raise NativeBuildError(
+            f"environment variable OVF_PIN_NATIVE={raw!r} is not valid; use one of auto|0|1 "
+            "(auto: the compiled batch when it builds, 0: never, 1: require it), or unset it"
+        )
     return value
 
 
@@ -130,6 +139,31 @@ def _cache_dir() -> Path:
     return (Path(xdg) if xdg else Path.home() / ".cache") / "ovf_pin"
 
 
+def _digest(path: Path) -> str:
+    """``"SIZE SHA256"`` of a file (what its sidecar records)."""
+    sha = hashlib.sha256()
+    with path.open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            sha.update(block)
+    return f"{path.stat().st_size} {sha.hexdigest()}"
+
+
+def _sidecar(target: Path) -> Path:
+    return target.with_name(target.name + ".sha256")
+
+
+def _verified(target: Path) -> bool:
+    """Whether ``target`` is the file its sidecar describes (size and SHA-256).
+
+    A module truncated on disk (a full disk, a killed copy) would be mapped and crash the
+    process with SIGBUS on first use; a missing or different sidecar means: build again.
+    """
+    try:
+        return target.is_file() and _sidecar(target).read_text().strip() == _digest(target)
+    except OSError:
+        return False
+
+
 def _build() -> ModuleType:
     import pinocchio
 
@@ -141,31 +175,53 @@ def _build() -> ModuleType:
     suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
     folder = _cache_dir() / key.hexdigest()[:16]
     target = folder / f"_batch{suffix}"
-    folder.mkdir(parents=True, exist_ok=True)
+    remedy = f"delete the folder {folder} (it is rebuilt on the next run)"
     try:
         import fcntl
     except ImportError as exc:  # not a POSIX system
         raise NativeBuildError("the native batch is built on POSIX systems only") from exc
-    with open(folder / "lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)  # one process compiles, the others wait for it
-        if not target.exists():
-            tmp = folder / f"_batch.{os.getpid()}.tmp{suffix}"
-            print("ovf_pin: compiling the native lock-step batch (once, ~1 min) ...",
-                  file=sys.stderr, flush=True)  # fmt: skip
-            done = subprocess.run(
-                [*flags, "-o", str(tmp)], capture_output=True, text=True, timeout=1200
-            )
-            if done.returncode != 0:
-                tmp.unlink(missing_ok=True)
-                tail = "\n".join((done.stderr or done.stdout).strip().splitlines()[-12:])
-                raise NativeBuildError(f"compiling {_SOURCE.name} failed:\n{tail}")
-            os.replace(tmp, target)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with open(folder / "lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # one process compiles, the others wait for it
+            if not _verified(target):
+                _compile(flags, folder, target, suffix)
+    except OSError as exc:
+        raise NativeBuildError(
+            f"the compiled batch's cache cannot be used ({exc}); {remedy}"
+        ) from exc
     spec = importlib.util.spec_from_file_location("ovf_pin._native._batch", target)
     if spec is None or spec.loader is None:
-        raise NativeBuildError(f"cannot load {target}")
+        raise NativeBuildError(f"cannot load {target}; {remedy}")
     module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    try:
+        spec.loader.exec_module(module)
+    except (ImportError, OSError) as exc:
+        raise NativeBuildError(f"cannot load {target} ({exc}); {remedy}") from exc
     return module
+
+
+def _compile(flags: list[str], folder: Path, target: Path, suffix: str) -> None:
+    """Compile into ``target`` and write its sidecar, each atomically (temporary + rename)."""
+    tmp = folder / f"_batch.{os.getpid()}.tmp{suffix}"
+    print("ovf_pin: compiling the native lock-step batch (once, ~1 min) ...",
+          file=sys.stderr, flush=True)  # fmt: skip
+    _sidecar(target).unlink(missing_ok=True)
+    done = subprocess.run([*flags, "-o", str(tmp)], capture_output=True, text=True, timeout=1200)
+    if done.returncode != 0:
+        tmp.unlink(missing_ok=True)
+        tail = "\n".join((done.stderr or done.stdout).strip().splitlines()[-12:])
+        raise NativeBuildError(f"compiling {_SOURCE.name} failed:\n{tail}")
+    with tmp.open("rb") as fh:
+        os.fsync(fh.fileno())
+    digest = _digest(tmp)
+    os.replace(tmp, target)
+    side = folder / f"sidecar.{os.getpid()}.tmp"
+    with side.open("w") as fh:
+        fh.write(digest + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(side, _sidecar(target))
 
 
 def load() -> ModuleType | None:

@@ -1,0 +1,147 @@
+"""Damaged numba cache files: found and removed before numba reads them.
+
+The planners' kernels are compiled by numba with ``cache=True``: each function's index
+(``*.nbi``) and compiled code (``*.nbc``) live in the ``__pycache__`` folder beside its module
+(or under ``$NUMBA_CACHE_DIR``). Numba unpickles them without a check, so a file truncated by
+a full disk or a killed write makes every later run fail with ``UnpicklingError`` (or
+``EOFError``), naming neither the file nor the folder.
+
+:func:`cache_error_message` recognises an error raised in numba's cache loader (also in a
+worker process) and, through :func:`repair`, deletes the entries that are not complete pickles
+(it walks their pickle opcodes without running any), so that numba compiles those functions
+again; the message says so, or names the folders to delete when that fails. The check is
+not run on every start: walking the opcodes of all cache files takes seconds.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import pickletools
+import sys
+import traceback
+from pathlib import Path
+
+__all__ = ["cache_error_message", "cache_folders", "damaged_entries", "repair"]
+
+_PACKAGE = Path(__file__).resolve().parent
+_LOADER = "numba/core/caching.py"
+
+
+def cache_folders() -> list[Path]:
+    """The folders that may hold numba cache files of ovf_pin's modules."""
+    folders = sorted({p.parent for p in _PACKAGE.rglob("__pycache__/*.nbi")})
+    root = os.environ.get("NUMBA_CACHE_DIR")
+    if root and Path(root).is_dir():
+        folders += sorted({p.parent for p in Path(root).rglob("*.nbi") if "ovf_pin" in str(p)})
+    return folders
+
+
+def _pickles_end(data: bytes, start: int = 0) -> int:
+    """Offset just past the complete pickle that starts at ``start``.
+
+    Raises:
+        ValueError: The bytes are not a complete pickle (truncated, or not pickle opcodes).
+    """
+    stream = io.BytesIO(data)
+    stream.seek(start)
+    for op, _, pos in pickletools.genops(stream):
+        if op.name == "STOP":
+            return pos + 1
+    raise ValueError("no STOP opcode")
+
+
+def _intact(path: Path) -> bool:
+    """Whether a ``.nbi`` (two pickles) or ``.nbc`` (one pickle) file is complete."""
+    try:
+        data = path.read_bytes()
+        end = _pickles_end(data)
+        if path.suffix == ".nbi":
+            end = _pickles_end(data, end)
+        return end == len(data)
+    except (OSError, ValueError):
+        return False
+
+
+def damaged_entries(folder: Path) -> list[Path]:
+    """Index files (``*.nbi``) in ``folder`` whose index or any compiled file is damaged."""
+    out = []
+    for index in sorted(folder.glob("*.nbi")):
+        stem = index.name[: -len(".nbi")]
+        if not _intact(index) or not all(_intact(p) for p in folder.glob(f"{stem}.*.nbc")):
+            out.append(index)
+    return out
+
+
+def repair() -> list[Path]:
+    """Delete damaged numba cache entries of ovf_pin (numba compiles them again).
+
+    Returns:
+        The folders where entries were deleted (a note goes to stderr for each).
+
+    Raises:
+        OvfPinError: A damaged entry that cannot be deleted (read-only install); the message
+            names the folder to delete.
+    """
+    from ovf_pin.errors import OvfPinError
+
+    repaired = []
+    for folder in cache_folders():
+        bad = damaged_entries(folder)
+        if not bad:
+            continue
+        for index in bad:
+            stem = index.name[: -len(".nbi")]
+            try:
+                for path in [index, *folder.glob(f"{stem}.*.nbc")]:
+                    path.unlink(missing_ok=True)
+            except OSError as exc:
+                raise OvfPinError(
+                    f"numba's cache in {folder} is damaged ({index.name}) and cannot be "
+                    f"repaired here ({exc}); delete the *.nbi and *.nbc files in {folder}"
+                ) from None
+        print(
+            f"ovf_pin: removed {len(bad)} damaged numba cache entr"
+            f"{'y' if len(bad) == 1 else 'ies'} in {folder}; they are compiled again",
+            file=sys.stderr,
+        )
+        repaired.append(folder)
+    return repaired
+
+
+def _from_numba_cache(exc: BaseException) -> bool:
+    """Whether ``exc`` (or an error it was raised from, e.g. in a worker) left numba's cache."""
+    seen: BaseException | None = exc
+    while seen is not None:
+        frames = traceback.extract_tb(seen.__traceback__)
+        if any(f.filename.replace("\\", "/").endswith(_LOADER) for f in frames):
+            return True
+        if _LOADER in str(seen):  # a worker's traceback, as text (concurrent.futures)
+            return True
+        seen = seen.__cause__ or seen.__context__
+    return False
+
+
+def cache_error_message(exc: BaseException) -> str | None:
+    """What to do about an error raised in numba's cache loader, else ``None``.
+
+    The damaged entries are deleted when they can be (:func:`repair`); otherwise the message
+    names the folders to delete.
+    """
+    if not _from_numba_cache(exc):
+        return None
+    what = f"numba's compiled-kernel cache is damaged ({type(exc).__name__}: {exc})"
+    try:
+        repaired = repair()
+    except Exception as err:
+        repaired, what = [], f"{what}; {err}"
+    if repaired:
+        return (
+            f"{what}; its damaged entries in {', '.join(map(str, repaired))} were deleted: run "
+            "the command again (the kernels are compiled again, ~1.5 min)"
+        )
+    folders = ", ".join(str(f) for f in cache_folders()) or str(_PACKAGE / "**" / "__pycache__")
+    return (
+        f"{what}; delete the *.nbi and *.nbc files in {folders} (they are compiled again on "
+        "the next run)"
+    )

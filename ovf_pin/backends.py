@@ -10,8 +10,12 @@ study writes them as they arrive.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import re
+import shutil
 import signal
+import socket
 import tempfile
 from collections.abc import Iterable, Iterator, Mapping
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -38,11 +42,26 @@ __all__ = [
 Task = tuple[int, tuple[float, ...]]
 
 
-def build_planner(bundle: Mapping[str, str], method: str, overrides: Mapping[str, Any]) -> Planner:
-    """A planner for the bundled scenario (the URDF is written to a private temp dir)."""
-    workdir = tempfile.mkdtemp(prefix="ovf_pin_worker_")
+def build_planner(
+    bundle: Mapping[str, str],
+    method: str,
+    overrides: Mapping[str, Any],
+    workdir: str | os.PathLike[str],
+) -> Planner:
+    """A planner for the bundled scenario; its URDF and meshes are written into ``workdir``.
+
+    The caller owns ``workdir`` and removes it when the planner is no longer used (the robot
+    may read its URDF again, e.g. for the satellite's box).
+    """
     scenario = scenario_from_bundle(bundle, workdir)
     return make_planner(method, scenario, **dict(overrides))
+
+
+@contextlib.contextmanager
+def _run_folder() -> Iterator[str]:
+    """A temporary folder for one run's workers, removed at the end (also on Ctrl-C, errors)."""
+    with tempfile.TemporaryDirectory(prefix="ovf_pin_map_", ignore_cleanup_errors=True) as top:
+        yield top
 
 
 def _row(index: int, result: Any) -> dict[str, Any]:
@@ -98,11 +117,14 @@ def chunks(tasks: list[Task], size: int) -> list[list[Task]]:
 _WORKER: dict[str, Planner] = {}
 
 
-def _init_worker(bundle: Mapping[str, str], method: str, overrides: Mapping[str, Any]) -> None:
+def _init_worker(
+    bundle: Mapping[str, str], method: str, overrides: Mapping[str, Any], top: str
+) -> None:
     # Ctrl-C reaches the whole process group: the parent stops the run and reports it; a
     # worker would only print a KeyboardInterrupt traceback of its own.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _WORKER["planner"] = build_planner(bundle, method, overrides)
+    workdir = tempfile.mkdtemp(prefix="ovf_pin_worker_", dir=top)  # removed with ``top``
+    _WORKER["planner"] = build_planner(bundle, method, overrides, workdir)
 
 
 def _work(chunk: list[Task]) -> list[dict[str, Any]]:
@@ -142,15 +164,26 @@ class LocalBackend:
         if not tasks:
             return
         parts = chunks(tasks, chunk_size(len(tasks), self.jobs))
-        if self.jobs == 1:
-            planner = build_planner(bundle, method, overrides)
-            for part in parts:
-                yield from solve_targets(planner, part)
-            return
+        with _run_folder() as top:
+            if self.jobs == 1:
+                planner = build_planner(bundle, method, overrides, top)
+                for part in parts:
+                    yield from solve_targets(planner, part)
+                return
+            yield from self._pool(bundle, method, overrides, parts, top)
+
+    def _pool(
+        self,
+        bundle: Mapping[str, str],
+        method: str,
+        overrides: Mapping[str, Any],
+        parts: list[list[Task]],
+        top: str,
+    ) -> Iterator[dict[str, Any]]:
         with ProcessPoolExecutor(
             max_workers=self.jobs,
             initializer=_init_worker,
-            initargs=(dict(bundle), method, dict(overrides)),
+            initargs=(dict(bundle), method, dict(overrides), top),
         ) as pool:
             # Keep a bounded window in flight so a killed run loses little and memory stays flat.
             pending: set[Future] = set()
@@ -185,6 +218,9 @@ class RayBackend:
     name = "ray"
 
     def __init__(self, jobs: int | None = None, address: str | None = None):
+        if jobs is not None and int(jobs) < 1:
+            raise OvfPinError(f"--jobs must be at least 1 Ray actor, got {jobs}")
+        self.address = check_ray_address(address)
         try:
             import ray
         except ImportError:
@@ -192,8 +228,9 @@ class RayBackend:
                 'the ray backend needs Ray: pip install "ovf-pin[dist]"'
             ) from None
         self._ray = ray
-        self.address = address
-        self.jobs = jobs
+        self.jobs = None if jobs is None else int(jobs)
+        if self.address not in (None, "auto"):
+            probe_ray_address(self.address)
 
     def run(
         self,
@@ -219,23 +256,83 @@ class RayBackend:
             jobs = self.jobs or max(1, int(ray.cluster_resources().get("CPU", 1)))
             actor_cls = ray.remote(num_cpus=1)(_RayPlanner)
             actors = [actor_cls.remote(dict(bundle), method, dict(overrides)) for _ in range(jobs)]
-            pool = ray.util.ActorPool(actors)
-            parts = chunks(tasks, chunk_size(len(tasks), jobs))
-            for rows in pool.map_unordered(lambda a, part: a.solve.remote(part), parts):
-                yield from rows
+            try:
+                pool = ray.util.ActorPool(actors)
+                parts = chunks(tasks, chunk_size(len(tasks), jobs))
+                for rows in pool.map_unordered(lambda a, part: a.solve.remote(part), parts):
+                    yield from rows
+            finally:  # each actor removes its folder (its URDF and meshes)
+                with contextlib.suppress(Exception):
+                    ray.get([a.close.remote() for a in actors], timeout=30)
         finally:
             if started_here:
                 ray.shutdown()
+
+
+#: Seconds to wait for a TCP connection to a Ray cluster's address before giving up.
+RAY_CONNECT_TIMEOUT_S = 10.0
+
+_HOST_PORT = re.compile(r"^(?:ray://)?(?P<host>[A-Za-z0-9._-]+|\[[0-9A-Fa-f:.]+\]):(?P<port>\d{1,5})$")
+
+
+def check_ray_address(address: str | None) -> str | None:
+    """``address`` if it is ``None``, ``"auto"`` or ``[ray://]HOST:PORT``.
+
+    Raises:
+        OvfPinError: Another form (the message gives the valid ones).
+    """
+    if address is None or address == "auto":
+        return address
+    match = _HOST_PORT.match(str(address).strip())
+    if match is None or not 0 < int(match["port"]) < 65536:
+        raise OvfPinError(
+            f"--address {address!r} is not a Ray cluster address; give 'auto' (the cluster "
+            "this machine belongs to) or HOST:PORT (e.g. 10.0.0.5:6379, port 1-65535), or "
+            "leave it out to start a local cluster"
+        )
+    return str(address).strip()
+
+
+def probe_ray_address(address: str, timeout: float | None = None) -> None:
+    """Refuse a ``HOST:PORT`` where nothing accepts connections (Ray would retry for minutes).
+
+    Args:
+        address: ``[ray://]HOST:PORT``, as :func:`check_ray_address` accepts it.
+        timeout: Seconds to wait for the connection [s]; :data:`RAY_CONNECT_TIMEOUT_S` if None.
+
+    Raises:
+        OvfPinError: The host is unknown, the connection is refused or times out.
+    """
+    match = _HOST_PORT.match(address)
+    if match is None:  # pragma: no cover - check_ray_address came first
+        raise OvfPinError(f"--address {address!r} is not HOST:PORT")
+    host, port = match["host"].strip("[]"), int(match["port"])
+    wait = RAY_CONNECT_TIMEOUT_S if timeout is None else timeout
+    try:
+        with socket.create_connection((host, port), timeout=wait):
+            pass
+    except OSError as exc:
+        reason = "timed out" if isinstance(exc, TimeoutError) else str(exc)
+        raise OvfPinError(
+            f"no Ray cluster answers at {address} ({reason}, after at most {wait:g} s); start "
+            f"one there (ray start --head --port={port}), give the address `ray status` shows, "
+            "or leave --address out to start a local cluster"
+        ) from None
 
 
 class _RayPlanner:
     """A Ray actor holding one planner."""
 
     def __init__(self, bundle: Mapping[str, str], method: str, overrides: Mapping[str, Any]):
-        self._planner = build_planner(bundle, method, overrides)
+        self._workdir = tempfile.mkdtemp(prefix="ovf_pin_worker_")  # on the actor's machine
+        self._planner = build_planner(bundle, method, overrides, self._workdir)
 
     def solve(self, chunk: list[Task]) -> list[dict[str, Any]]:
         return solve_targets(self._planner, chunk)
+
+    def close(self) -> None:
+        """Remove the actor's folder (the URDF and meshes)."""
+        shutil.rmtree(self._workdir, ignore_errors=True)
 
 
 #: Backends by CLI name.
@@ -249,5 +346,5 @@ def make_backend(name: str, jobs: int | None = None, address: str | None = None)
             raise OvfPinError("--address applies to the ray backend only")
         return LocalBackend(jobs)
     if name == "ray":
-        return RayBackend(jobs, address)
+        return RayBackend(jobs, address)  # checks jobs and address before importing Ray
     raise OvfPinError(f"unknown backend {name!r}; use one of {', '.join(BACKENDS)}")

@@ -370,6 +370,8 @@ def test_issue9_11_ctrl_c_during_a_map(tmp_path):
     It says the data is intact and prints the --resume command, which then finishes the study.
     """
     out = tmp_path / "m"
+    temp = tmp_path / "tmp"  # the workers' temporary folders must be gone after Ctrl-C
+    temp.mkdir()
     # 256 targets: at the lock-step speed the map is still running when its first rows are in.
     argv = ["map", "case1", "--grid", "16", "--jobs", "2", "--out", str(out), "--no-progress"]
     proc = subprocess.Popen(
@@ -378,6 +380,7 @@ def test_issue9_11_ctrl_c_during_a_map(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        env={**os.environ, "TMPDIR": str(temp)},
         # A test run started in the background inherits SIGINT ignored, and Python then
         # keeps ignoring it: give the map Ctrl-C's default action, as in a terminal.
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
@@ -395,6 +398,7 @@ def test_issue9_11_ctrl_c_during_a_map(tmp_path):
     assert proc.returncode == 1, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err
     assert "intact" in err
+    assert list(temp.iterdir()) == []
     command = next(line.strip() for line in err.splitlines() if "--resume" in line)
     parts = shlex.split(command)
     assert parts[:2] == ["ovf-pin", "map"]
@@ -850,3 +854,102 @@ def test_damaged_numba_cache_is_named_and_cleared(tmp_path, monkeypatch, capsys)
     # Undetectable damage (every file a complete pickle): the message names the folder.
     code, _, err = run(capsys, "plan")
     assert code == 2 and f"delete the *.nbi and *.nbc files in {folder}" in err
+
+
+# ------------------------------------------------------------------ map workers
+def test_map_with_relative_mesh_paths(tmp_path, capsys):
+    """A URDF with relative mesh paths maps as it plans, with 1 and 2 workers.
+
+    Before, the worker's copy of the URDF sat alone in a temporary folder: meshes not found.
+    """
+    write_stl(tmp_path / "part.stl", TETRAHEDRON)
+    path = mesh_scenario(tmp_path)
+    code, _, err = run(capsys, "plan", str(path))
+    assert code in (0, 1), err
+    for jobs in ("1", "2"):
+        out = tmp_path / f"m{jobs}"
+        argv = ["map", str(path), "--grid", "2", "--jobs", jobs, "--out", str(out)]
+        code, _, err = run(capsys, *argv, "--no-plot", "--no-progress")
+        assert code == 0, err
+        assert len(read_results(out / "results.csv")) == 4
+
+
+def test_map_leaves_no_worker_folders(tmp_path, monkeypatch, case1):
+    """A map removes its workers' temporary folders, with 1 and 2 workers.
+
+    Before, one ovf_pin_worker_* per worker stayed in the system temporary directory.
+    """
+    import tempfile
+
+    temp = tmp_path / "tmp"
+    temp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(temp))
+    grid = case1.grid.with_shape(2)
+    for jobs in (1, 2):
+        run_map(
+            case1, "ovf", tmp_path / f"m{jobs}", grid=grid, backend=LocalBackend(jobs),
+            progress=False, plot=False,
+        )  # fmt: skip
+        assert list(temp.iterdir()) == []
+
+
+# ------------------------------------------------------------------ ray backend
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def test_ray_address_where_nothing_listens_fails_fast(tmp_path):
+    """--backend ray --address HOST:PORT with no cluster there: exit 2 within seconds.
+
+    Before, Ray retried the connection for more than 590 s.
+    """
+    start = time.monotonic()
+    address = f"127.0.0.1:{_free_port()}"
+    done = cli(
+        "map", "case1", "--grid", "2", "--backend", "ray", "--address", address,
+        "--out", str(tmp_path / "m"), "--no-progress", timeout=60,
+    )  # fmt: skip
+    assert done.returncode == 2, done.stderr
+    assert time.monotonic() - start < 30
+    assert f"no Ray cluster answers at {address}" in done.stderr
+    assert not (tmp_path / "m").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "says"),
+    [
+        (["--jobs", "-1"], "--jobs must be at least 1"),
+        (["--jobs", "0"], "--jobs must be at least 1"),
+        (["--address", "not a host"], "not a Ray cluster address"),
+        (["--address", "10.0.0.5:99999"], "port 1-65535"),
+    ],
+)
+def test_ray_bad_jobs_or_address_exit_2(tmp_path, capsys, args, says):
+    """Negative or zero --jobs and a malformed --address: exit 2 naming the option."""
+    argv = ["map", "case1", "--grid", "2", "--backend", "ray", *args, "--out", str(tmp_path)]
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and out == ""
+    assert says in err, err
+
+
+def test_ray_connection_wait_is_bounded(monkeypatch):
+    """The probe of a Ray address waits at most RAY_CONNECT_TIMEOUT_S, then says it timed out."""
+    import socket
+
+    from ovf_pin import backends
+
+    asked = []
+
+    def silent(address, timeout=None):  # a host that never answers
+        asked.append((address, timeout))
+        raise TimeoutError("timed out")
+
+    monkeypatch.setattr(socket, "create_connection", silent)
+    with pytest.raises(backends.OvfPinError, match=r"10\.0\.0\.5:6379 \(timed out"):
+        backends.make_backend("ray", None, "10.0.0.5:6379")
+    assert asked == [(("10.0.0.5", 6379), backends.RAY_CONNECT_TIMEOUT_S)]
+    assert backends.RAY_CONNECT_TIMEOUT_S <= 30

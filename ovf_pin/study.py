@@ -8,8 +8,13 @@ primary figure ``delta`` takes Π_Γ as the targets inside the *enlarged* obstac
 ``delta_real`` takes the real ones (it counts safe-zone targets as failures).
 
 A study writes into one directory:
-    ``manifest.json``  what is being computed (scenario text hash, method, options, grid),
-    ``results.csv``    one row per target, appended and flushed as results arrive, so a killed
+    ``manifest.json``  what is being computed: hashes of the scenario text, the URDF text, the
+                       mesh files and the SRDF, the method, options, grid and versions, and
+                       ``study_sha256``, one hash of all of them (``--resume`` refuses a study
+                       whose inputs changed and says which),
+    ``results.csv``    one row per target, each with the study's id (``study``: 16 hex digits
+                       of ``study_sha256``, so a missing or rebuilt manifest cannot adopt
+                       another study's rows), appended and flushed as results arrive, so a killed
                        run loses at most the targets in flight; ``resume=True`` finishes it
                        without recomputing finished targets; sorted by index at the end,
     ``summary.json``   δ, counts per status, timings, machine and versions,
@@ -51,7 +56,7 @@ from ovf_pin._limits import check_option_sizes
 from ovf_pin.backends import LocalBackend, solve_target
 from ovf_pin.errors import MissingDependencyError, OvfPinError
 from ovf_pin.planners import Status, get_planner, make_planner
-from ovf_pin.scenario import Scenario, TargetGrid, scenario_bundle
+from ovf_pin.scenario import Scenario, TargetGrid, scenario_bundle, urdf_mesh_files
 
 try:  # POSIX; elsewhere a study folder is not locked
     import fcntl
@@ -80,6 +85,7 @@ RESULT_COLUMNS = [
     "final_error_m",
     "in_obstacle",
     "in_safe_zone",
+    "study",
 ]
 
 
@@ -91,15 +97,62 @@ def _sha256(text: str) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
+def _file_sha256(path: Path | None) -> str | None:
+    if path is None:
+        return None
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def _versions() -> dict[str, str]:
+    import coal
+    import numba
+    import pinocchio
+
+    return {
+        "ovf_pin": __version__,
+        "pinocchio": pinocchio.__version__,
+        "coal": getattr(coal, "__version__", "unknown"),
+        "numpy": np.__version__,
+        "numba": numba.__version__,
+    }
+
+
+#: What each identity key of the manifest stands for, in the order a mismatch names them.
+_IDENTITY = {
+    "scenario_sha256": "the scenario file (robot, initial state, obstacles, target, grid)",
+    "urdf_sha256": "the robot's URDF text (or the mounted arm's, and how it is mounted)",
+    "meshes_sha256": "the URDF's mesh files",
+    "srdf_sha256": "the SRDF",
+    "method": "the method",
+    "options": "the planner options",
+    "grid": "the grid",
+    "versions": "the versions of ovf_pin or its libraries",
+}
+
+
 def _manifest(
     scenario: Scenario, method: str, grid: TargetGrid, options: Mapping[str, Any]
 ) -> dict[str, Any]:
+    """What determines a study's results, and ``study_sha256``: one hash of all of it."""
     bundle = scenario_bundle(scenario)
-    return {
+    robot = scenario.robot
+    urdf_text = bundle.get("urdf_text")
+    if urdf_text is None:  # mounted: the arm's URDF text and the mounting
+        arm = _file_sha256(robot.urdf_path) or "no file"
+        urdf_text = arm + "\n" + bundle.get("description", "")
+    meshes = sorted(
+        (ref.filename, _file_sha256(ref.path) or "not found") for ref in urdf_mesh_files(robot)
+    )
+    manifest: dict[str, Any] = {
         "scenario": scenario.name,
         "scenario_file": bundle["name"],
         "scenario_sha256": _sha256(bundle["scenario_text"]),
-        "urdf_sha256": _sha256(bundle.get("urdf_text") or bundle.get("description", "")),
+        "urdf_sha256": _sha256(urdf_text),
+        "meshes_sha256": _sha256(json.dumps(meshes)),
+        "srdf_sha256": _file_sha256(robot.srdf_path),
         "method": method,
         "options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in options.items()},
         "grid": {
@@ -107,7 +160,16 @@ def _manifest(
             "upper": grid.upper.tolist(),
             "shape": list(grid.shape),
         },
+        "versions": _versions(),
     }
+    identity = {k: manifest[k] for k in _IDENTITY}
+    manifest["study_sha256"] = _sha256(json.dumps(identity, sort_keys=True, default=str))
+    return manifest
+
+
+def _study_id(manifest: Mapping[str, Any]) -> str:
+    """The study's id in every results row: the first 16 hex digits of ``study_sha256``."""
+    return str(manifest["study_sha256"])[:16]
 
 
 def _row_problem(row: Mapping[str, Any], points: np.ndarray | None) -> str | None:
@@ -287,6 +349,25 @@ def _read_manifest(path: Path) -> dict[str, Any]:
     return old
 
 
+def _refuse_foreign_rows(
+    path: Path, rows: Mapping[int, Mapping[str, str]], manifest: Mapping[str, Any]
+) -> None:
+    """Refuse result rows that another study wrote (their ``study`` id is not this one's).
+
+    The id travels in every row, so a deleted or rebuilt manifest cannot make one study
+    adopt and summarise another's rows.
+    """
+    study = _study_id(manifest)
+    foreign = Counter(r.get("study") or "none" for r in rows.values() if r.get("study") != study)
+    if foreign:
+        ids = ", ".join(f"{k} ({n} rows)" for k, n in foreign.most_common(3))
+        raise OvfPinError(
+            f"{path} holds rows of another study (study id {ids}; this study is {study}): the "
+            "scenario, robot, meshes, method, options, grid or versions differ, or the file "
+            "was written by an ovf-pin without study ids; pick another --out"
+        )
+
+
 def _repair(path: Path) -> None:
     """Drop a torn last line so appended rows start on a line of their own."""
     if not path.exists():
@@ -299,20 +380,13 @@ def _repair(path: Path) -> None:
 
 
 def _machine() -> dict[str, Any]:
-    import coal
-    import pinocchio
 
     return {
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
         "cpu_count": os.cpu_count(),
         "python": sys.version.split()[0],
-        "versions": {
-            "ovf_pin": __version__,
-            "pinocchio": pinocchio.__version__,
-            "coal": getattr(coal, "__version__", "unknown"),
-            "numpy": np.__version__,
-        },
+        "versions": _versions(),
     }
 
 
@@ -441,10 +515,12 @@ def _run_locked(
             )
         old = _read_manifest(manifest_path)
         if old != manifest:
-            changed = sorted(k for k in manifest if old.get(k) != manifest[k])
+            changed = [v for k, v in _IDENTITY.items() if old.get(k) != manifest[k]]
+            changed = changed or [k for k in manifest if old.get(k) != manifest[k]]
             raise OvfPinError(
-                f"{out} holds a different study (differs in {', '.join(changed) or 'keys'}); "
-                "pick another --out"
+                f"{out} holds a different study: since it was started, {', '.join(changed)} "
+                "changed, so its results would mix two set-ups; pick another --out (or "
+                "restore what changed)"
             )
     else:
         if results_path.exists() and results_path.stat().st_size > 0:
@@ -459,6 +535,7 @@ def _run_locked(
                 raise OvfPinError(
                     f"{results_path} does not match this grid ({damaged[0]}); pick another --out"
                 )
+            _refuse_foreign_rows(results_path, rows, manifest)
         write_text_atomic(manifest_path, json.dumps(manifest, indent=2))
 
     checker = scenario.checker
@@ -476,6 +553,8 @@ def _run_locked(
     ]
     _repair(results_path)
     done, damaged = _read_results(results_path, points)
+    _refuse_foreign_rows(results_path, done, manifest)
+    study = _study_id(manifest)
     if damaged:
         shown = "; ".join(damaged[:5]) + ("; ..." if len(damaged) > 5 else "")
         print(
@@ -505,6 +584,7 @@ def _run_locked(
                 success=row["status"] == "success",
                 in_obstacle=in_real[i],
                 in_safe_zone=in_enl[i],
+                study=study,
             )
             if len(p) == 3:
                 row["z"] = float(p[2])
@@ -515,6 +595,7 @@ def _run_locked(
         bar.close()
 
     rows = read_results(results_path, points)
+    _refuse_foreign_rows(results_path, rows, manifest)
     missing = [i for i in range(len(points)) if i not in rows]
     if missing:
         raise OvfPinError(f"{len(missing)} targets have no result (e.g. index {missing[0]})")
@@ -531,6 +612,7 @@ def _run_locked(
         damaged_rows_recomputed=len(damaged),
         wall_time_s=time.perf_counter() - start,
         options=manifest["options"],
+        study_sha256=manifest["study_sha256"],
         machine=_machine(),
         **extra,
     )

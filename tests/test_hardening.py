@@ -953,3 +953,61 @@ def test_ray_connection_wait_is_bounded(monkeypatch):
         backends.make_backend("ray", None, "10.0.0.5:6379")
     assert asked == [(("10.0.0.5", 6379), backends.RAY_CONNECT_TIMEOUT_S)]
     assert backends.RAY_CONNECT_TIMEOUT_S <= 30
+
+
+# ------------------------------------------------------------------ study identity
+def _tiny_map(capsys, scenario: Path | str, out: Path, *extra: str) -> tuple[int, str]:
+    argv = ["map", str(scenario), "--grid", "2", "--jobs", "1", "--out", str(out)]
+    code, _, err = run(capsys, *argv, "--no-plot", "--no-progress", *extra)
+    return code, err
+
+
+def test_resume_refuses_an_edited_urdf(tmp_path, capsys):
+    """Editing the URDF (a mass) between a run and its --resume: refused, naming the URDF.
+
+    Before, the resume was accepted and the rows came from two different arms.
+    """
+    path = scenario_file(tmp_path)
+    out = tmp_path / "m"
+    code, err = _tiny_map(capsys, path, out)
+    assert code == 0, err
+    rows = (out / "results.csv").read_text().splitlines()
+    (out / "results.csv").write_text("\n".join(rows[:3]) + "\n")  # as if killed after 2 rows
+    (tmp_path / "robot.urdf").write_text(URDF_TEXT.replace(LINK2_MASS, '<mass value="2.5"/>'))
+    code, err = _tiny_map(capsys, path, out, "--resume")
+    assert code == 2, err
+    assert "URDF" in err and "changed" in err
+
+
+def test_resume_refuses_edited_mesh_files(tmp_path, capsys):
+    """Changing a mesh file's bytes between a run and its --resume is refused by name."""
+    write_stl(tmp_path / "part.stl", TETRAHEDRON)
+    path = mesh_scenario(tmp_path)
+    out = tmp_path / "m"
+    code, err = _tiny_map(capsys, path, out)
+    assert code == 0, err
+    bigger = [tuple(tuple(2 * c for c in v) for v in tri) for tri in TETRAHEDRON]
+    write_stl(tmp_path / "part.stl", bigger)
+    code, err = _tiny_map(capsys, path, out, "--resume")
+    assert code == 2, err
+    assert "mesh files" in err
+
+
+def test_rows_of_another_study_are_never_adopted(tmp_path, capsys):
+    """With the manifest deleted, case 3 --resume on a case-1 folder is refused.
+
+    Every row carries its study's id (before: case 1's rows were summarised as case 3).
+    """
+    out = tmp_path / "m"
+    code, err = _tiny_map(capsys, "case1", out)
+    assert code == 0, err
+    header = (out / "results.csv").read_text().splitlines()[0]
+    assert header.split(",")[-1] == "study"
+    (out / "manifest.json").unlink()
+    code, err = _tiny_map(capsys, "case3", out, "--resume")
+    assert code == 2, err
+    assert "another study" in err
+    assert not (out / "manifest.json").exists() or "case3" not in (out / "summary.json").read_text()
+    # The same study with its manifest deleted still resumes (the rows carry its id).
+    code, err = _tiny_map(capsys, "case1", out, "--resume")
+    assert code == 0, err

@@ -39,9 +39,10 @@ __all__ = [
     "resolve_mesh",
 ]
 
-#: Smallest extent of a hull relative to its largest [-]: below it the points are taken as
-#: flat (or collinear), which qhull cannot hull.
-_FLAT_RTOL = 1e-9
+#: Smallest extent of a hull relative to its largest [-] (0.1 mm on a 1 m part): below it the
+#: points are taken as flat (or collinear). Coal's qhull crashed the process on tetrahedra
+#: 1e-5 of their length thin and on 60-point slabs 1e-7 thin (and not above 3e-5).
+_FLAT_RTOL = 1e-4
 
 #: Largest mesh file read here [bytes]; bigger files are checked after loading.
 _MAX_READ = 256 * 2**20
@@ -249,16 +250,20 @@ def check_hull_points(points: np.ndarray, what: str) -> None:
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     check_vertices(points, what)
     centred = points - points.mean(axis=0)
-    sigma = np.zeros(3)
-    found = np.linalg.svd(centred, compute_uv=False)  # min(k, 3) extents, largest first
-    sigma[: len(found)] = found
-    largest = float(sigma[0])
+    widths = np.zeros(3)  # the extents [m] along the principal axes, largest first
+    _, _, axes = np.linalg.svd(centred, full_matrices=False)
+    found = np.ptp(centred @ axes.T, axis=0)
+    widths[: len(found)] = found
+    largest = float(widths[0])
     if largest == 0.0:
         shape = "a single point (a mesh scale of 0?)"
-    elif sigma[1] <= _FLAT_RTOL * largest:
+    elif widths[1] <= _FLAT_RTOL * largest:
         shape = "flat: its vertices lie on one line"
-    elif sigma[2] <= _FLAT_RTOL * largest:
-        shape = "flat: all its vertices lie in one plane"
+    elif widths[2] <= _FLAT_RTOL * largest:
+        shape = (
+            f"flat: all its vertices lie within {widths[2]:.3g} m of one plane "
+            f"({widths[2] / largest:.2g} of its length {largest:.3g} m)"
+        )
     else:
         return
     raise ModelError(

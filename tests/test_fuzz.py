@@ -1,4 +1,4 @@
-"""Property-based fuzzing of the input boundary: scenario files and URDFs (issue 9).
+"""Property-based fuzzing of the input boundary: scenario files, URDFs, meshes and SRDFs.
 
 Random malformed scenario files (mutated values, deleted and unknown keys, raw byte damage)
 and URDF fragments (mutated attributes, dropped or duplicated elements, truncation) are fed
@@ -6,6 +6,10 @@ to :func:`ovf_pin.load_scenario` and to ``ovf-pin plan``. The property: the load
 returns a scenario or raises an :class:`~ovf_pin.errors.OvfPinError`; the CLI exits 2 with an
 ``ovf-pin: error:`` message when the loader refuses, and otherwise 0, 1 or 2 — never a
 traceback, an internal error, or a signal (the subprocess cases check the signal).
+
+Collision meshes of every shape class (solid, thin, flat, collinear, a point, NaN/inf) get a
+convex hull or a ModelError, never a crash of qhull; SRDF pairs with arbitrary link names are
+accepted only when both name links of the robot.
 
 Plans run APF with ``k_step = 5`` so a mutated but valid scenario costs milliseconds.
 """
@@ -302,3 +306,101 @@ def test_malformed_inputs_in_a_subprocess(tmp_path, case):
     assert done.returncode == 2, (done.returncode, done.stderr)
     assert done.stderr.startswith("ovf-pin: error:")
     assert "Traceback" not in done.stderr
+
+
+# ---------------------------------------------------------------------- meshes and names
+@st.composite
+def hull_point_sets(draw) -> Any:
+    """Point clouds (k, 3) [m]: solid, thin, lines, points, NaN/inf; 1 mm to 1 km across.
+
+    Thin: slabs and one point off a plane, 1 to 1e-16 of the size thick.
+    """
+    import numpy as np
+
+    n = draw(st.integers(1, 40))
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    points = rng.uniform(-1.0, 1.0, (n, 3))
+    kind = draw(st.sampled_from(["solid", "slab", "one_off", "line", "point", "nonfinite"]))
+    thin = 10.0 ** -draw(st.integers(0, 16))
+    if kind == "slab":
+        points[:, 2] *= thin
+    elif kind == "one_off":
+        points[:, 2] = 0.0
+        points[0, 2] = thin
+    elif kind == "line":
+        points[:, 1:] *= thin
+    elif kind == "point":
+        points[:] = points[0]
+    elif kind == "nonfinite":
+        points[draw(st.integers(0, n - 1)), draw(st.integers(0, 2))] = draw(
+            st.sampled_from([math.nan, math.inf, -math.inf])
+        )
+    rotation, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    event(kind)
+    return points @ rotation.T * 10.0 ** draw(st.integers(-3, 3))
+
+
+@FUZZ
+@given(points=hull_point_sets())
+def test_fuzz_mesh_hulls(points):
+    """A collision mesh of any shape gets a convex hull or a ModelError, never a crash.
+
+    Coal's qhull crashes the process on flat, collinear and non-finite meshes: the check in
+    front of it (ovf_pin.meshes.check_hull_points) must refuse each of them.
+    """
+    import coal
+    import numpy as np
+
+    from ovf_pin.errors import ModelError
+    from ovf_pin.geometry import _convex_hull
+
+    mesh = coal.BVHModelOBBRSS()
+    mesh.beginModel(0, len(points))
+    mesh.addVertices(np.ascontiguousarray(points))
+    if len(points) >= 3:
+        mesh.addTriangles(np.array([[i, i + 1, i + 2] for i in range(len(points) - 2)]))
+    mesh.endModel()
+    try:
+        hull = _convex_hull(mesh, "fuzzed mesh")
+    except ModelError as exc:
+        assert "fuzzed mesh" in str(exc)
+        event("refused")
+    else:
+        assert hull.num_points >= 4
+        event("hull")
+
+
+LINKS = ["satellite", "link1", "link2", "end_effector"]
+
+
+@FUZZ
+@given(
+    names=st.lists(
+        st.one_of(st.sampled_from(LINKS), st.text(alphabet="abcdefgijklmn_12 ", max_size=10)),
+        min_size=2,
+        max_size=6,
+    )
+)
+def test_fuzz_srdf_link_names(names):
+    """SRDF pairs with any link names: accepted when both name links, else refused by name."""
+    from xml.sax.saxutils import quoteattr
+
+    from ovf_pin.errors import ModelError
+    from ovf_pin.model_check import check_srdf_file
+
+    pairs = list(zip(names[::2], names[1::2], strict=False))
+    entries = "".join(
+        f"<disable_collisions link1={quoteattr(a)} link2={quoteattr(b)} reason='Never'/>"
+        for a, b in pairs
+    )
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "robot.srdf"
+        path.write_text(f"<robot name='r'>{entries}</robot>", encoding="utf-8")
+        bad = [n for a, b in pairs for n in (a, b) if n not in LINKS]
+        if not bad:
+            check_srdf_file(path, LINKS)
+            return
+        with pytest.raises(ModelError) as info:
+            check_srdf_file(path, LINKS)
+        assert "robot.srdf" in str(info.value) and (repr(bad[0]) in str(info.value) or not bad[0])

@@ -175,7 +175,7 @@ def test_lockstep_results_do_not_depend_on_the_native_batch(monkeypatch):
 def test_mode_and_build_errors_are_explained(monkeypatch):
     monkeypatch.setattr(_native, "_CACHE", {})
     monkeypatch.setenv("OVF_PIN_NATIVE", "yes")
-    with pytest.raises(_native.NativeBuildError, match="OVF_PIN_NATIVE must be auto, 0 or 1"):
+    with pytest.raises(_native.NativeBuildError, match=r"OVF_PIN_NATIVE='yes'.*auto\|0\|1"):
         _native.load()
     monkeypatch.setenv("CXX", "/nonexistent/c++")
     monkeypatch.setenv("OVF_PIN_NATIVE", "1")

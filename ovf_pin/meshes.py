@@ -18,6 +18,7 @@ and its link:
 
 from __future__ import annotations
 
+import os
 import re
 import struct
 import xml.etree.ElementTree as ET
@@ -72,15 +73,22 @@ class MeshReference:
         return f"{self.kind} mesh '{shown}' of link '{self.link}'"
 
 
+def _ros_package_path() -> list[str]:
+    """The folders of ``$ROS_PACKAGE_PATH``, which Pinocchio searches after package_dirs."""
+    return [d for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
+
+
 def resolve_mesh(filename: str, package_dirs: Sequence[str | Path]) -> Path | None:
     """The file a URDF mesh ``filename`` names, searched as Pinocchio searches it.
 
     ``package://pkg/x.stl`` and a relative ``x.stl`` are looked for in each of
-    ``package_dirs`` in order; ``file:///abs`` and absolute paths are taken as they are.
+    ``package_dirs`` in order, then in ``$ROS_PACKAGE_PATH``; ``file:///abs`` and absolute
+    paths are taken as they are.
 
     Returns:
         The path, or ``None`` when no such file exists.
     """
+    package_dirs = [*package_dirs, *_ros_package_path()]
     if "://" in filename:
         scheme, rest = filename.split("://", 1)
         if scheme == "file":

@@ -343,8 +343,8 @@ def _read_manifest(path: Path) -> dict[str, Any]:
         raise OvfPinError(
             f"{path} is damaged ({reason}). It only records what the study computes: if "
             f"results.csv in {path.parent} came from this same command, delete {path.name} "
-            "and run again with --resume (it is rebuilt and every result row is checked "
-            "against the grid); otherwise pick another --out"
+            "and run again with --resume (it is rebuilt, and every result row is checked "
+            "against the grid and must carry this study's id); otherwise pick another --out"
         )
     return old
 

@@ -381,6 +381,8 @@ def check_srdf_file(path: str | Path, links: Iterable[str]) -> None:
     path = Path(path)
     try:
         root = ET.fromstring(path.read_bytes())
+    except FileNotFoundError:
+        raise ModelError(f"SRDF not found: {path}") from None
     except OSError as exc:
         raise ModelError(f"cannot read SRDF {path}: {exc}") from None
     except ET.ParseError as exc:

@@ -398,10 +398,9 @@ def test_without_srdf_every_non_adjacent_pair(tmp_path):
 
 
 def test_missing_srdf_is_a_model_error(tmp_path):
-    """A robot whose srdf_path does not exist gives a ModelError naming the file."""
-    robot = _mount("ur5", srdf=tmp_path / "nope.srdf")
-    with pytest.raises(ModelError, match=r"nope\.srdf"):
-        CollisionChecker(robot, [])
+    """A robot whose srdf_path does not exist gives a ModelError naming the file, when built."""
+    with pytest.raises(ModelError, match=r"SRDF not found: .*nope\.srdf"):
+        _mount("ur5", srdf=tmp_path / "nope.srdf")
 
 
 # ---------------------------------------------------------------------------- satellite, self

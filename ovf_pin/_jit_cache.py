@@ -138,7 +138,7 @@ def cache_error_message(exc: BaseException) -> str | None:
     if repaired:
         return (
             f"{what}; its damaged entries in {', '.join(map(str, repaired))} were deleted: run "
-            "the command again (the kernels are compiled again, ~1.5 min)"
+            "the command again, a map with --resume (the kernels are compiled again, ~1.5 min)"
         )
     folders = ", ".join(str(f) for f in cache_folders()) or str(_PACKAGE / "**" / "__pycache__")
     return (

@@ -1011,3 +1011,55 @@ def test_rows_of_another_study_are_never_adopted(tmp_path, capsys):
     # The same study with its manifest deleted still resumes (the rows carry its id).
     code, err = _tiny_map(capsys, "case1", out, "--resume")
     assert code == 0, err
+
+
+NUMBA_MODULE = """
+from numba import njit
+
+@njit(cache=True)
+def plus_one(x):
+    return x + 1.0
+"""
+
+NUMBA_CALL = """
+import sys
+sys.path.insert(0, sys.argv[1])
+from ovf_pin import _jit_cache
+import kernel
+try:
+    kernel.plus_one(1.0)
+except Exception as exc:
+    print("cache error" if _jit_cache._from_numba_cache(exc) else f"other: {exc!r}")
+else:
+    print("ok")
+"""
+
+
+def test_real_numba_cache_damage_is_recognised(tmp_path):
+    """A truncated cache file of a real numba function: recognised as a cache error.
+
+    The entry is found damaged too: the detection follows numba's own loader.
+    """
+    from ovf_pin import _jit_cache
+
+    (tmp_path / "kernel.py").write_text(NUMBA_MODULE, encoding="utf-8")
+
+    def call() -> str:
+        done = subprocess.run(
+            [sys.executable, "-c", NUMBA_CALL, str(tmp_path)],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert done.returncode == 0, done.stderr[-2000:]
+        return done.stdout.strip()
+
+    assert call() == "ok"  # compiles and writes the cache
+    folder = tmp_path / "__pycache__"
+    assert _jit_cache.damaged_entries(folder) == []
+    data = next(folder.glob("*.nbc"))
+    data.write_bytes(data.read_bytes()[:100])
+    assert call() == "cache error"
+    assert [p.name for p in _jit_cache.damaged_entries(folder)] == [
+        p.name for p in folder.glob("*.nbi")
+    ]

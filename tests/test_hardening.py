@@ -2,6 +2,11 @@
 
 Each test is named after the numbered failure of issue 9 it pins (``test_issue9_NN_...``).
 Inputs are built here from the bundled case 1 (paper, Section 4.3) by small textual edits.
+
+The sections after them are named by what they check: collision meshes that would crash
+qhull, URDF and SRDF messages, damaged compiled caches (the C++ module, numba's), map
+workers (meshes, temporary folders), the Ray backend's address and jobs, and the identity of
+a study that ``--resume`` finishes. Their meshes are small STL files written in the test.
 """
 
 from __future__ import annotations

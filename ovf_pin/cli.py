@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ovf_pin import __version__, cli_extra
+from ovf_pin import __version__, _jit_cache, _native, cli_extra
 from ovf_pin._limits import check_option_sizes
 from ovf_pin.errors import OvfPinError
 from ovf_pin.planners import available_planners, make_planner
@@ -511,6 +511,22 @@ _COMMANDS = {
 }
 
 
+def _tolerant_output() -> None:
+    """Let stdout and stderr write what their encoding lacks (δ, Π_Γ) as escapes.
+
+    Under ``PYTHONIOENCODING=ascii`` or a Latin-1 terminal, printing a finished map's summary
+    would otherwise raise UnicodeEncodeError after the work is done.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is None or getattr(stream, "errors", "strict") != "strict":
+            continue
+        try:
+            reconfigure(errors="backslashreplace")
+        except (ValueError, OSError):  # a closed or detached stream: leave it as it is
+            pass
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ovf-pin`` console script.
 
@@ -518,10 +534,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         The exit status: 0, 1 or 2 (see the module docstring). Argument errors exit 2 through
         ``argparse`` (``SystemExit``).
     """
+    _tolerant_output()
     parser = build_parser()
     args = parser.parse_args(argv)
     debug = args.debug or os.environ.get("OVF_PIN_DEBUG", "") not in ("", "0")
     try:
+        _native.mode()  # a bad OVF_PIN_NATIVE is refused before any work
         return _COMMANDS[args.command](args)
     except OvfPinError as exc:
         print(f"ovf-pin: error: {exc}", file=sys.stderr)
@@ -533,6 +551,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("\novf-pin: interrupted", file=sys.stderr)
         return 1
     except Exception as exc:  # a bug in ovf_pin itself: say so, keep the exit status 1
+        cache = _jit_cache.cache_error_message(exc)
+        if cache is not None:  # a damaged numba cache, not a bug: the message says what to do
+            print(f"ovf-pin: error: {cache}", file=sys.stderr)
+            return 2
         if debug:
             traceback.print_exc()
         text = str(exc).splitlines()[0][:300] if str(exc) else ""

@@ -40,6 +40,7 @@ and obstacles with ``center`` (3), ``size`` (3) and an optional ``rpy``/``rpy_de
 
 from __future__ import annotations
 
+import base64
 import json
 import sys
 from collections.abc import Mapping
@@ -53,8 +54,9 @@ import pinocchio as pin
 
 from ovf_pin._overlap import boxes_overlap
 from ovf_pin._validation import as_nonnegative
-from ovf_pin.errors import OvfPinError, ScenarioError
+from ovf_pin.errors import ModelError, OvfPinError, ScenarioError
 from ovf_pin.geometry import CollisionChecker
+from ovf_pin.meshes import MeshReference, mesh_references
 from ovf_pin.model import BaseType, FreeFloatingRobot, State
 from ovf_pin.obstacles import Box
 
@@ -196,6 +198,9 @@ class Scenario:
             raise ScenarioError(str(exc), path=self.path, key="initial.joints") from None
         try:
             checker = CollisionChecker(robot, self.obstacles, self.safe_zone, rest=q)
+        except ModelError as exc:  # the robot's collision geometry (a mesh, the SRDF, the mount)
+            key = getattr(exc, "key", None) or "robot"
+            raise ScenarioError(str(exc), path=self.path, key=key) from None
         except OvfPinError as exc:
             key = getattr(exc, "key", None) or "obstacles"
             raise ScenarioError(str(exc), path=self.path, key=key) from None
@@ -408,6 +413,18 @@ class _Reader:
         return 0.0
 
 
+def _resolve(reader: _Reader, key: str, relative: str) -> Path:
+    """``relative`` (to the scenario file) as an absolute path; a symlink loop is refused."""
+    path = reader.path.parent / relative
+    try:
+        return path.resolve()
+    except (OSError, RuntimeError) as exc:  # RuntimeError: a symlink loop (Python < 3.13)
+        raise reader.fail(
+            key, f"cannot resolve {path} ({exc}); a symbolic link points (in a loop) to itself: "
+            "point it at the real file"
+        ) from None
+
+
 def _load_robot(
     reader: _Reader, doc: Mapping[str, Any], urdf_override: Path | None = None
 ) -> FreeFloatingRobot:
@@ -421,7 +438,7 @@ def _load_robot(
             "missing: the path of the URDF (relative to this file) whose root link is the "
             "satellite; or describe the satellite in [satellite] and give [robot] arm_urdf",
         )
-    urdf = urdf_override or (reader.path.parent / tab["urdf"]).resolve()
+    urdf = urdf_override or _resolve(reader, "robot.urdf", tab["urdf"])
     if not urdf.is_file():
         raise reader.fail("robot.urdf", f"URDF file not found: {urdf}")
     base = tab.get("base", "planar")
@@ -466,7 +483,7 @@ def _package_dirs(reader: _Reader, tab: Mapping[str, Any]) -> list[str]:
     dirs = tab.get("package_dirs", [])
     if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
         raise reader.fail("robot.package_dirs", f"must be a list of folder paths, got {dirs!r}")
-    return [str((reader.path.parent / d).resolve()) for d in dirs]
+    return [str(_resolve(reader, "robot.package_dirs", d)) for d in dirs]
 
 
 def _load_satellite(reader: _Reader, doc: Mapping[str, Any], dim: int = 3) -> Any:
@@ -532,7 +549,7 @@ def _load_mounted(
     else:
         if not isinstance(tab["arm_urdf"], str):
             raise reader.fail("robot.arm_urdf", "must be a path (a string)")
-        arm_source = (reader.path.parent / tab["arm_urdf"]).resolve()
+        arm_source = _resolve(reader, "robot.arm_urdf", tab["arm_urdf"])
         if not arm_source.is_file():
             raise reader.fail("robot.arm_urdf", f"URDF file not found: {arm_source}")
     base = tab.get("base", "free_flyer")
@@ -559,7 +576,7 @@ def _load_mounted(
     if "srdf" in tab:
         if not isinstance(tab["srdf"], str):
             raise reader.fail("robot.srdf", "must be a path (a string)")
-        srdf = (reader.path.parent / tab["srdf"]).resolve()
+        srdf = _resolve(reader, "robot.srdf", tab["srdf"])
         if not srdf.is_file():
             raise reader.fail("robot.srdf", f"SRDF file not found: {srdf}")
     tolerance = None
@@ -786,15 +803,33 @@ def _scenario_from_text(text: str, file: Path, urdf_override: Path | None = None
     )
 
 
-def scenario_bundle(scenario: Scenario) -> dict[str, str]:
-    """The scenario file and its URDF as text, to rebuild the scenario on another machine.
+def urdf_mesh_files(robot: FreeFloatingRobot) -> list[MeshReference]:
+    """The mesh files (collision and visual) of a robot's URDF, resolved as its loader does.
 
-    A scenario whose arm is mounted on a ``[satellite]`` carries its file's absolute path
-    instead of a URDF text: its arm URDF and meshes must exist at the same paths on the workers
-    (the same machine or a shared file system), or come from example-robot-data there.
+    Folders searched: the robot's ``package_dirs``, then the URDF's folder and its parents.
+    A mounted robot's URDF is its arm's; a robot not loaded from a file has none.
+    """
+    path = Path(robot.urdf_path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return []
+    dirs = [*robot.package_dirs, *(str(d) for d in path.resolve().parents[:4])]
+    return mesh_references(text, dirs)
+
+
+def scenario_bundle(scenario: Scenario) -> dict[str, str]:
+    """The scenario file, its URDF and the URDF's mesh files, to rebuild it on another machine.
+
+    The meshes travel as base64 text (``"meshes"``: a JSON object, mesh ``filename`` as
+    written -> file content), so a URDF with relative or ``package://`` mesh paths loads the
+    same in a worker's folder. A scenario whose arm is mounted on a ``[satellite]`` carries
+    its file's absolute path instead of a URDF text: its arm URDF and meshes must exist at the
+    same paths on the workers (the same machine or a shared file system), or come from
+    example-robot-data there.
 
     Raises:
-        ScenarioError: If the scenario was not loaded from a file.
+        ScenarioError: If the scenario was not loaded from a file, or a mesh cannot be read.
     """
     if scenario.path is None:
         raise ScenarioError(
@@ -810,19 +845,39 @@ def scenario_bundle(scenario: Scenario) -> dict[str, str]:
         return bundle
     bundle["urdf_name"] = scenario.robot.urdf_path.name
     bundle["urdf_text"] = scenario.robot.urdf_path.read_text(encoding="utf-8")
+    meshes = {}
+    for ref in urdf_mesh_files(scenario.robot):
+        if ref.path is None:  # not loaded here either (segments mode needs no mesh)
+            continue
+        try:
+            meshes[ref.filename] = base64.b64encode(ref.path.read_bytes()).decode("ascii")
+        except OSError as exc:
+            raise ScenarioError(
+                f"cannot read {ref.describe()}: {exc}", path=scenario.path
+            ) from None
+    bundle["meshes"] = json.dumps(meshes, sort_keys=True)
     return bundle
 
 
 def scenario_from_bundle(bundle: Mapping[str, str], workdir: str | Path) -> Scenario:
-    """Rebuild a scenario from :func:`scenario_bundle` output; the URDF goes to ``workdir``.
+    """Rebuild a scenario from :func:`scenario_bundle` output in ``workdir``.
 
-    URDF-root scenarios travel as text (their URDF must not use mesh files); mounted ones are
-    parsed from their text as if they stood at their original path.
+    URDF-root scenarios travel as text: the URDF and its meshes are written to ``workdir``
+    (the URDF's mesh paths rewritten to those copies); mounted ones are parsed from their
+    text as if they stood at their original path.
     """
     if "scenario_path" in bundle:
         return _scenario_from_text(bundle["scenario_text"], Path(bundle["scenario_path"]))
-    urdf = Path(workdir) / bundle["urdf_name"]
-    urdf.write_text(bundle["urdf_text"], encoding="utf-8")
+    workdir = Path(workdir)
+    text = bundle["urdf_text"]
+    for i, (filename, data) in enumerate(sorted(json.loads(bundle.get("meshes", "{}")).items())):
+        copy = workdir / "meshes" / str(i) / (Path(filename.split("://")[-1]).name or "mesh")
+        copy.parent.mkdir(parents=True, exist_ok=True)
+        copy.write_bytes(base64.b64decode(data))
+        for quote in ('"', "'"):
+            text = text.replace(f"filename={quote}{filename}{quote}", f'filename="{copy}"')
+    urdf = workdir / bundle["urdf_name"]
+    urdf.write_text(text, encoding="utf-8")
     return _scenario_from_text(bundle["scenario_text"], Path(bundle["name"]), urdf)
 
 

@@ -2,6 +2,11 @@
 
 Each test is named after the numbered failure of issue 9 it pins (``test_issue9_NN_...``).
 Inputs are built here from the bundled case 1 (paper, Section 4.3) by small textual edits.
+
+The sections after them are named by what they check: collision meshes that would crash
+qhull, URDF and SRDF messages, damaged compiled caches (the C++ module, numba's), map
+workers (meshes, temporary folders), the Ray backend's address and jobs, and the identity of
+a study that ``--resume`` finishes. Their meshes are small STL files written in the test.
 """
 
 from __future__ import annotations
@@ -12,6 +17,7 @@ import os
 import re
 import shlex
 import signal
+import struct
 import subprocess
 import sys
 import time
@@ -369,6 +375,8 @@ def test_issue9_11_ctrl_c_during_a_map(tmp_path):
     It says the data is intact and prints the --resume command, which then finishes the study.
     """
     out = tmp_path / "m"
+    temp = tmp_path / "tmp"  # the workers' temporary folders must be gone after Ctrl-C
+    temp.mkdir()
     # 256 targets: at the lock-step speed the map is still running when its first rows are in.
     argv = ["map", "case1", "--grid", "16", "--jobs", "2", "--out", str(out), "--no-progress"]
     proc = subprocess.Popen(
@@ -377,6 +385,7 @@ def test_issue9_11_ctrl_c_during_a_map(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        env={**os.environ, "TMPDIR": str(temp)},
         # A test run started in the background inherits SIGINT ignored, and Python then
         # keeps ignoring it: give the map Ctrl-C's default action, as in a terminal.
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
@@ -394,6 +403,7 @@ def test_issue9_11_ctrl_c_during_a_map(tmp_path):
     assert proc.returncode == 1, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err
     assert "intact" in err
+    assert list(temp.iterdir()) == []
     command = next(line.strip() for line in err.splitlines() if "--resume" in line)
     parts = shlex.split(command)
     assert parts[:2] == ["ovf-pin", "map"]
@@ -549,3 +559,512 @@ def test_unexpected_error_asks_for_a_report(monkeypatch, capsys):
     monkeypatch.setenv("OVF_PIN_DEBUG", "1")
     code, _, err = run(capsys, "plan")
     assert code == 1 and "Traceback" in err
+
+
+# ------------------------------------------------------------------ collision meshes
+TETRAHEDRON = [
+    ((0, 0, 0), (1, 0, 0), (0, 1, 0)),
+    ((0, 0, 0), (1, 0, 0), (0, 0, 1)),
+    ((0, 0, 0), (0, 1, 0), (0, 0, 1)),
+    ((1, 0, 0), (0, 1, 0), (0, 0, 1)),
+]
+NAN, INF = float("nan"), float("inf")
+BAD_MESHES = {  # name: (triangles, STL kind, scale, what the message says)
+    "flat_plate": (
+        [((0, 0, 0), (1, 0, 0), (0, 1, 0)), ((1, 0, 0), (1, 1, 0), (0, 1, 0))],
+        "binary",
+        "0.1 0.1 0.1",
+        "plane",
+    ),
+    "collinear": (
+        [((0, 0, 0), (1, 0, 0), (2, 0, 0)), ((0, 0, 0), (3, 0, 0), (2, 0, 0))],
+        "binary",
+        "0.1 0.1 0.1",
+        "line",
+    ),
+    "nan_binary": (
+        [((0, 0, 0), (NAN, 0, 0), (0, 1, 0)), *TETRAHEDRON],
+        "binary",
+        "0.1 0.1 0.1",
+        "not finite",
+    ),
+    "inf_binary": (
+        [((0, 0, 0), (INF, 0, 0), (0, 1, 0)), *TETRAHEDRON],
+        "binary",
+        "0.1 0.1 0.1",
+        "not finite",
+    ),
+    "nan_ascii": (
+        [((0, 0, 0), (NAN, 0, 0), (0, 1, 0)), *TETRAHEDRON],
+        "ascii",
+        "0.1 0.1 0.1",
+        "not finite",
+    ),
+    "zero_scale": (TETRAHEDRON, "binary", "0 0 0", "zero factor"),
+    "nan_scale": (TETRAHEDRON, "binary", "nan 1 1", "scale"),
+}
+
+
+def write_stl(path: Path, triangles, kind: str = "binary") -> None:
+    """An STL file of ``triangles`` (each 3 vertices [file units]), binary or ASCII."""
+    if kind == "binary":
+        data = bytearray(80) + struct.pack("<I", len(triangles))
+        for tri in triangles:
+            data += struct.pack("<3f", 0.0, 0.0, 0.0)
+            for vertex in tri:
+                data += struct.pack("<3f", *vertex)
+            data += b"\0\0"
+        path.write_bytes(bytes(data))
+        return
+    lines = ["solid part"]
+    for tri in triangles:
+        lines += ["facet normal 0 0 0", "outer loop"]
+        lines += [f"vertex {v[0]} {v[1]} {v[2]}" for v in tri]
+        lines += ["endloop", "endfacet"]
+    path.write_text("\n".join([*lines, "endsolid part", ""]), encoding="utf-8")
+
+
+def mesh_scenario(tmp_path: Path, mesh: str = "part.stl", scale: str = "0.1 0.1 0.1") -> Path:
+    """Case 1 with collision = "urdf" and the mesh ``mesh`` (relative path) on both links."""
+    collision = (
+        f'<collision><geometry><mesh filename="{mesh}" scale="{scale}"/></geometry></collision>'
+    )
+    urdf = re.sub(r'(<link name="link[12]">)', r"\1" + collision, URDF_TEXT)
+    text = CASE1_TEXT.replace(
+        'ee_frame = "end_effector"', 'ee_frame = "end_effector"\ncollision = "urdf"'
+    )
+    return scenario_file(tmp_path, text, urdf=urdf)
+
+
+def test_good_mesh_scenario_loads(tmp_path):
+    """The mesh test set-up itself is sound: a tetrahedron mesh loads and gets its hull."""
+    write_stl(tmp_path / "part.stl", TETRAHEDRON)
+    scenario = load_scenario(mesh_scenario(tmp_path))
+    assert scenario.robot.collision_mode.value == "urdf"
+    assert len(scenario.checker.geometry_model.geometryObjects) >= 2
+
+
+@pytest.mark.parametrize("case", sorted(BAD_MESHES))
+def test_degenerate_or_non_finite_mesh_is_refused_not_a_crash(tmp_path, case):
+    """Flat, collinear, NaN/inf (binary and ASCII STL), zero or NaN scale: exit 2 naming the mesh.
+
+    The message names the mesh file and its link (before: qhull crashed the process, exit
+    -11; the NaN scale was reported as 'no link has collision geometry' under 'obstacles').
+    """
+    triangles, kind, scale, says = BAD_MESHES[case]
+    write_stl(tmp_path / "part.stl", triangles, kind)
+    path = mesh_scenario(tmp_path, scale=scale)
+    done = cli("plan", str(path), timeout=300)
+    assert done.returncode == 2, (done.returncode, done.stderr[-2000:])
+    assert says in done.stderr and "link1" in done.stderr, done.stderr
+    if "scale" not in case:
+        assert "part.stl" in done.stderr, done.stderr
+    assert "key 'obstacles'" not in done.stderr and "Traceback" not in done.stderr
+
+
+def test_native_hull_failure_names_the_mesh(monkeypatch, tmp_path):
+    """A failure inside qhull that the checks let through still names the mesh and link."""
+    import coal
+
+    write_stl(tmp_path / "part.stl", TETRAHEDRON)
+    path = mesh_scenario(tmp_path)
+
+    def fail(self, *args):
+        raise RuntimeError("QH6154 qhull precision error")
+
+    monkeypatch.setattr(coal.BVHModelOBBRSS, "buildConvexHull", fail, raising=False)
+    monkeypatch.setattr(coal.BVHModelBase, "buildConvexHull", fail, raising=False)
+    with pytest.raises(ScenarioError, match=r"part\.stl' of link 'link1'.*QH6154"):
+        load_scenario(path)
+
+
+# ------------------------------------------------------------------ URDF and SRDF messages
+def test_urdf_symlink_loop_is_refused(tmp_path):
+    """A URDF path that is a symlink loop: exit 2 naming the key and file (was: internal error)."""
+    os.symlink(tmp_path / "b.urdf", tmp_path / "a.urdf")
+    os.symlink(tmp_path / "a.urdf", tmp_path / "b.urdf")
+    path = tmp_path / "case.toml"
+    path.write_text(CASE1_TEXT.replace("../urdf/planar_2dof.urdf", "a.urdf"), encoding="utf-8")
+    done = cli("plan", str(path))
+    assert done.returncode == 2, (done.returncode, done.stderr)
+    assert "robot.urdf" in done.stderr and "a.urdf" in done.stderr and "loop" in done.stderr
+
+
+LIMIT2 = (
+    '<limit lower="-2.9670597283903604" upper="2.9670597283903604" effort="100" velocity="100"/>'
+)
+BAD_ATTRIBUTES = {
+    "no_velocity": (LIMIT2.replace(' velocity="100"', ""), "'velocity'"),
+    "no_effort": (LIMIT2.replace(' effort="100"', ""), "'effort'"),
+    "spaces": (LIMIT2.replace('"-2.9670597283903604"', '" -2.9 "'), 'lower="-2.9"'),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_ATTRIBUTES))
+def test_urdf_limit_messages_name_the_attribute(tmp_path, capsys, case):
+    """A <limit> without velocity or effort, or a number with spaces: exit 2 naming both.
+
+    The message names the joint and the attribute (before: urdfdom's text named neither).
+    """
+    new, says = BAD_ATTRIBUTES[case]
+    assert URDF_TEXT.count(LIMIT2) == 1
+    path = scenario_file(tmp_path, urdf=URDF_TEXT.replace(LIMIT2, new))
+    code, out, err = run(capsys, "plan", str(path))
+    assert code == 2 and out == ""
+    assert "joint 'joint2'" in err and says in err, err
+
+
+UR5_SCENARIO = (ROOT / "tests" / "data" / "ur5_satellite.toml").read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize(
+    "srdf",
+    [
+        "<robot name='ur5'><disable_collisions link1='base_link' link2='wrist_9' "
+        "reason='Never'/></robot>",
+        "<robot name='ur5'><disable_collisions link1='base_link' ",
+        "<robot name='ur5'><disable_collisions link1='base_link' reason='x'/></robot>",
+    ],
+    ids=["unknown_link", "corrupt", "missing_link2"],
+)
+@pytest.mark.parametrize("collision", ["urdf", "capsules"])
+def test_bad_srdf_is_refused(tmp_path, capsys, srdf, collision):
+    """An SRDF that is not XML, or names a link the robot lacks: exit 2 naming the file.
+
+    The message names the entry too, whatever the collision mode (before: accepted, and
+    ignored outside collision = "urdf").
+    """
+    (tmp_path / "bad.srdf").write_text(srdf, encoding="utf-8")
+    text = re.sub(r"(?m)^collision = .*$", "", UR5_SCENARIO)
+    extra = f'srdf = "bad.srdf"\ncollision = "{collision}"\n'
+    if collision == "capsules":
+        extra += "capsule_radius = 0.03\n"
+    text = text.replace("[robot]\n", "[robot]\n" + extra, 1)
+    path = tmp_path / "ur5.toml"
+    path.write_text(text, encoding="utf-8")
+    code, _, err = run(capsys, "plan", str(path))
+    assert code == 2, err
+    assert "bad.srdf" in err, err
+    if "unknown" in srdf or "wrist_9" in srdf:
+        assert "wrist_9" in err
+
+
+def test_map_summary_survives_an_ascii_stdout(tmp_path):
+    """PYTHONIOENCODING=ascii: a finished map prints δ and Π_Γ escaped and exits 0.
+
+    Before, printing the summary raised UnicodeEncodeError (exit 1) after the work was done.
+    """
+    env = {**os.environ, "PYTHONIOENCODING": "ascii", "OVF_PIN_NATIVE": "0"}
+    done = cli(
+        "map", "case1", "--grid", "2", "--jobs", "1", "--no-plot", "--no-progress",
+        "--out", str(tmp_path / "m"), env=env,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "\\u03b4 = " in done.stdout
+
+
+# ------------------------------------------------------------------ compiled caches
+def test_invalid_native_setting_is_refused_with_the_valid_values():
+    """OVF_PIN_NATIVE=2: exit 2 listing auto|0|1, before any work (was: an internal error)."""
+    done = cli("plan", "case1", env={**os.environ, "OVF_PIN_NATIVE": "2"})
+    assert done.returncode == 2, done.stderr
+    assert "OVF_PIN_NATIVE" in done.stderr and "auto|0|1" in done.stderr
+
+
+BUILD_SCRIPT = """
+import shutil, subprocess, sys
+from ovf_pin import _native
+
+def fake_compiler(cmd, **kw):  # "compiles" by copying the good module to the -o path
+    shutil.copyfile(sys.argv[1], cmd[cmd.index("-o") + 1])
+    return subprocess.CompletedProcess(cmd, 0, "", "")
+
+_native.subprocess.run = fake_compiler
+print(_native._build().__file__)
+"""
+
+
+def test_truncated_native_module_is_rebuilt_not_a_bus_error(tmp_path):
+    """A cached compiled module cut in half is detected by its sidecar and rebuilt.
+
+    Before, the truncated module was loaded as it was: SIGBUS (exit 135) on every run.
+    """
+    from ovf_pin import _native
+
+    module = _native.load()
+    if module is None:
+        pytest.skip("the compiled batch is not available here")
+    good = Path(module.__file__).read_bytes()
+    env = {**os.environ, "OVF_PIN_CACHE": str(tmp_path / "cache")}
+
+    def build() -> subprocess.CompletedProcess:
+        return subprocess.run(
+            [sys.executable, "-c", BUILD_SCRIPT, module.__file__],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env=env,
+        )
+
+    done = build()  # fills the empty cache
+    assert done.returncode == 0, done.stderr[-2000:]
+    target = Path(done.stdout.strip().splitlines()[-1])
+    target.write_bytes(good[: len(good) // 2])  # truncated on disk (no process maps it)
+    done = build()
+    assert done.returncode == 0, (done.returncode, done.stderr[-2000:])
+    assert "compiling" in done.stderr and target.read_bytes() == good
+
+
+def _raise_in_numba_cache() -> None:
+    """Raise UnpicklingError from a frame that looks like numba's cache loader."""
+    code = compile(
+        "import pickle\nraise pickle.UnpicklingError('pickle data was truncated')",
+        "/site-packages/numba/core/caching.py",
+        "exec",
+    )
+    exec(code, {})
+
+
+def test_damaged_numba_cache_is_named_and_cleared(tmp_path, monkeypatch, capsys):
+    """An UnpicklingError from numba's cache: exit 2 naming the cache, damaged entries deleted.
+
+    Before: "internal error: UnpicklingError" on every run, naming neither file nor folder.
+    """
+    import pickle
+
+    import ovf_pin.cli as cli_module
+    from ovf_pin import _jit_cache
+
+    folder = tmp_path / "__pycache__"
+    folder.mkdir()
+    for stem in ("good", "bad"):
+        (folder / f"{stem}.py311.nbi").write_bytes(
+            pickle.dumps("0.68") + pickle.dumps((1.0, {"sig": f"{stem}.py311.1.nbc"}))
+        )
+        (folder / f"{stem}.py311.1.nbc").write_bytes(pickle.dumps(b"x" * 1000))
+    whole = (folder / "bad.py311.1.nbc").read_bytes()
+    (folder / "bad.py311.1.nbc").write_bytes(whole[:-40])  # truncated
+    assert _jit_cache.damaged_entries(folder) == [folder / "bad.py311.nbi"]
+
+    monkeypatch.setattr(_jit_cache, "cache_folders", lambda: [folder])
+
+    def broken(args):
+        _raise_in_numba_cache()
+
+    monkeypatch.setitem(cli_module._COMMANDS, "plan", broken)
+    code, _, err = run(capsys, "plan")
+    assert code == 2, err
+    assert "numba" in err and str(folder) in err and "internal error" not in err
+    assert sorted(p.name for p in folder.iterdir()) == ["good.py311.1.nbc", "good.py311.nbi"]
+    # Undetectable damage (every file a complete pickle): the message names the folder.
+    code, _, err = run(capsys, "plan")
+    assert code == 2 and f"delete the *.nbi and *.nbc files in {folder}" in err
+
+
+# ------------------------------------------------------------------ map workers
+def test_map_with_relative_mesh_paths(tmp_path, capsys):
+    """A URDF with relative mesh paths maps as it plans, with 1 and 2 workers.
+
+    Before, the worker's copy of the URDF sat alone in a temporary folder: meshes not found.
+    """
+    write_stl(tmp_path / "part.stl", TETRAHEDRON)
+    path = mesh_scenario(tmp_path)
+    code, _, err = run(capsys, "plan", str(path))
+    assert code in (0, 1), err
+    for jobs in ("1", "2"):
+        out = tmp_path / f"m{jobs}"
+        argv = ["map", str(path), "--grid", "2", "--jobs", jobs, "--out", str(out)]
+        code, _, err = run(capsys, *argv, "--no-plot", "--no-progress")
+        assert code == 0, err
+        assert len(read_results(out / "results.csv")) == 4
+
+
+def test_map_leaves_no_worker_folders(tmp_path, monkeypatch, case1):
+    """A map removes its workers' temporary folders, with 1 and 2 workers.
+
+    Before, one ovf_pin_worker_* per worker stayed in the system temporary directory.
+    """
+    import tempfile
+
+    temp = tmp_path / "tmp"
+    temp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(temp))
+    grid = case1.grid.with_shape(2)
+    for jobs in (1, 2):
+        run_map(
+            case1, "ovf", tmp_path / f"m{jobs}", grid=grid, backend=LocalBackend(jobs),
+            progress=False, plot=False,
+        )  # fmt: skip
+        assert list(temp.iterdir()) == []
+
+
+# ------------------------------------------------------------------ ray backend
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def test_ray_address_where_nothing_listens_fails_fast(tmp_path):
+    """--backend ray --address HOST:PORT with no cluster there: exit 2 within seconds.
+
+    Before, Ray retried the connection for more than 590 s.
+    """
+    start = time.monotonic()
+    address = f"127.0.0.1:{_free_port()}"
+    done = cli(
+        "map", "case1", "--grid", "2", "--backend", "ray", "--address", address,
+        "--out", str(tmp_path / "m"), "--no-progress", timeout=60,
+    )  # fmt: skip
+    assert done.returncode == 2, done.stderr
+    assert time.monotonic() - start < 30
+    assert f"no Ray cluster answers at {address}" in done.stderr
+    assert not (tmp_path / "m").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "says"),
+    [
+        (["--jobs", "-1"], "--jobs must be at least 1"),
+        (["--jobs", "0"], "--jobs must be at least 1"),
+        (["--address", "not a host"], "not a Ray cluster address"),
+        (["--address", "10.0.0.5:99999"], "port 1-65535"),
+    ],
+)
+def test_ray_bad_jobs_or_address_exit_2(tmp_path, capsys, args, says):
+    """Negative or zero --jobs and a malformed --address: exit 2 naming the option."""
+    argv = ["map", "case1", "--grid", "2", "--backend", "ray", *args, "--out", str(tmp_path)]
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and out == ""
+    assert says in err, err
+
+
+def test_ray_connection_wait_is_bounded(monkeypatch):
+    """The probe of a Ray address waits at most RAY_CONNECT_TIMEOUT_S, then says it timed out."""
+    import socket
+
+    from ovf_pin import backends
+
+    asked = []
+
+    def silent(address, timeout=None):  # a host that never answers
+        asked.append((address, timeout))
+        raise TimeoutError("timed out")
+
+    monkeypatch.setattr(socket, "create_connection", silent)
+    with pytest.raises(backends.OvfPinError, match=r"10\.0\.0\.5:6379 \(timed out"):
+        backends.make_backend("ray", None, "10.0.0.5:6379")
+    assert asked == [(("10.0.0.5", 6379), backends.RAY_CONNECT_TIMEOUT_S)]
+    assert backends.RAY_CONNECT_TIMEOUT_S <= 30
+
+
+# ------------------------------------------------------------------ study identity
+def _tiny_map(capsys, scenario: Path | str, out: Path, *extra: str) -> tuple[int, str]:
+    argv = ["map", str(scenario), "--grid", "2", "--jobs", "1", "--out", str(out)]
+    code, _, err = run(capsys, *argv, "--no-plot", "--no-progress", *extra)
+    return code, err
+
+
+def test_resume_refuses_an_edited_urdf(tmp_path, capsys):
+    """Editing the URDF (a mass) between a run and its --resume: refused, naming the URDF.
+
+    Before, the resume was accepted and the rows came from two different arms.
+    """
+    path = scenario_file(tmp_path)
+    out = tmp_path / "m"
+    code, err = _tiny_map(capsys, path, out)
+    assert code == 0, err
+    rows = (out / "results.csv").read_text().splitlines()
+    (out / "results.csv").write_text("\n".join(rows[:3]) + "\n")  # as if killed after 2 rows
+    (tmp_path / "robot.urdf").write_text(URDF_TEXT.replace(LINK2_MASS, '<mass value="2.5"/>'))
+    code, err = _tiny_map(capsys, path, out, "--resume")
+    assert code == 2, err
+    assert "URDF" in err and "changed" in err
+
+
+def test_resume_refuses_edited_mesh_files(tmp_path, capsys):
+    """Changing a mesh file's bytes between a run and its --resume is refused by name."""
+    write_stl(tmp_path / "part.stl", TETRAHEDRON)
+    path = mesh_scenario(tmp_path)
+    out = tmp_path / "m"
+    code, err = _tiny_map(capsys, path, out)
+    assert code == 0, err
+    bigger = [tuple(tuple(2 * c for c in v) for v in tri) for tri in TETRAHEDRON]
+    write_stl(tmp_path / "part.stl", bigger)
+    code, err = _tiny_map(capsys, path, out, "--resume")
+    assert code == 2, err
+    assert "mesh files" in err
+
+
+def test_rows_of_another_study_are_never_adopted(tmp_path, capsys):
+    """With the manifest deleted, case 3 --resume on a case-1 folder is refused.
+
+    Every row carries its study's id (before: case 1's rows were summarised as case 3).
+    """
+    out = tmp_path / "m"
+    code, err = _tiny_map(capsys, "case1", out)
+    assert code == 0, err
+    header = (out / "results.csv").read_text().splitlines()[0]
+    assert header.split(",")[-1] == "study"
+    (out / "manifest.json").unlink()
+    code, err = _tiny_map(capsys, "case3", out, "--resume")
+    assert code == 2, err
+    assert "another study" in err
+    assert not (out / "manifest.json").exists() or "case3" not in (out / "summary.json").read_text()
+    # The same study with its manifest deleted still resumes (the rows carry its id).
+    code, err = _tiny_map(capsys, "case1", out, "--resume")
+    assert code == 0, err
+
+
+NUMBA_MODULE = """
+from numba import njit
+
+@njit(cache=True)
+def plus_one(x):
+    return x + 1.0
+"""
+
+NUMBA_CALL = """
+import sys
+sys.path.insert(0, sys.argv[1])
+from ovf_pin import _jit_cache
+import kernel
+try:
+    kernel.plus_one(1.0)
+except Exception as exc:
+    print("cache error" if _jit_cache._from_numba_cache(exc) else f"other: {exc!r}")
+else:
+    print("ok")
+"""
+
+
+def test_real_numba_cache_damage_is_recognised(tmp_path):
+    """A truncated cache file of a real numba function: recognised as a cache error.
+
+    The entry is found damaged too: the detection follows numba's own loader.
+    """
+    from ovf_pin import _jit_cache
+
+    (tmp_path / "kernel.py").write_text(NUMBA_MODULE, encoding="utf-8")
+
+    def call() -> str:
+        done = subprocess.run(
+            [sys.executable, "-c", NUMBA_CALL, str(tmp_path)],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert done.returncode == 0, done.stderr[-2000:]
+        return done.stdout.strip()
+
+    assert call() == "ok"  # compiles and writes the cache
+    folder = tmp_path / "__pycache__"
+    assert _jit_cache.damaged_entries(folder) == []
+    data = next(folder.glob("*.nbc"))
+    data.write_bytes(data.read_bytes()[:100])
+    assert call() == "cache error"
+    assert [p.name for p in _jit_cache.damaged_entries(folder)] == [
+        p.name for p in folder.glob("*.nbi")
+    ]

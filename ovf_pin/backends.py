@@ -78,6 +78,7 @@ def _row(index: int, result: Any) -> dict[str, Any]:
         "total_steps": int(result.extras.get("total_steps", result.steps)),
         "gamma": None if gamma is None else " ".join(str(int(g)) for g in gamma),
         "final_error_m": final_error,
+        **result.attitude_figures(),
     }
 
 

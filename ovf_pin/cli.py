@@ -133,6 +133,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_planner_args(mp)
     mp.add_argument("--grid", type=int, metavar="N", help="N x N targets over the grid's area")
+    mp.add_argument(
+        "--attitude-limit",
+        type=float,
+        metavar="DEG",
+        help="also report δ counting only successes whose satellite turned at most DEG",
+    )
     mp.add_argument("--jobs", type=int, help="worker processes / Ray actors (default: all CPUs)")
     mp.add_argument("--backend", choices=["local", "ray"], default="local")
     mp.add_argument(
@@ -339,6 +345,10 @@ def _cmd_map(args: argparse.Namespace) -> int:
     from ovf_pin.backends import make_backend
     from ovf_pin.study import run_map
 
+    if args.attitude_limit is not None and not (
+        math.isfinite(args.attitude_limit) and args.attitude_limit >= 0.0
+    ):
+        raise OvfPinError(f"--attitude-limit must be >= 0 [deg], got {args.attitude_limit}")
     if args.method == "auto":
         raise OvfPinError(
             "map --method auto is not available: a map measures one method (ovf, apf or rrt)"
@@ -365,6 +375,7 @@ def _cmd_map(args: argparse.Namespace) -> int:
             overrides=overrides,
             progress=not args.no_progress,
             plot=not args.no_plot,
+            attitude_limit_deg=args.attitude_limit,
         )
     except KeyboardInterrupt:
         print(
@@ -390,6 +401,18 @@ def _cmd_map(args: argparse.Namespace) -> int:
         f"({summary['computed_this_run']} computed, {summary['resumed_with']} resumed)\n"
         f"  results in {out}"
     )
+    median = summary.get("median_attitude_final_deg_success")
+    if median is not None:
+        print(
+            f"  satellite rotation of solved targets: median {median:.3f} deg at the end, "
+            f"{summary['max_attitude_max_deg_success']:.3f} deg at most"
+            + (
+                ""
+                if summary.get("delta_attitude") is None
+                else f"; δ within {summary['attitude_limit_deg']:g} deg: "
+                f"{summary['delta_attitude']:.4f}"
+            )
+        )
     return 0
 
 

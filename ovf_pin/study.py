@@ -85,6 +85,8 @@ RESULT_COLUMNS = [
     "final_error_m",
     "in_obstacle",
     "in_safe_zone",
+    "attitude_final_deg",
+    "attitude_max_deg",
     "study",
 ]
 
@@ -390,8 +392,21 @@ def _machine() -> dict[str, Any]:
     }
 
 
-def summarize(rows: Mapping[int, Mapping[str, str]], grid_size: int) -> dict[str, Any]:
-    """δ under both readings of Π_Γ, counts per status and the mean time of successes."""
+def _attitudes(rows: list[Mapping[str, str]], key: str) -> list[float]:
+    """The attitude column ``key`` [deg] of rows that have it (older studies do not)."""
+    return [float(r[key]) for r in rows if r.get(key) not in (None, "")]
+
+
+def summarize(
+    rows: Mapping[int, Mapping[str, str]],
+    grid_size: int,
+    attitude_limit_deg: float | None = None,
+) -> dict[str, Any]:
+    """δ under both readings of Π_Γ, counts per status and the mean time of successes.
+
+    With ``attitude_limit_deg`` [deg], also ``delta_attitude``: δ counting only the
+    successes whose satellite never turned more than that from its start.
+    """
     statuses = Counter(r["status"] for r in rows.values())
     solved = [r for r in rows.values() if r["status"] == "success"]
     in_real = sum(r["in_obstacle"] == "1" for r in rows.values())
@@ -419,7 +434,25 @@ def summarize(rows: Mapping[int, Mapping[str, str]], grid_size: int) -> dict[str
         ),
         "status_counts": dict(sorted(statuses.items())),
         "mean_planning_time_success_s": float(np.mean(times)) if times else None,
+        **_attitude_summary(solved, free_enlarged, attitude_limit_deg),
     }
+
+
+def _attitude_summary(
+    solved: list[Mapping[str, str]], free: int, limit: float | None
+) -> dict[str, Any]:
+    """The satellite's rotation over the successes [deg]; δ within an attitude bound."""
+    final = _attitudes(solved, "attitude_final_deg")
+    largest = _attitudes(solved, "attitude_max_deg")
+    out: dict[str, Any] = {
+        "median_attitude_final_deg_success": float(np.median(final)) if final else None,
+        "max_attitude_max_deg_success": float(np.max(largest)) if largest else None,
+    }
+    if limit is not None:
+        within = sum(a <= limit for a in largest)
+        out["attitude_limit_deg"] = float(limit)
+        out["delta_attitude"] = within / free if free and len(largest) == len(solved) else None
+    return out
 
 
 def run_map(
@@ -433,6 +466,7 @@ def run_map(
     overrides: Mapping[str, Any] | None = None,
     progress: bool = True,
     plot: bool = True,
+    attitude_limit_deg: float | None = None,
 ) -> dict[str, Any]:
     """Plan to every target of the grid, writing results as they arrive.
 
@@ -446,6 +480,8 @@ def run_map(
         overrides: Planner option overrides.
         progress: Show progress bars (tqdm) on stderr.
         plot: Write ``map.png`` (skipped with a note when matplotlib is missing).
+        attitude_limit_deg: Also report ``delta_attitude``, δ of the successes whose
+            satellite turned at most this much [deg] (see :func:`summarize`).
 
     Returns:
         The summary dict, also written to ``summary.json``.
@@ -486,6 +522,7 @@ def run_map(
             plot,
             manifest,
             start,
+            attitude_limit_deg,
         )
 
 
@@ -501,6 +538,7 @@ def _run_locked(
     plot: bool,
     manifest: dict[str, Any],
     start: float,
+    attitude_limit_deg: float | None = None,
 ) -> dict[str, Any]:
     """:func:`run_map` once the study folder is locked."""
     from tqdm.auto import tqdm
@@ -600,7 +638,7 @@ def _run_locked(
     if missing:
         raise OvfPinError(f"{len(missing)} targets have no result (e.g. index {missing[0]})")
     _rewrite_sorted(results_path, rows, columns)
-    summary = summarize(rows, len(points))
+    summary = summarize(rows, len(points), attitude_limit_deg)
     summary.update(
         scenario=scenario.name,
         method=method,

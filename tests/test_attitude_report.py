@@ -61,3 +61,27 @@ def test_json_and_printout_report_the_attitude(capsys):
     assert "attitude     15.363 deg at the end" in out
     assert main(["plan", "case1", "--target", "5", "5", "--json"]) == 1
     assert json.loads(capsys.readouterr().out)["attitude_final_deg"] is None
+
+
+def test_map_rows_and_summary_report_the_attitude(tmp_path, capsys):
+    """Each map row has the rotation; δ within an attitude bound counts those rows alone."""
+    from ovf_pin.study import read_results
+
+    out = tmp_path / "m"
+    code = main(
+        ["map", "case1", "--grid", "4", "--jobs", "1", "--out", str(out), "--no-progress",
+         "--no-plot", "--attitude-limit", "20"]
+    )  # fmt: skip
+    assert code == 0
+    assert "δ within 20 deg" in capsys.readouterr().out
+    rows = read_results(out / "results.csv")
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    solved = [r for r in rows.values() if r["status"] == "success"]
+    assert solved and all(r["attitude_max_deg"] for r in solved)
+    free = summary["targets"] - summary["inside_safe_zones"]
+    within = sum(float(r["attitude_max_deg"]) <= 20.0 for r in solved)
+    assert summary["delta_attitude"] == pytest.approx(within / free)
+    assert summary["max_attitude_max_deg_success"] == pytest.approx(
+        max(float(r["attitude_max_deg"]) for r in solved)
+    )
+    assert main(["map", "case1", "--attitude-limit", "-1"]) == 2

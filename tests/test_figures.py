@@ -21,6 +21,7 @@ EXPECTED = {
     "fig9_joint1",
     "fig10_joint2",
     "fig11_snapshots",
+    "satellite_attitude",
 }
 
 

@@ -185,6 +185,22 @@ def fig_time(ax: Any, paths: PlannedPaths, column: str, label: str) -> None:
     ax.legend(fontsize=7, loc="best")
 
 
+def fig_attitude(ax: Any, paths: PlannedPaths) -> None:
+    """The satellite's rotation from its start [deg] over time, for each method."""
+    for method, result in paths.results.items():
+        if result.trajectory is None:
+            continue
+        traj = result.trajectory
+        t = traj.t * (paths.t_f / traj.duration) if traj.duration > 0 else traj.t
+        color, ls = METHOD_STYLE.get(method, ("k", "-"))
+        label = _label(method, result)
+        ax.plot(t, np.degrees(traj.attitude_change()), ls, color=color, lw=1.4, label=label)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("satellite rotation from its start [deg]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+
+
 def fig_snapshots(ax: Any, scenario: Scenario, result: PlanResult, count: int = 6) -> None:
     """Fig. 11: the system along the OVF trajectory; the satellite moves, the CoM does not."""
     robot = scenario.robot
@@ -281,6 +297,11 @@ def make_figures(
         fig_time(ax, paths, name, f"θ{k + 1} ({name}) [rad]")
         ax.set_title(f"Fig. {9 + k}: joint {k + 1}", fontsize=9)
         save(fig, f"fig{9 + k}_{name}")
+
+    fig, ax = plt.subplots(figsize=(6.5, 3.5))
+    fig_attitude(ax, paths)
+    ax.set_title("The satellite's attitude change", fontsize=9)
+    save(fig, "satellite_attitude")
 
     if ovf is not None and ovf.trajectory is not None:
         fig, ax = plt.subplots(figsize=(7.0, 5.0))

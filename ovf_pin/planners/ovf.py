@@ -78,7 +78,7 @@ from numba import njit
 
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners._field import STIFF_RATIO, Field, FieldOptions, FieldPlanner, StepContext
-from ovf_pin.planners._gamma import geometric_gamma_order
+from ovf_pin.planners._gamma import GammaSequence, geometric_gamma_order, paper_gamma_order
 from ovf_pin.planners._kernel import field_work, jd_at, norm, pinv_into
 from ovf_pin.planners.base import Attempt, PlanResult, Status
 
@@ -142,6 +142,9 @@ class OVFOptions(FieldOptions):
         gamma_order: Order in which the 2^m sets are tried: ``"paper"`` (eq. 29) or
             ``"geometric"`` (see :func:`geometric_gamma_order`). Which targets are solved
             does not depend on it, only how many sets are tried first.
+        max_attempts: Try at most this many γ sets, in that order (``None``: all 2^m, as
+            Algorithm 1). The sets are produced one at a time, so a scenario with many
+            obstacles costs only the sets it tries.
         end_game: ``"paper"`` (eq. 24 up to the target, success on the distance alone) or
             ``"smooth"`` (module docstring: inside ``end_radius`` an attraction that falls to
             zero at P_T, damped by the end-effector velocity, through a damped J_D^#;
@@ -166,6 +169,7 @@ class OVFOptions(FieldOptions):
     gamma: tuple[int, ...] | None = None
     try_all: bool = False
     gamma_order: str = "paper"
+    max_attempts: int | None = None
     end_game: str = "paper"
     end_radius: float = SMOOTH_RADIUS
     end_damping: float = SMOOTH_DAMPING
@@ -182,6 +186,11 @@ class OVFOptions(FieldOptions):
         if self.end_game not in END_GAMES:
             raise PlanningInputError(
                 f"option end_game must be 'paper' or 'smooth', got {self.end_game!r}"
+            )
+        if self.max_attempts is not None and self.max_attempts < 1:
+            raise PlanningInputError(
+                f"option max_attempts must be at least 1 (or unset for all 2^m γ sets), "
+                f"got {self.max_attempts}"
             )
         self._positive("end_radius")
         self._nonnegative("end_damping", "end_sigma", "end_lambda")
@@ -217,9 +226,9 @@ def gamma_set(z: int, m: int) -> tuple[int, ...]:
     return tuple(-1 if ((z + 2 ** (i - 1) - 1) // 2 ** (i - 1)) % 2 else 1 for i in range(1, m + 1))
 
 
-def gamma_sets(m: int) -> list[tuple[int, ...]]:
-    """All 2^m γ sets in the order of Algorithm 1 (eq. 29)."""
-    return [gamma_set(z, m) for z in range(1, 2**m + 1)]
+def gamma_sets(m: int) -> GammaSequence:
+    """All 2^m γ sets in the order of Algorithm 1 (eq. 29), a lazy sequence (set z at z - 1)."""
+    return paper_gamma_order(m)
 
 
 @njit(cache=True, inline="always")
@@ -669,15 +678,17 @@ class OVFPlanner(FieldPlanner):
             dtype=float,
         )
 
-    def _gamma_order(self, target: np.ndarray) -> list[tuple[int, ...]]:
+    def _gamma_order(self, target: np.ndarray) -> Sequence[tuple[int, ...]]:
+        """The γ sets to try for a target, in order (lazy: produced as they are tried)."""
         if self.options.gamma is not None:
             return [self.options.gamma]
+        limit = self.options.max_attempts
         if self.options.gamma_order == "geometric":
             sc = self.scenario
             start = sc.robot.ee_position(sc.initial.q)
             centers = [b.center for b in sc.obstacles]
-            return geometric_gamma_order(gamma_sets(len(centers)), start, target, centers)
-        return gamma_sets(len(self.scenario.obstacles))
+            return geometric_gamma_order(None, start, target, centers, limit)
+        return paper_gamma_order(len(self.scenario.obstacles), limit)
 
     def axes(self, target: np.ndarray) -> np.ndarray:
         """The axes â_i (m, 3) of :func:`rotation_axes` for a target (ẑ in the plane)."""

@@ -17,7 +17,7 @@ def main() -> None:
     args = parser.parse_args()
     scenario = load_scenario("case1")
     result = make_planner("ovf", scenario).plan()
-    path = export_html(scenario, args.out, result.trajectory.retimed(10.0), result.target)
+    path = export_html(scenario, args.out, result.trajectory.time_scaled(10.0), result.target)
     print(f"{result.status.value}: open {path} in a browser (works offline)")
 
 

@@ -28,8 +28,9 @@ def main() -> None:
             f"{result.planning_time_s:.2f} s  ({result.message})"
         )
         if method == "ovf" and result.success:
-            path = result.trajectory.retimed(20.0).to_csv(args.out)  # t_f = 20 s
-            print(f"  OVF trajectory, retimed to 20 s: {path}")
+            # Rest to rest in t_f = 20 s within the URDF limits (what `ovf-pin plan --out` writes)
+            path = result.trajectory.rest_to_rest(scenario.robot, 20.0).to_csv(args.out)
+            print(f"  OVF trajectory, rest to rest in 20 s: {path}")
 
 
 if __name__ == "__main__":

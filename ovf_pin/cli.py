@@ -362,7 +362,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
         trajectory = Trajectory.read(args.traj)
         trajectory.check_robot(scenario.robot)
         if args.tf is not None:
-            trajectory = trajectory.retimed(t_f)
+            trajectory = trajectory.time_scaled(t_f)
     elif args.method is not None or target is not None:
         overrides = dict(_parse_override(t) for t in args.overrides)
         planner = make_planner(args.method or "ovf", scenario, **overrides)
@@ -371,7 +371,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
         print(f"{result.method.upper()}: {result.status.value} ({result.message})")
         target = result.target
         if result.trajectory is not None:
-            trajectory = result.trajectory.retimed(t_f)
+            trajectory = result.trajectory.time_scaled(t_f)
     if target is None:
         target = scenario.default_target
     style = "segments" if args.segments else "auto"
@@ -418,7 +418,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if args.out or args.json or args.verify or args.time_optimal:  # rest to rest, limits
         timing, shortcut_info = cli_extra.plan_timing(args, planner, result)
     if args.out is not None and timing is not None and timing.trajectory is not None:
-        written = timing.trajectory.write(args.out)
+        # The file says the plan's status (RRT's shortcut path does not carry it).
+        written = timing.trajectory.with_status(result.status.value, result.message).write(args.out)
     if args.verify:
         verification = cli_extra.plan_verification(args, scenario, planner, result, timing)
     if args.json:
@@ -433,7 +434,9 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         print(_human_summary(result, scenario.name))
         for line in cli_extra.timing_lines(timing):
             print(line)
-        for line in cli_extra.verify_lines(verification) if args.verify else []:
+        for line in (
+            cli_extra.verify_lines(verification, result.status.value) if args.verify else []
+        ):
             print(line)
         if written is not None:
             print(f"  trajectory   {written}")

@@ -91,6 +91,12 @@ def add_verify_parser(sub: Any) -> argparse.ArgumentParser:
     vp.add_argument("--time-optimal", action="store_true", help="track the time-optimal plan")
     vp.add_argument("--vertices", type=int, help="RRT: number of tree vertices")
     vp.add_argument("--json", action="store_true", help="print one JSON object")
+    vp.add_argument(
+        "--traj",
+        type=Path,
+        help="verify this trajectory file (.csv or .npz, e.g. from 'plan --out') instead of "
+        "planning; a file whose plan did not succeed is refused",
+    )
     _add_mc_arguments(vp, "--seed")
     return vp
 
@@ -167,8 +173,8 @@ def plan_verification(
     """Run the Monte-Carlo of ``--verify`` on a retimed plan; its JSON summary or None."""
     from ovf_pin.verify import VerifyOptions, plot_verification, verify
 
-    if timing is None or not timing.ok:
-        return None
+    if timing is None or not timing.ok or not result.success:
+        return None  # a failed plan is not verified: its "collision-free" would mislead
     opts = VerifyOptions(
         samples=args.samples, sigma=args.sigma, payload=args.payload, seed=args.mc_seed
     )
@@ -181,8 +187,10 @@ def plan_verification(
     return doc
 
 
-def verify_lines(doc: dict[str, Any] | None) -> list[str]:
+def verify_lines(doc: dict[str, Any] | None, plan_status: str = "success") -> list[str]:
     """Human-readable lines of a verification summary."""
+    if doc is None and plan_status != "success":
+        return [f"  verify       not run: the plan did not succeed ({plan_status})"]
     if doc is None:
         return ["  verify       not run (no successful retiming)"]
     miss, clear = doc["miss_m"], doc["min_clearance_real_m"]
@@ -209,6 +217,8 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
     _check_plot(args.plot)
     scenario = load_scenario(args.scenario)
+    if args.traj is not None:
+        return _verify_file(args, scenario)
     overrides = dict(_parse_override(t) for t in args.overrides)
     if args.tf is not None:
         overrides["t_f"] = args.tf
@@ -231,8 +241,67 @@ def cmd_verify(args: argparse.Namespace) -> int:
         print(json.dumps(out, indent=2, allow_nan=False))
     else:
         print(f"{result.method.upper()} on {scenario.name}: {result.status.value}")
-        print("\n".join([*timing_lines(timing), *verify_lines(doc)]))
+        print("\n".join([*timing_lines(timing), *verify_lines(doc, result.status.value)]))
     return 0 if result.success and doc is not None else 1
+
+
+def _verify_file(args: argparse.Namespace, scenario: Scenario) -> int:
+    """``verify --traj FILE``: the Monte-Carlo of a trajectory file's path, retimed rest to rest.
+
+    Refuses (exit 2) a file whose plan did not succeed; a file without a status (format
+    version 1) is verified with a warning. The target is ``--target``, else the scenario's.
+    """
+    from ovf_pin.cli import _target
+    from ovf_pin.retime import retime
+    from ovf_pin.trajectory import Trajectory
+    from ovf_pin.verify import VerifyOptions, plot_verification, verify
+
+    for flag, value in (("--set", args.overrides), ("--vertices", args.vertices)):
+        if value:
+            raise OvfPinError(f"{flag} sets planner options; with --traj nothing is planned")
+    traj = Trajectory.read(args.traj)
+    traj.check_robot(scenario.robot)
+    if traj.status is not None and traj.status != "success":
+        raise OvfPinError(
+            f"--traj {args.traj}: the plan of this trajectory did not succeed "
+            f"({traj.status}{': ' + traj.message if traj.message else ''}); verify a "
+            "successful plan"
+        )
+    target = _target(args)
+    if target is None:
+        target = scenario.default_target
+    if target is None:
+        raise OvfPinError(f"scenario {scenario.name!r} has no default target; give --target")
+    from ovf_pin._validation import as_vector
+
+    target = as_vector(target, scenario.robot.dim, "--target P_T [m]", error=OvfPinError)
+    t_f = None if args.time_optimal else (args.tf if args.tf is not None else traj.duration)
+    timing = retime(scenario.robot, traj, t_f)
+    doc = None
+    if timing.ok:
+        opts = VerifyOptions(
+            samples=args.samples, sigma=args.sigma, payload=args.payload, seed=args.mc_seed
+        )
+        res = verify(scenario, timing, target, opts, progress=not args.no_progress)
+        doc = res.to_dict()
+        if args.plot is not None:
+            doc["plot"] = str(plot_verification(res, args.plot))
+    status = traj.status or "unknown"
+    if args.json:
+        out = {
+            "scenario": scenario.name,
+            "trajectory_file": str(args.traj),
+            "plan_status": traj.status,
+            "timing": timing_dict(timing, None),
+            "verify": doc,
+        }
+        print(json.dumps(out, indent=2, allow_nan=False))
+    else:
+        print(f"{args.traj} on {scenario.name}: plan status {status}")
+        if traj.status is None:
+            print("  warning      the file does not say whether its plan succeeded (version 1)")
+        print("\n".join([*timing_lines(timing), *verify_lines(doc)]))
+    return 0 if doc is not None else 1
 
 
 def check_plan_arguments(args: argparse.Namespace) -> None:

@@ -621,6 +621,23 @@ class FreeFloatingRobot:
             base_q = [*pose[:3], *(quat / norm)]
         return np.concatenate([base_q, theta])
 
+    def check_base_orientation(self, q: np.ndarray, tol: float = 1e-6) -> None:
+        """Raise :class:`ConfigurationError` if the base orientation in ``q`` is not unit.
+
+        Planar: (cos ψ, sin ψ) = q[2:4]; free flyer: the quaternion q[3:7]. Their norm must be
+        1 within ``tol`` ((0, 0) or (2, 0) is no orientation).
+        """
+        q = self.check_q(q)
+        rot = q[2:4] if self.base_type is BaseType.PLANAR else q[3:7]
+        norm = float(np.linalg.norm(rot))
+        if not abs(norm - 1.0) <= tol:
+            what = "(cos ψ, sin ψ)" if self.base_type is BaseType.PLANAR else "quaternion"
+            raise ConfigurationError(
+                f"base orientation {what} = {[float(x) for x in rot]} has norm {norm:.6g}; it "
+                f"must be a unit vector (within {tol:g}): give the base pose as x, y, yaw "
+                "(robot.state) or normalize it"
+            )
+
     def check_joint_limits(self, joints: np.ndarray) -> None:
         """Raise :class:`ConfigurationError` naming each joint outside its limits."""
         joints = as_vector(joints, self.n_joints, "joint positions")

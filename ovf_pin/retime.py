@@ -768,7 +768,7 @@ def retime(
         q0 = trajectory.q[0]
         out = Trajectory.from_states(
             robot, [0.0], q0[None], np.zeros((1, robot.nv)), robot.ee_position(q0)[None]
-        )
+        ).with_status(trajectory.status, trajectory.message)
         zero = np.zeros(n)
         return RetimeResult(
             RetimeStatus.OK, mode, kind, out, 0.0, 0.0, limits, zero, zero,
@@ -817,6 +817,7 @@ def retime(
     out, acc, tau, peak_rate, peak_tau = _sample(
         robot, dyn, trajectory.q[0], law, coefficient_sets, o
     )
+    out = out.with_status(trajectory.status, trajectory.message)  # the plan's, kept
     return RetimeResult(
         RetimeStatus.OK, mode, kind, out, law.duration, t_opt, limits, peak_rate, peak_tau,
         tau, acc, len(pieces), message, law,

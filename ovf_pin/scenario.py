@@ -190,6 +190,10 @@ class Scenario:
                 key="initial",
             )
         try:
+            robot.check_base_orientation(q)
+        except OvfPinError as exc:
+            raise ScenarioError(str(exc), path=self.path, key="initial.base_pose") from None
+        try:
             robot.check_joint_limits(robot.joints_of(q))
         except OvfPinError as exc:
             raise ScenarioError(str(exc), path=self.path, key="initial.joints") from None

@@ -141,13 +141,19 @@ def test_forced_gamma(capsys):
 
 
 # ---------------------------------------------------------------------------- output files
+def _csv_rows(path: Path) -> np.ndarray:
+    """The numbers of a trajectory CSV: its ``#`` lines and header row skipped."""
+    lines = [ln for ln in path.read_text(encoding="utf-8").splitlines() if not ln.startswith("#")]
+    return np.loadtxt(lines[1:], delimiter=",", ndmin=2)
+
+
 def test_out_csv_retimed(capsys, tmp_path):
     """``--out x.csv --tf 20`` writes a CSV whose last time is 20 s and reports the file."""
     path = tmp_path / "x.csv"
     code, doc = run_json(capsys, "--out", str(path), "--tf", "20")
     assert code == 0
     assert Path(doc["trajectory_file"]) == path
-    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    data = _csv_rows(path)
     assert data[0, 0] == 0.0
     assert data[-1, 0] == pytest.approx(20.0, abs=1e-12)
     # The rest-to-rest retiming within the URDF limits (issue 12): TOPP-RA's grid holds every
@@ -164,7 +170,7 @@ def test_out_csv_other_tf(capsys, tmp_path):
     path = tmp_path / "y.csv"
     code, _ = run_json(capsys, "--out", str(path), "--tf", "7.5")
     assert code == 0
-    assert np.loadtxt(path, delimiter=",", skiprows=1)[-1, 0] == pytest.approx(7.5, abs=1e-12)
+    assert _csv_rows(path)[-1, 0] == pytest.approx(7.5, abs=1e-12)
 
 
 def test_out_npz_readable(capsys, tmp_path):

@@ -29,7 +29,9 @@ def test_plan_case1(tmp_path):
     assert "ovf: success" in out
     assert "apf: local_minimum" in out
     assert "rrt:" in out
-    assert (tmp_path / "t.csv").read_text().startswith("t,base_x,base_y,base_yaw,joint1")
+    text = (tmp_path / "t.csv").read_text()
+    assert text.startswith("# ovf_pin trajectory")
+    assert "\nt,base_x,base_y,base_yaw,joint:joint1," in text
 
 
 def test_custom_arm(tmp_path):
@@ -66,3 +68,33 @@ def test_mount_arm(tmp_path):
     momentum = float(out.split("momentum at zero-momentum base velocity:")[1].split()[0])
     assert momentum < 1e-12
     assert "rrt:" in out
+
+
+def test_readme_python_example_writes_a_rest_to_rest_file(tmp_path):
+    """The README's "From Python" example writes a plan that starts and ends at rest.
+
+    Its joint rates are zero in the first and last rows and within the URDF's velocity limits.
+    """
+    import re
+
+    import numpy as np
+
+    from ovf_pin import FreeFloatingRobot
+    from ovf_pin.retime import JointLimits
+    from ovf_pin.trajectory import Trajectory
+
+    root = EXAMPLES.parent
+    readme = (root / "README.md").read_text(encoding="utf-8")
+    section = readme[readme.index("## From Python") :]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    assert "rest_to_rest" in code
+    code = code.replace('"urdf/', f'"{root}/urdf/').replace('"plan.csv"', f'"{tmp_path}/plan.csv"')
+    exec(compile(code, "README.md", "exec"), {})  # the README's own code
+    traj = Trajectory.read(tmp_path / "plan.csv")
+    assert traj.status == "success"
+    assert traj.duration == pytest.approx(20.0, rel=1e-12)
+    rates = traj.joint_rates
+    np.testing.assert_array_equal(rates[[0, -1]], 0.0)
+    robot = FreeFloatingRobot(root / "urdf" / "planar_2dof.urdf", base="planar")
+    limits = JointLimits.from_robot(robot).velocity
+    assert np.all(np.abs(rates) <= np.where(np.isfinite(limits), limits, np.inf) * (1 + 1e-9))

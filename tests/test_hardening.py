@@ -310,11 +310,11 @@ def test_issue9_08_animation_frames_are_bounded(case1):
 
     traj = make_planner("ovf", case1).plan().trajectory
     for t_f in (10.0, 1e9, 1e300):
-        frames, rate = _frames(traj.retimed(t_f), 30)
+        frames, rate = _frames(traj.time_scaled(t_f), 30)
         assert 2 <= len(frames) <= MAX_FRAMES
         assert frames[0] == 0 and frames[-1] == len(traj) - 1
         assert (len(frames) - 1) / rate == pytest.approx(t_f, rel=1e-9)
-    assert _frames(traj.retimed(10.0), 30) == (_frames(traj.retimed(10.0), 30)[0], 30.0)
+    assert _frames(traj.time_scaled(10.0), 30) == (_frames(traj.time_scaled(10.0), 30)[0], 30.0)
 
 
 def test_issue9_08_show_with_huge_tf(tmp_path, capsys):

@@ -452,3 +452,18 @@ def test_target_grid_validation():
         TargetGrid(np.array([0.7, -0.4]), np.array([1.6, 0.5]), (0, 4))
     one = TargetGrid(np.array([0.7, -0.4]), np.array([1.6, 0.5]), (1, 2))
     np.testing.assert_allclose(one.points(), [[0.7, -0.4], [0.7, 0.5]], atol=0)
+
+
+@pytest.mark.parametrize("rot", [(0.0, 0.0), (2.0, 0.0)])
+def test_non_unit_base_orientation_refused(bundled, rot):
+    """A planar base orientation (cos ψ, sin ψ) of norm 0 or 2 in a State is refused.
+
+    robot.state builds it from a yaw (always unit); a State built by hand is checked by the
+    Scenario, which names the key to fix.
+    """
+    sc = bundled["case1"]
+    q = np.array(sc.initial.q)
+    q[2:4] = rot
+    with pytest.raises(ScenarioError, match="unit vector") as info:
+        Scenario(robot=sc.robot, initial=State(q, sc.initial.v), obstacles=sc.obstacles)
+    assert info.value.key == "initial.base_pose"

@@ -76,7 +76,7 @@ def test_force_fields_plan_in_3d(spatial):
 
 def test_viewer_scene_in_3d(spatial, rrt_plan):
     """The meshcat scene of a 3D plan animates the satellite with the URDF's box size."""
-    scene = build_scene(spatial, rrt_plan.trajectory.retimed(2.0), spatial.default_target)
+    scene = build_scene(spatial, rrt_plan.trajectory.time_scaled(2.0), spatial.default_target)
     kinds = [type(c).__name__ for c in scene.commands]
     assert kinds.count("SetAnimation") == 1
     sat = next(

@@ -49,7 +49,7 @@ def planned(scenario) -> Trajectory:
 
 @pytest.fixture(scope="module")
 def retimed(planned) -> Trajectory:
-    return planned.retimed(T_F)
+    return planned.time_scaled(T_F)
 
 
 # ---------------------------------------------------------------------------- reference code
@@ -158,8 +158,8 @@ def test_replay_is_speed_independent(scenario, planned, retimed):
 
 def test_retimed_twice_equals_retimed_once(planned):
     """Retiming is a pure time scaling: retiming to 5 s then 20 s equals retiming to 20 s."""
-    a = planned.retimed(5.0).retimed(T_F)
-    b = planned.retimed(T_F)
+    a = planned.time_scaled(5.0).time_scaled(T_F)
+    b = planned.time_scaled(T_F)
     np.testing.assert_allclose(a.t, b.t, rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(a.v, b.v, rtol=1e-12, atol=1e-15)
     np.testing.assert_array_equal(a.q, b.q)
@@ -169,33 +169,40 @@ def test_retimed_twice_equals_retimed_once(planned):
 def test_retimed_rejects_bad_time(planned, t_f):
     """retimed() with t_f <= 0, NaN or inf raises TrajectoryError."""
     with pytest.raises(TrajectoryError):
-        planned.retimed(t_f)
+        planned.time_scaled(t_f)
 
 
 def test_single_state_retimed_stays_at_rest():
     """A one-state trajectory has no path to scale: retiming keeps t and zeroes the velocity."""
     traj = Trajectory(**small_trajectory(1, v=np.ones((1, 5))))
-    out = traj.retimed(T_F)
+    out = traj.time_scaled(T_F)
     np.testing.assert_array_equal(out.t, [0.0])
     np.testing.assert_array_equal(out.v, np.zeros((1, 5)))
 
 
 # ---------------------------------------------------------------------------- CSV
 def test_csv_header_and_values(scenario, retimed, tmp_path):
-    """CSV: header t, base_x/y/yaw, joints by name, ee_x/y, then velocities; values round-trip."""
+    """CSV: comment lines, then t, base_x/y/yaw, joint:<name>, ee_x/y, velocities, rate:<name>.
+
+    The values round-trip.
+    """
     robot = scenario.robot
     path = retimed.to_csv(tmp_path / "traj.csv")
-    with path.open(encoding="utf-8") as fh:
-        header = fh.readline().strip().split(",")
+    lines = path.read_text(encoding="utf-8").splitlines()
+    comments = [line for line in lines if line.startswith("#")]
+    assert lines[: len(comments)] == comments
+    assert "# format_version = 2" in comments
+    header = lines[len(comments)].split(",")
     n = robot.n_joints
-    head = ["t", "base_x", "base_y", "base_yaw", *robot.joint_names, "ee_x", "ee_y"]
+    joints = [f"joint:{name}" for name in robot.joint_names]
+    head = ["t", "base_x", "base_y", "base_yaw", *joints, "ee_x", "ee_y"]
     assert header[: len(head)] == head
     assert len(header) == len(head) + robot.nv
     assert len(set(header)) == len(header)
     rates = header[len(head) + robot.nb :]
-    assert all(name in col for name, col in zip(robot.joint_names, rates, strict=True))
+    assert rates == [f"rate:{name}" for name in robot.joint_names]
 
-    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    data = np.loadtxt(path, delimiter=",", skiprows=len(comments) + 1)
     assert data.shape == (len(retimed), len(header))
     q = retimed.q
     np.testing.assert_array_equal(data[:, 0], retimed.t)
@@ -211,7 +218,7 @@ def test_csv_header_and_values(scenario, retimed, tmp_path):
 def test_write_picks_format_by_suffix(retimed, tmp_path):
     """write() writes CSV for .csv (any case) and NPZ for .npz; another suffix raises."""
     csv_path = retimed.write(tmp_path / "a.CSV")
-    assert csv_path.read_text(encoding="utf-8").startswith("t,base_x")
+    assert csv_path.read_text(encoding="utf-8").startswith("# ovf_pin trajectory\n")
     npz_path = retimed.write(tmp_path / "a.npz")
     np.testing.assert_array_equal(Trajectory.from_npz(npz_path).q, retimed.q)
     for name in ("a.txt", "a.json", "a"):
@@ -359,3 +366,217 @@ def test_non_finite_time_rejected(t):
     """A NaN or infinite time is not a valid strictly increasing time: TrajectoryError."""
     with pytest.raises(TrajectoryError):
         Trajectory(**small_trajectory(t=np.array(t)))
+
+
+# ---------------------------------------------------------------------------- files, v2
+def _named(names, **changes):
+    """A small planar trajectory whose joints have the given names (distinct values)."""
+    n = len(names)
+    k = 4
+    q = np.zeros((k, 4 + n))
+    q[:, 2] = 1.0
+    q[:, 4:] = np.arange(k * n).reshape(k, n) * 0.01 + 0.1
+    v = np.zeros((k, 3 + n))
+    v[:, 3:] = -np.arange(k * n).reshape(k, n) * 0.02
+    args = {
+        "t": np.linspace(0.0, 1.0, k),
+        "q": q,
+        "v": v,
+        "ee": np.arange(2 * k).reshape(k, 2) * 0.5,
+        "joint_names": tuple(names),
+        "base_type": "planar",
+        "robot_name": "odd.urdf",
+    }
+    args.update(changes)
+    return Trajectory(**args)
+
+
+@pytest.mark.parametrize(
+    "names",
+    [
+        ("ee_x", "base_wz"),
+        ("a_rate", "t"),
+        ("base_yaw", "ee_y_rate"),
+        ("joint:1", "rate:joint:1"),
+        ("with,comma", 'quote"d'),
+    ],
+)
+@pytest.mark.parametrize("suffix", [".csv", ".npz"])
+def test_any_joint_name_round_trips(tmp_path, names, suffix):
+    """Joints named like fixed columns (ee_x, base_wz, *_rate, t) round-trip exactly.
+
+    Every array and name is read back from its own column.
+    """
+    traj = _named(names, status="success", message="ok")
+    back = Trajectory.read(traj.write(tmp_path / f"odd{suffix}"))
+    assert back.joint_names == traj.joint_names
+    for name in ("t", "q", "v", "ee"):
+        np.testing.assert_allclose(getattr(back, name), getattr(traj, name), rtol=0, atol=1e-15)
+    assert (back.status, back.message, back.robot_name) == ("success", "ok", "odd.urdf")
+
+
+def _v1_csv(traj: Trajectory, path: Path) -> Path:
+    """A CSV as format version 1 wrote it: no comments, bare joint names, <name>_rate."""
+    import csv
+
+    nb = traj.v.shape[1] - traj.n_joints
+    base_vel = (
+        ["base_vx_local", "base_vy_local", "base_wz"]
+        if nb == 3
+        else [f"base_{c}_local" for c in ("vx", "vy", "vz", "wx", "wy", "wz")]
+    )
+    header = [
+        "t",
+        *traj.base_columns(),
+        *traj.joint_names,
+        *traj.ee_columns(),
+        *base_vel,
+        *(f"{name}_rate" for name in traj.joint_names),
+    ]
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(header)
+        for row in traj.table():
+            writer.writerow([repr(float(x)) for x in row])
+    return path
+
+
+def test_version1_csv_still_read_by_position(tmp_path, retimed):
+    """Files of format version 1 are read (status unknown), even with a joint named ee_x."""
+    back = Trajectory.read(_v1_csv(retimed, tmp_path / "old.csv"))
+    np.testing.assert_allclose(back.q, retimed.q, rtol=0, atol=1e-14)  # yaw -> cos, sin
+    np.testing.assert_array_equal(back.v, retimed.v)
+    assert back.status is None and back.succeeded is None
+    odd = _named(("ee_x", "x_rate"))
+    back = Trajectory.read(_v1_csv(odd, tmp_path / "odd.csv"))
+    assert back.joint_names == ("ee_x", "x_rate")
+    np.testing.assert_allclose(back.joints, odd.joints, atol=1e-15)
+    np.testing.assert_array_equal(back.ee, odd.ee)
+    np.testing.assert_array_equal(back.joint_rates, odd.joint_rates)
+
+
+def test_failed_plan_file_says_its_status(scenario, tmp_path):
+    """APF's case-1 plan stops in a local minimum: its trajectory and files carry that status."""
+    result = make_planner("apf", scenario).plan()
+    assert not result.success
+    traj = result.trajectory
+    assert traj.status == result.status.value and traj.succeeded is False
+    assert traj.message == result.message
+    for suffix in (".csv", ".npz"):
+        back = Trajectory.read(traj.write(tmp_path / f"apf{suffix}"))
+        assert back.status == result.status.value
+        assert back.message == result.message
+    text = (tmp_path / "apf.csv").read_text(encoding="utf-8")
+    assert f'# status = "{result.status.value}"' in text
+
+
+def _replace_in(path: Path, old: str, new: str) -> Path:
+    text = path.read_text(encoding="utf-8")
+    assert old in text
+    path.write_text(text.replace(old, new, 1), encoding="utf-8")
+    return path
+
+
+def test_reader_refuses_damaged_csv(tmp_path):
+    """Damaged CSV files raise TrajectoryError with a message saying what is wrong.
+
+    Missing ee columns, complex values, format_version 99, 1e308 joints, a truncated line and
+    an empty file; a UTF-8 BOM is accepted.
+    """
+    good = _named(("joint1", "joint2"))
+    lines = good.to_csv(tmp_path / "good.csv").read_text(encoding="utf-8").splitlines(True)
+    header_at = next(i for i, line in enumerate(lines) if not line.startswith("#"))
+
+    def variant(name, text):
+        path = tmp_path / name
+        path.write_text(text, encoding="utf-8")
+        return path
+
+    head = lines[header_at].rstrip("\n").split(",")
+    no_ee = [i for i, c in enumerate(head) if not c.startswith("ee_")]
+    cut = [
+        ",".join(ln.rstrip("\n").split(",")[i] for i in no_ee) + "\n" for ln in lines[header_at:]
+    ]
+    cases = {
+        "no_ee.csv": ("".join(lines[:header_at] + cut), "end-effector"),
+        "complex.csv": (
+            "".join(lines).replace(lines[-1].split(",")[5], "(1+2j)", 1),
+            "not a real number",
+        ),
+        "v99.csv": ("".join(lines).replace("format_version = 2", "format_version = 99"), "99"),
+        "huge.csv": (
+            "".join(lines[:-1]) + lines[-1].replace(lines[-1].split(",")[4], "1e308"),
+            "beyond 1e\\+09",
+        ),
+        "truncated.csv": ("".join(lines)[:-12], "truncated"),
+        "empty.csv": ("", "empty"),
+    }
+    for name, (text, match) in cases.items():
+        with pytest.raises(TrajectoryError, match=match):
+            Trajectory.read(variant(name, text))
+    # A UTF-8 byte-order mark is accepted.
+    bom = tmp_path / "bom.csv"
+    bom.write_bytes(b"\xef\xbb\xbf" + "".join(lines).encode("utf-8"))
+    np.testing.assert_allclose(Trajectory.read(bom).q, good.q, atol=1e-15)
+
+
+def test_reader_refuses_damaged_npz(tmp_path):
+    """NPZ: complex arrays, format_version 99, a missing ee array are refused by name."""
+    good = _named(("joint1", "joint2"))
+    fields = {
+        "format_version": 2,
+        "t": good.t,
+        "q": good.q,
+        "v": good.v,
+        "ee": good.ee,
+        "joint_names": np.array(good.joint_names),
+        "base_type": good.base_type,
+        "robot_name": good.robot_name,
+    }
+    cases = {
+        "complex": ({"q": good.q + 1j}, "complex"),
+        "v99": ({"format_version": 99}, "format_version 99"),
+        "no_ee": ({"ee": None}, "ee"),
+        "huge": ({"q": np.where(good.q == good.q[0, 4], 1e308, good.q)}, "1e\\+308"),
+    }
+    for name, (change, match) in cases.items():
+        doc = {**fields, **change}
+        doc = {k: v for k, v in doc.items() if v is not None}
+        path = tmp_path / f"{name}.npz"
+        np.savez(path, **doc)
+        with pytest.raises(TrajectoryError, match=match):
+            Trajectory.read(path)
+
+
+@pytest.mark.parametrize("rot", [(0.0, 0.0), (2.0, 0.0), (0.6, 0.7)])
+def test_non_unit_planar_orientation_refused(tmp_path, rot):
+    """A planar base orientation (cos ψ, sin ψ) that is not a unit vector is refused.
+
+    In memory and from an NPZ file.
+    """
+    q = np.tile([0.0, 0.0, *rot, 0.1, -0.2], (4, 1))
+    with pytest.raises(TrajectoryError, match="unit vector"):
+        Trajectory(**small_trajectory(q=q))
+    path = tmp_path / "rot.npz"
+    good = Trajectory(**small_trajectory())
+    np.savez(
+        path,
+        format_version=2,
+        t=good.t,
+        q=q,
+        v=good.v,
+        ee=good.ee,
+        joint_names=np.array(good.joint_names),
+        base_type="planar",
+        robot_name="planar_2dof.urdf",
+    )
+    with pytest.raises(TrajectoryError, match="unit vector"):
+        Trajectory.read(path)
+
+
+def test_time_scaled_refuses_a_t_f_that_overflows_the_rates(planned, tmp_path):
+    """t_f = 1e-320 s would give infinite rates (that read() then refused): refused at once."""
+    with pytest.raises(TrajectoryError, match="too short"):
+        planned.time_scaled(1e-320)
+    fine = planned.time_scaled(1e-3)
+    assert np.all(np.isfinite(Trajectory.read(fine.write(tmp_path / "fast.npz")).v))

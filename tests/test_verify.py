@@ -144,3 +144,35 @@ def test_case1_sigma_10_percent_100_samples():
     assert len(res.miss) == 100 and np.all(np.isfinite(res.miss))
     assert doc["miss_m"]["p50"] is not None and doc["min_clearance_real_m"]["min"] is not None
     assert res.nominal.miss <= 0.002
+
+
+def test_failed_plan_is_not_verified(capsys, tmp_path):
+    """A failed plan (APF's case-1 local minimum) is not reported "collision-free".
+
+    ``verify`` does not run the Monte-Carlo and says why (exit 1); its ``plan --out`` file says
+    the status, and ``verify --traj`` refuses that file (exit 2, naming the status).
+    """
+    code = main(["verify", "case1", "--method", "apf", "--samples", "1", "--no-progress"])
+    out, _ = capsys.readouterr()
+    assert code == 1
+    assert "did not succeed (local_minimum)" in out and "collision-free" not in out
+    path = tmp_path / "apf.csv"
+    assert main(["plan", "--method", "apf", "--out", str(path)]) == 1
+    capsys.readouterr()
+    assert '# status = "local_minimum"' in path.read_text(encoding="utf-8")
+    code = main(["verify", "case1", "--traj", str(path), "--samples", "1", "--no-progress"])
+    _, err = capsys.readouterr()
+    assert code == 2 and "did not succeed (local_minimum" in err
+
+
+def test_verify_a_successful_trajectory_file(capsys, tmp_path):
+    """``verify --traj`` runs the Monte-Carlo on the path of a successful ``plan --out`` file."""
+    path = tmp_path / "case3.npz"
+    assert main(["plan", "case3", "--time-optimal", "--out", str(path)]) == 0
+    capsys.readouterr()
+    code = main(
+        ["verify", "case3", "--traj", str(path), "--time-optimal", "--samples", "1", "--json",
+         "--no-progress"]
+    )  # fmt: skip
+    doc = json.loads(capsys.readouterr()[0])
+    assert code == 0 and doc["plan_status"] == "success" and doc["verify"]["samples"] == 1

@@ -73,7 +73,7 @@ def case1_plan(case1):
 def test_html_is_self_contained(tmp_path, case1, case1_plan):
     """The exported HTML loads no script, style or data from the network."""
     path = export_html(
-        case1, tmp_path / "a.html", case1_plan.trajectory.retimed(5.0), case1_plan.target
+        case1, tmp_path / "a.html", case1_plan.trajectory.time_scaled(5.0), case1_plan.target
     )
     text = path.read_text()
     assert len(text) > 500_000  # meshcat's JavaScript is inlined
@@ -86,7 +86,7 @@ def test_html_is_self_contained(tmp_path, case1, case1_plan):
 
 def test_scene_animates_every_moving_part(case1, case1_plan):
     """The animation has a track for the satellite, each link, joint and the end effector."""
-    traj = case1_plan.trajectory.retimed(4.0)
+    traj = case1_plan.trajectory.time_scaled(4.0)
     scene = build_scene(case1, traj, case1_plan.target, fps=25)
     anims = [c for c in scene.commands if type(c).__name__ == "SetAnimation"]
     assert len(anims) == 1
@@ -130,7 +130,7 @@ def test_show_static_scene_and_trajectory_file(tmp_path, case1_plan, capsys):
     static = tmp_path / "static.html"
     assert main(["show", "case2", "--html", str(static)]) == 0
     assert "ovfPinCommands" in static.read_text()
-    traj = case1_plan.trajectory.retimed(3.0).to_csv(tmp_path / "plan.csv")
+    traj = case1_plan.trajectory.time_scaled(3.0).to_csv(tmp_path / "plan.csv")
     animated = tmp_path / "anim.html"
     assert main(["show", "case1", "--traj", str(traj), "--html", str(animated)]) == 0
     assert animated.stat().st_size > static.stat().st_size
@@ -176,7 +176,7 @@ def test_render_in_headless_chromium(tmp_path, case1, case1_plan):
 def test_animated_plan_renders(tmp_path, case1, case1_plan):
     """The exported case-1 plan (with its animation) renders a non-blank scene."""
     html = export_html(
-        case1, tmp_path / "plan.html", case1_plan.trajectory.retimed(2.0), case1_plan.target
+        case1, tmp_path / "plan.html", case1_plan.trajectory.time_scaled(2.0), case1_plan.target
     )
     img = _render(html, tmp_path / "plan.png", tmp_path)
     assert img.std() > 0.02
@@ -188,8 +188,8 @@ def test_live_meshcat_server_receives_the_scene(case1, case1_plan):
 
     from ovf_pin.viz.meshcat_view import show
 
-    scene = build_scene(case1, case1_plan.trajectory.retimed(1.0), case1_plan.target)
-    vis, url = show(case1, case1_plan.trajectory.retimed(1.0), case1_plan.target)
+    scene = build_scene(case1, case1_plan.trajectory.time_scaled(1.0), case1_plan.target)
+    vis, url = show(case1, case1_plan.trajectory.time_scaled(1.0), case1_plan.target)
     try:
         assert url.startswith("http://")
         page = urllib.request.urlopen(url, timeout=20).read().decode()

@@ -109,6 +109,15 @@ class PlanResult:
     message: str = ""
     extras: dict[str, Any] = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        # The trajectory carries the plan's status, so a file written from it says whether
+        # the plan succeeded (Trajectory.status).
+        traj = self.trajectory
+        if traj is not None and traj.status is None:
+            object.__setattr__(
+                self, "trajectory", traj.with_status(Status(self.status).value, self.message)
+            )
+
     @property
     def success(self) -> bool:
         """Whether the target was reached."""

@@ -988,7 +988,8 @@ class RRTPlanner(Planner):
 
         Times are the joint-space arc length [rad] / (1 rad/s); joint rates are constant on
         each edge (those of the outgoing edge at each state, zero at the end) and the base
-        velocity is the zero-momentum one. Retime it with :meth:`Trajectory.retimed`.
+        velocity is the zero-momentum one. Time it with :meth:`Trajectory.time_scaled` or
+        :meth:`Trajectory.rest_to_rest`.
         """
         tree = self._tree if self._tree is not None else self.build()
         robot = self.scenario.robot

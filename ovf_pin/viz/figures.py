@@ -175,7 +175,7 @@ def fig_time(ax: Any, paths: PlannedPaths, column: str, label: str) -> None:
     for method, result in paths.results.items():
         if result.trajectory is None:
             continue
-        traj = result.trajectory.retimed(paths.t_f)
+        traj = result.trajectory.time_scaled(paths.t_f)
         values = dict(zip(traj.columns(), traj.table().T, strict=True))[column]
         color, ls = METHOD_STYLE.get(method, ("k", "-"))
         ax.plot(traj.t, values, ls, color=color, lw=1.4, label=_label(method, result))

@@ -158,7 +158,9 @@ def make_figures_3d(
     ax.set_title(title, fontsize=9)
     save(fig, "fig6_paths")
 
-    retimed = {m: r.trajectory.retimed(t_f) for m, r in results.items() if r.trajectory is not None}
+    retimed = {
+        m: r.trajectory.time_scaled(t_f) for m, r in results.items() if r.trajectory is not None
+    }
     columns = [
         ("fig7_x", "ee_x", "x of P_ee [m]"),
         ("fig7_y", "ee_y", "y of P_ee [m]"),

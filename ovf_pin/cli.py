@@ -15,6 +15,7 @@ import argparse
 import json
 import math
 import os
+import re
 import shlex
 import sys
 import traceback
@@ -270,6 +271,17 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
     return overrides
 
 
+def name_slug(name: str) -> str:
+    """A safe folder-name fragment of a scenario name: letters, digits, ``.``, ``_``, ``-``.
+
+    Anything else (``/``, ``..``, spaces, newlines, NUL, ...) becomes ``_``; leading dots and
+    separators are dropped, so the result is never absolute, never ``..`` and never empty
+    (``"scenario"`` then). At most 80 characters.
+    """
+    slug = re.sub(r"[^A-Za-z0-9._-]+", "_", str(name)).strip("._-")[:80].rstrip("._-")
+    return slug or "scenario"
+
+
 def _resume_command(args: argparse.Namespace, out: Path) -> str:
     """The ``ovf-pin map`` command line that finishes an interrupted study."""
     parts = ["ovf-pin", "map", str(args.scenario), "--method", args.method]
@@ -301,7 +313,8 @@ def _cmd_map(args: argparse.Namespace) -> int:
         if args.grid < 1:
             raise OvfPinError(f"--grid must be at least 1, got {args.grid}")
         grid = grid.with_shape(args.grid)
-    out = args.out or Path("maps") / f"{scenario.name}_{args.method}_{grid.shape[0]}"
+    # The scenario's name is free text: only its slug may choose a folder under ./maps.
+    out = args.out or Path("maps") / f"{name_slug(scenario.name)}_{args.method}_{grid.shape[0]}"
     backend = make_backend(args.backend, args.jobs, args.address)
     try:
         summary = run_map(

@@ -23,6 +23,8 @@ from ovf_pin.cli import main
 from ovf_pin.scenario import load_scenario
 from ovf_pin.trajectory import Trajectory
 
+REPO = Path(__file__).resolve().parents[1]
+
 EPSILON = 0.002  # ε [m], Section 4.3
 TARGET = [1.0, -0.25]  # P_T [m], Section 4.3
 KEYS = {
@@ -339,3 +341,39 @@ def test_console_script_help():
     assert proc.returncode == 0
     for flag in ("--target", "--json", "--out", "--tf", "--set", "--method"):
         assert flag in proc.stdout
+
+
+@pytest.mark.parametrize(
+    ("name", "slug"),
+    [
+        ("/tmp/abs", "tmp_abs"),
+        ("../up", "up"),
+        ("a/b/c", "a_b_c"),
+        ("two\nlines", "two_lines"),
+        ("nul\x00byte", "nul_byte"),
+        ("..", "scenario"),
+        ("", "scenario"),
+        ("case1", "case1"),
+    ],
+)
+def test_scenario_name_slug(name, slug):
+    """A scenario name becomes a folder slug without separators, parents or control bytes."""
+    from ovf_pin.cli import name_slug
+
+    assert name_slug(name) == slug
+
+
+def test_map_folder_stays_under_maps(capsys, tmp_path, monkeypatch):
+    """A scenario named "../../escape/x" maps into ./maps/escape_x_ovf_1, not outside it."""
+    text = (REPO / "scenarios" / "case1.toml").read_text(encoding="utf-8")
+    text = text.replace('name = "case1"', 'name = "../../escape/x"')
+    text = text.replace('"../urdf/', f'"{REPO}/urdf/')
+    (tmp_path / "run").mkdir()
+    path = tmp_path / "run" / "odd.toml"
+    path.write_text(text, encoding="utf-8")
+    monkeypatch.chdir(tmp_path / "run")
+    code = main(["map", str(path), "--grid", "1", "--jobs", "1", "--no-progress", "--no-plot"])
+    capsys.readouterr()
+    assert code == 0
+    assert (tmp_path / "run" / "maps" / "escape_x_ovf_1" / "summary.json").is_file()
+    assert not (tmp_path / "escape").exists()

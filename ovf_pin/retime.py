@@ -36,7 +36,9 @@ Modes: time-optimal (``t_f=None``), or a given time of motion t_f: the slowest u
 of the time-optimal law that ends at t_f (time by k = t_f / T*, rates by 1/k, torques by 1/k^2
 since c* is quadratic in θ̇ and there is no gravity). A t_f shorter than the optimum is the
 status ``tf_too_short``. A joint whose limit is zero, negative or missing is "unlimited" for
-that quantity; it is reported in :attr:`RetimeResult.unlimited`.
+that quantity; it is reported in :attr:`RetimeResult.unlimited`. TOPP-RA sees velocity bounds
+of at most 1e5 rad/s (an unlimited joint's too, when efforts are limited): its solver fails on
+larger ones.
 """
 
 from __future__ import annotations
@@ -79,6 +81,10 @@ _BIG = 1.0e9
 #: Path speed used to shape the law when nothing is limited and only t_f is given [rad/s].
 _UNIT_RATE = 1.0
 
+#: Largest velocity bound given to TOPP-RA [rad/s], also the bound of a joint without a
+#: velocity limit (when efforts are limited): its seidel solver fails from about 1e6 rad/s on
+#: (a URDF velocity of 1e6 or 0 gave limits_infeasible), and no joint moves at 1e5 rad/s.
+_MAX_RATE_BOUND = 1.0e5
 PathKind = Literal["hermite", "polyline"]
 
 
@@ -758,7 +764,10 @@ def retime(
     if shaped_only:
         vlim, tlim = np.full(n, _UNIT_RATE), np.full(n, _BIG)
     else:
-        vlim = np.where(np.isfinite(limits.velocity), keep * limits.velocity, _BIG)
+        vlim = np.minimum(
+            np.where(np.isfinite(limits.velocity), keep * limits.velocity, _MAX_RATE_BOUND),
+            _MAX_RATE_BOUND,
+        )
         tlim = np.where(np.isfinite(limits.effort), keep * limits.effort, _BIG)
 
     finite_v = vlim[vlim < _BIG]

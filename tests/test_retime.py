@@ -289,3 +289,26 @@ def test_bad_input():
     other = load_scenario("spatial_demo").robot
     with pytest.raises(TrajectoryError, match="does not match"):
         retime(other, traj)
+
+
+@pytest.mark.parametrize("velocity", [1e5, 1e6, 1e12, 0.0])
+@pytest.mark.parametrize("t_f", [None, 20.0])
+def test_huge_or_zero_velocity_limits_still_retime(velocity, t_f):
+    """Velocity limits of 1e6 rad/s and more, or 0 (unlimited), retime like 1e5 does.
+
+    TOPP-RA's solver failed on such bounds (limits_infeasible, no file); it now sees at most
+    1e5 rad/s. The effort limits (100 N m) bind: the law is rest to rest, within them, and the
+    same as with a 1e5 rad/s limit.
+    """
+    sc, result, _ = planned("case1", "ovf")
+    robot = sc.robot
+    efforts = robot.model.effortLimit[robot.nb :].copy()
+    limits = JointLimits(np.full(robot.n_joints, velocity), efforts, robot.joint_names)
+    res = retime(robot, result.trajectory, t_f, limits=limits)
+    assert res.status is RetimeStatus.OK, res.message
+    rates = res.trajectory.joint_rates
+    np.testing.assert_array_equal(rates[[0, -1]], 0.0)
+    assert np.all(res.peak_torque <= efforts * (1 + 1e-9))
+    ref = retime(robot, result.trajectory, t_f, limits=JointLimits(
+        np.full(robot.n_joints, 1e5), efforts, robot.joint_names))  # fmt: skip
+    assert res.duration_s == pytest.approx(ref.duration_s, rel=1e-6)

@@ -436,3 +436,48 @@ def test_cross3_is_numpys_cross_bit_for_bit():
     for _ in range(2000):
         a, b = rng.standard_normal(3) * 10.0 ** rng.integers(-8, 8), rng.standard_normal(3)
         np.testing.assert_array_equal(cross3(a, b), np.cross(a, b))
+
+
+def test_one_planner_refuses_a_second_thread(case1):
+    """A planner planning in one thread refuses plan() from another with a clear error.
+
+    The first thread's result is the sequential one; a planner per thread gives it too.
+    """
+    import threading
+
+    reference = make_planner("ovf", case1).plan(TARGET)
+    planner = make_planner("ovf", case1)
+    started, release = threading.Event(), threading.Event()
+    inner = planner._plan
+
+    def held(target):
+        started.set()
+        release.wait(60)
+        return inner(target)
+
+    planner._plan = held
+    out = {}
+    first = threading.Thread(target=lambda: out.setdefault("a", planner.plan(TARGET)))
+    first.start()
+    assert started.wait(60)
+    with pytest.raises(PlanningInputError, match="already planning in another thread"):
+        planner.plan(TARGET)
+    release.set()
+    first.join(120)
+    assert out["a"].steps == reference.steps
+    np.testing.assert_array_equal(out["a"].trajectory.q, reference.trajectory.q)
+    # Free again: the same object plans in this thread now.
+    planner._plan = inner
+    assert planner.plan(TARGET).steps == reference.steps
+    results = {}
+
+    def own(key):
+        results[key] = make_planner("ovf", case1).plan(TARGET)
+
+    threads = [threading.Thread(target=own, args=(k,)) for k in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(300)
+    for r in results.values():
+        np.testing.assert_array_equal(r.trajectory.q, reference.trajectory.q)

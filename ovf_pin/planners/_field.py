@@ -281,9 +281,10 @@ class FieldPlanner(Planner):
         Returns:
             One :class:`PlanResult` per target, in order.
         """
-        if self._certifies():
-            return [self.plan(t) for t in targets]
-        return self._lockstep_engine(slots).plan_many(targets)
+        with self._exclusive():  # one thread per planner, as plan()
+            if self._certifies():
+                return [self.plan(t) for t in targets]
+            return self._lockstep_engine(slots).plan_many(targets)
 
     def _certifies(self) -> bool:
         return bool(self.options.certify_steps) and self.scenario.checker.n_obstacles > 0

@@ -8,13 +8,15 @@ raises :class:`~ovf_pin.errors.PlanningInputError`.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
+import threading
 import time
 import types
 import typing
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any, ClassVar
@@ -260,10 +262,18 @@ def _base_type(hint: Any) -> Any:
     return hint
 
 
+#: Guards the creation of the planners' per-object busy records.
+_BUSY_GUARD = threading.Lock()
+
+
 class Planner(ABC):
     """A trajectory planner for one scenario.
 
     Subclasses set :attr:`name` and :attr:`Options`, and implement :meth:`_plan`.
+
+    A planner keeps scratch state between calls (kernels, work arrays, trees), so one planner
+    object plans in one thread at a time: :meth:`plan` called from a second thread while the
+    first is planning raises :class:`PlanningInputError` (make one planner per thread).
 
     Args:
         scenario: The robot, initial state, obstacles and safe zone.
@@ -314,12 +324,36 @@ class Planner(ABC):
             PlanningInputError: A target of the wrong length or not finite.
         """
         p_t = self.check_target(target)
-        start = time.perf_counter()
-        pre = self._precheck(p_t)
-        if pre is not None:
-            return self._prechecked(p_t, pre, start)
-        result = self._plan(p_t)
-        return dataclasses.replace(result, planning_time_s=time.perf_counter() - start)
+        with self._exclusive():
+            start = time.perf_counter()
+            pre = self._precheck(p_t)
+            if pre is not None:
+                return self._prechecked(p_t, pre, start)
+            result = self._plan(p_t)
+            return dataclasses.replace(result, planning_time_s=time.perf_counter() - start)
+
+    @contextlib.contextmanager
+    def _exclusive(self) -> Iterator[None]:
+        """Mark this planner busy in the calling thread for the block (re-entrant in it).
+
+        Raises:
+            PlanningInputError: Another thread is planning with this object.
+        """
+        me = threading.get_ident()
+        with _BUSY_GUARD:
+            owner, depth = self.__dict__.get("_busy", (None, 0))
+            if owner is not None and owner != me:
+                raise PlanningInputError(
+                    f"this {type(self).__name__} is already planning in another thread; make "
+                    "one planner per thread (its kernels and work arrays are not shared safely)"
+                )
+            self._busy = (me, depth + 1)
+        try:
+            yield
+        finally:
+            with _BUSY_GUARD:
+                owner, depth = self._busy
+                self._busy = (None, 0) if depth <= 1 else (owner, depth - 1)
 
     def _prechecked(self, target: np.ndarray, pre: tuple[Status, str], start: float) -> PlanResult:
         """The result of a target that :meth:`_precheck` decided (``start``: perf_counter)."""

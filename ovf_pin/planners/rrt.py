@@ -687,7 +687,15 @@ class RRTPlanner(Planner):
             target: P_T (dim,) [m] for a goal-biased tree (``goal_bias > 0``): the tree is
                 grown toward it and stops at the first vertex within ``tolerance`` of it.
                 Ignored (the paper's target-free tree) when ``goal_bias == 0``.
+
+        Raises:
+            PlanningInputError: Another thread is planning or building with this planner.
         """
+        with self._exclusive():
+            return self._build_tree(progress, target)
+
+    def _build_tree(self, progress: Callable[[int], None] | None, target: Any) -> RRTTree:
+        """:meth:`build` in the thread that owns the planner."""
         o = self.options
         goal = None if o.goal_bias <= 0.0 or target is None else np.asarray(target, float)
         if self._tree is not None and (

@@ -49,6 +49,10 @@ def _parse_override(text: str) -> tuple[str, Any]:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw
+    except RecursionError:  # tomllib recurses per nested array
+        raise OvfPinError(
+            f"--set {key}: the value nests arrays too deeply; give a flat list such as [-1, 1]"
+        ) from None
     return key, value
 
 
@@ -408,6 +412,10 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     from ovf_pin.viz.figures import make_figures
 
     check_option_sizes({"vertices": args.vertices})
+    if args.vertices is not None and args.vertices < 2:
+        raise OvfPinError(
+            f"--vertices must be at least 2 (the root and one more), got {args.vertices}"
+        )
     scenario = load_scenario(args.scenario)
     target = _target(args)
     if target is not None:

@@ -216,6 +216,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
     from ovf_pin.cli import _parse_override, _target
 
     _check_plot(args.plot)
+    _check_mc_arguments(args)
     scenario = load_scenario(args.scenario)
     if args.traj is not None:
         return _verify_file(args, scenario)
@@ -304,7 +305,15 @@ def _verify_file(args: argparse.Namespace, scenario: Scenario) -> int:
     return 0 if doc is not None else 1
 
 
+def _check_mc_arguments(args: argparse.Namespace) -> None:
+    """Fail before planning on bad Monte-Carlo options (samples, sigma, payload, seed)."""
+    from ovf_pin.verify import VerifyOptions
+
+    VerifyOptions(samples=args.samples, sigma=args.sigma, payload=args.payload, seed=args.mc_seed)
+
+
 def check_plan_arguments(args: argparse.Namespace) -> None:
-    """Fail before planning on a bad ``--plot`` of ``plan --verify``."""
+    """Fail before planning on a bad ``--plot`` or Monte-Carlo option of ``plan --verify``."""
     if getattr(args, "verify", False):
         _check_plot(args.plot)
+        _check_mc_arguments(args)

@@ -698,6 +698,10 @@ def _scenario_from_text(text: str, file: Path, urdf_override: Path | None = None
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"not valid TOML: {exc}", path=file) from None
+    except RecursionError:  # tomllib recurses per nested array or inline table
+        raise ScenarioError(
+            "not valid TOML for a scenario: arrays or tables nest too deeply", path=file
+        ) from None
     reader = _Reader(file)
     reader.check_keys(doc, _TOP_KEYS, "")
     robot = _load_robot(reader, doc, urdf_override)

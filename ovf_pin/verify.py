@@ -57,6 +57,12 @@ __all__ = [
 PERCENTILES = (5, 25, 50, 75, 95)
 
 
+#: Most Monte-Carlo samples :class:`VerifyOptions` accepts (each is a closed-loop simulation).
+MAX_SAMPLES = 1_000_000
+#: Largest σ: the factors 1 + σ N(0, 1) are clipped at 0.1, so beyond this every draw is.
+MAX_SIGMA = 10.0
+
+
 @dataclass(frozen=True)
 class VerifyOptions:
     """Options of :func:`verify`.
@@ -88,6 +94,20 @@ class VerifyOptions:
     def __post_init__(self) -> None:
         if self.samples < 1:
             raise PlanningInputError(f"samples must be at least 1, got {self.samples}")
+        if self.samples > MAX_SAMPLES:
+            raise PlanningInputError(
+                f"samples must be at most {MAX_SAMPLES:,} (each is a closed-loop simulation), "
+                f"got {self.samples:,}"
+            )
+        if not 0 <= self.seed < 2**63:
+            raise PlanningInputError(
+                f"seed must be an integer from 0 to 2**63 - 1, got {self.seed}"
+            )
+        if not (math.isfinite(self.sigma) and self.sigma <= MAX_SIGMA):
+            raise PlanningInputError(
+                f"sigma (the relative std of the masses and inertias) must be at most "
+                f"{MAX_SIGMA:g}, got {self.sigma:g}"
+            )
         for name in ("sigma", "payload", "dt", "settle_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
@@ -223,7 +243,9 @@ def track(
         q, v = real.rk4_step(q, v, tau, dt)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             raise PlanningInputError(
-                f"the closed loop diverged at t = {k * dt:.4f} s; lower omega or dt"
+                f"the closed loop diverged at t = {k * dt:.4f} s: the perturbed model is too "
+                "far from the nominal one for the tracking law; lower --sigma or --payload "
+                "(from Python also VerifyOptions omega or dt)"
             )
     miss = float(np.linalg.norm(real.ee_position(q) - target))
     return TrackingRun(miss, clear_e, clear_r, peak, q)

@@ -549,3 +549,35 @@ def test_unexpected_error_asks_for_a_report(monkeypatch, capsys):
     monkeypatch.setenv("OVF_PIN_DEBUG", "1")
     code, _, err = run(capsys, "plan")
     assert code == 1 and "Traceback" in err
+
+
+# ------------------------------------------------------------------ weak inputs, exit 2
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["verify", "--seed", "-1", "--samples", "1", "--no-progress"], "seed"),
+        (["verify", "--sigma", "1e300", "--no-progress"], "sigma"),
+        (["plan", "--verify", "--samples", "1000000000000", "--no-progress"], "samples"),
+        (["plan", "--method", "rrt", "--set", "max_bisections=1000000000000"], "max_bisections"),
+        (["plan", "--set", "gamma=" + "[" * 5000 + "]" * 5000], "nests"),
+        (["plan", "--set", "g_A1=-10"], "g_A1"),
+        (["plan", "--set", "d_v=-1"], "d_v"),
+        (["plan", "--set", "g_R2=-1e3"], "g_R2"),
+        (["figures", "--vertices", "0"], "--vertices"),
+    ],
+)
+def test_weak_inputs_exit_2_naming_what_to_fix(capsys, tmp_path, argv, needle):
+    """Each bad value exits 2 with a message naming the option (no traceback, no planning)."""
+    if argv[0] == "figures":
+        argv = [*argv, "--out", str(tmp_path / "f")]
+    code, _, err = run(capsys, *argv)
+    assert code == 2, err
+    assert needle in err and "internal error" not in err
+
+
+def test_deeply_nested_scenario_toml_is_a_scenario_error(tmp_path):
+    """5 000 nested TOML arrays in a scenario are a ScenarioError, not a RecursionError."""
+    path = tmp_path / "deep.toml"
+    path.write_text(CASE1_TEXT + "\nx = " + "[" * 5000 + "]" * 5000 + "\n", encoding="utf-8")
+    with pytest.raises(ScenarioError, match="nest too deeply"):
+        load_scenario(path)

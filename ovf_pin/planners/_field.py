@@ -109,8 +109,8 @@ class FieldOptions(PlannerOptions):
 
     def validate(self) -> None:
         """Positive gains, steps and tolerances; a known engine."""
-        self._positive("g_u", "t_RK", "k_step", "epsilon", "t_f", "max_rate")
-        self._nonnegative("g_v", "damping_sigma", "damping_lambda")
+        self._positive("g_A1", "g_u", "t_RK", "k_step", "epsilon", "t_f", "max_rate")
+        self._nonnegative("g_A2", "g_A3", "g_v", "damping_sigma", "damping_lambda")
         if self.engine not in ENGINES:
             raise PlanningInputError(
                 f"option engine must be one of {', '.join(ENGINES)}, got {self.engine!r}"

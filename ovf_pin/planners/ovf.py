@@ -195,7 +195,7 @@ class OVFOptions(FieldOptions):
         self._positive("end_radius")
         self._nonnegative("end_damping", "end_sigma", "end_lambda")
         self._positive("d_0", "g_P")
-        self._nonnegative("d_a", "g_h", "g_w")
+        self._nonnegative("d_a", "g_h", "g_w", "d_v", "g_R1", "g_R2", "g_R3")
         if self.gamma is not None:
             values = self.gamma if isinstance(self.gamma, (list, tuple)) else None
             if values is None or any(

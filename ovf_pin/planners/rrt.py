@@ -77,6 +77,10 @@ _REBUILD_EVERY = 4096
 _ARG1 = pin.ArgumentPosition.ARG1
 
 
+#: Largest RRTOptions.max_bisections: 2^-60 of a sub-step is below double precision.
+MAX_BISECTIONS = 60
+
+
 @dataclass(frozen=True)
 class RRTOptions(PlannerOptions):
     """RRT parameters.
@@ -133,6 +137,11 @@ class RRTOptions(PlannerOptions):
                 f"option goal_bias is a probability in [0, 1], got {self.goal_bias!r}"
             )
         self._nonnegative("tolerance", "connect_radius", "max_bisections", "max_samples", "seed")
+        if self.max_bisections > MAX_BISECTIONS:
+            raise PlanningInputError(
+                f"option max_bisections must be at most {MAX_BISECTIONS} (each halves the "
+                f"sub-step: {MAX_BISECTIONS} already reach 1e-18 of it), got {self.max_bisections}"
+            )
 
 
 @dataclass

@@ -33,6 +33,7 @@ from ovf_pin.planners.ovf import (
     repulsive_gain,
 )
 from ovf_pin.scenario import Scenario
+from ovf_pin.trajectory import JOINT_PREFIX
 from ovf_pin.viz._mpl import pyplot
 from ovf_pin.viz.drawing import COLORS, draw_obstacles, draw_system
 
@@ -59,7 +60,7 @@ def plan_all(
     """Plan with each method (RRT with ``rrt_vertices`` if given)."""
     results = {}
     for m in methods:
-        overrides = {"vertices": rrt_vertices} if m == "rrt" and rrt_vertices else {}
+        overrides = {"vertices": rrt_vertices} if m == "rrt" and rrt_vertices is not None else {}
         results[m] = make_planner(m, scenario, **overrides).plan(target)
     return PlannedPaths(np.asarray(target, float), results, OVFOptions().t_f)
 
@@ -171,7 +172,10 @@ def fig_paths(ax: Any, scenario: Scenario, paths: PlannedPaths) -> None:
 
 
 def fig_time(ax: Any, paths: PlannedPaths, column: str, label: str) -> None:
-    """Figs. 7-10: one quantity over time for each method, trajectories retimed to t_f."""
+    """Figs. 7-10: one quantity over time for each method, trajectories retimed to t_f.
+
+    ``column`` is a name of :meth:`Trajectory.columns` (a joint: ``joint:<name>``).
+    """
     for method, result in paths.results.items():
         if result.trajectory is None:
             continue
@@ -278,7 +282,7 @@ def make_figures(
         save(fig, stem)
     for k, name in enumerate(scenario.robot.joint_names):
         fig, ax = plt.subplots(figsize=(6.5, 3.5))
-        fig_time(ax, paths, name, f"θ{k + 1} ({name}) [rad]")
+        fig_time(ax, paths, JOINT_PREFIX + name, f"θ{k + 1} ({name}) [rad]")
         ax.set_title(f"Fig. {9 + k}: joint {k + 1}", fontsize=9)
         save(fig, f"fig{9 + k}_{name}")
 

@@ -25,6 +25,7 @@ from ovf_pin.obstacles import Box
 from ovf_pin.planners import make_planner
 from ovf_pin.planners.base import PlanResult
 from ovf_pin.scenario import Scenario
+from ovf_pin.trajectory import JOINT_PREFIX
 from ovf_pin.viz._mpl import pyplot
 from ovf_pin.viz.drawing import COLORS
 
@@ -167,7 +168,7 @@ def make_figures_3d(
         ("fig7_z", "ee_z", "z of P_ee [m]"),
     ]
     columns += [
-        (f"fig9_{name}", name, f"θ{k + 1} ({name}) [rad]")
+        (f"fig9_{name}", JOINT_PREFIX + name, f"θ{k + 1} ({name}) [rad]")
         for k, name in enumerate(scenario.robot.joint_names)
     ]
     for stem, column, label in columns:

@@ -37,6 +37,10 @@ def as_vector(
         raise error(f"{name} must be a vector of numbers, got {_short(value)}") from exc
     if raw.dtype.kind in "cUSO" and not _all_real(raw):
         raise error(f"{name} must be a vector of real numbers, got {_short(value)}")
+    if raw.dtype.kind == "b" or (
+        raw.dtype.kind == "O" and any(isinstance(x, (bool, np.bool_)) for x in raw.reshape(-1))
+    ):
+        raise error(f"{name} must be a vector of numbers, not true/false, got {_short(value)}")
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError, OverflowError) as exc:
@@ -63,6 +67,9 @@ def _all_real(raw: np.ndarray) -> bool:
 
 
 def _short(value: Any) -> str:
+    """A short display of a value; numpy numbers as plain ones (-1.0, not np.float64(-1.0))."""
+    if isinstance(value, (np.generic, np.ndarray)):
+        value = value.tolist()
     text = repr(value)
     return text if len(text) <= 80 else text[:77] + "..."
 
@@ -74,7 +81,7 @@ def as_nonnegative(
     try:
         x = float(value)
     except (TypeError, ValueError) as exc:
-        raise error(f"{name} must be a non-negative number, got {value!r}") from exc
+        raise error(f"{name} must be a non-negative number, got {_short(value)}") from exc
     if not np.isfinite(x) or x < 0.0:
-        raise error(f"{name} must be a non-negative number, got {value!r}")
+        raise error(f"{name} must be a non-negative number, got {_short(value)}")
     return x

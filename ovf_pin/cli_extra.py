@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -156,9 +157,14 @@ def timing_lines(timing: RetimeResult | None) -> list[str]:
             strict=True,
         )
     )
+    optimal = (
+        f"time-optimal {timing.optimal_duration_s:.4f} s"
+        if math.isfinite(timing.optimal_duration_s)
+        else "no time-optimal motion: no joint has a velocity or effort limit"
+    )
     return [
         f"  timing       rest to rest in {timing.duration_s:.6g} s "
-        f"(time-optimal {timing.optimal_duration_s:.4f} s, {timing.stops} piece(s))",
+        f"({optimal}, {timing.stops} piece(s))",
         f"  peaks        {peaks} (peak/limit)",
     ]
 

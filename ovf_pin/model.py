@@ -20,6 +20,7 @@ Conventions:
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
@@ -182,10 +183,26 @@ class LinkPoint:
     Attributes:
         link: Link index k in 0..n-1 (link k runs from joint k to joint k+1 or the end effector).
         s: Position along the segment in [0, 1] (0 at joint k, 1 at the far end).
+
+    Raises:
+        ConfigurationError: A link index that is not an integer, or s outside [0, 1] (it
+            would extrapolate beyond the link).
     """
 
     link: int
     s: float
+
+    def __post_init__(self) -> None:
+        if isinstance(self.link, bool) or not isinstance(self.link, (int, np.integer)):
+            raise ConfigurationError(f"LinkPoint link must be an integer index, got {self.link!r}")
+        s = self.s
+        if isinstance(s, bool):
+            raise ConfigurationError(f"LinkPoint s must be a number in [0, 1], got {s!r}")
+        if isinstance(s, (int, float, np.integer, np.floating)) and not 0.0 <= float(s) <= 1.0:
+            raise ConfigurationError(
+                f"LinkPoint s = {float(s):g} is outside [0, 1]: s = 0 is joint k, 1 the far end "
+                "of the link (it would extrapolate beyond the link)"
+            )
 
 
 class Kinematics:
@@ -303,6 +320,11 @@ class FreeFloatingRobot:
         collision: str = "segments",
         capsule_radius: float = 0.0,
     ):
+        if not isinstance(urdf_path, (str, os.PathLike)):
+            raise ModelError(
+                f"urdf_path must be the path of a URDF file (str or Path), got "
+                f"{type(urdf_path).__name__}"
+            )
         path = Path(urdf_path)
         if not path.is_file():
             raise ModelError(f"URDF file not found: {path}")
@@ -442,7 +464,12 @@ class FreeFloatingRobot:
         self.collision_mode = collision
         self.capsule_radius = float(capsule_radius)
         if not np.isfinite(self.capsule_radius) or self.capsule_radius < 0.0:
-            raise ModelError(f"capsule_radius must be >= 0 [m], got {capsule_radius!r}")
+            raise ModelError(f"capsule_radius must be >= 0 [m], got {float(capsule_radius)!r}")
+        if collision is CollisionMode.CAPSULES and self.capsule_radius == 0.0:
+            raise ModelError(
+                "collision = 'capsules' needs capsule_radius > 0 [m] (the links' radius); give "
+                "it, or use collision = 'segments' for links of zero thickness"
+            )
         if collision is CollisionMode.URDF and collision_model is None:
             raise ModelError(
                 f"{self.urdf_path}: collision = 'urdf' needs the URDF's collision geometry"

@@ -143,6 +143,10 @@ class TargetGrid:
         return TargetGrid(self.lower, self.upper, (int(n),) * self.dim)
 
 
+#: Largest coordinate [m] of the base position and obstacles a scenario accepts.
+MAX_COORDINATE = 1.0e6
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A planning problem family: robot, initial state, obstacles, safe zone, targets.
@@ -197,6 +201,7 @@ class Scenario:
             robot.check_joint_limits(robot.joints_of(q))
         except OvfPinError as exc:
             raise ScenarioError(str(exc), path=self.path, key="initial.joints") from None
+        self._check_start(q, v)
         try:
             checker = CollisionChecker(robot, self.obstacles, self.safe_zone)
         except OvfPinError as exc:
@@ -250,6 +255,71 @@ class Scenario:
                 path=self.path,
                 key="grid",
             )
+
+    def _check_start(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Refuse starts no plan can leave: joints at a limit, far coordinates, momentum.
+
+        The planners stop as ``joint_limit`` as soon as a joint is not strictly inside its
+        range, so a joint exactly at a limit, or whose lower limit equals its upper one, would
+        end every plan at step 0. Coordinates beyond :data:`MAX_COORDINATE` lose all
+        precision (1e300 m read as a collision). The system starts with zero momentum
+        (conserved along any plan, Section 2); joint rates are fine with the zero-momentum
+        base velocity (``robot.state`` computes it).
+        """
+        robot = self.robot
+        theta = robot.joints_of(q)
+        for name, x, lo, hi in zip(
+            robot.joint_names, theta, robot.lower_limits, robot.upper_limits, strict=True
+        ):
+            if lo == hi:
+                raise ScenarioError(
+                    f"joint {name} has lower limit = upper limit = {float(lo):g}: it cannot "
+                    "move and every plan would stop at step 0; widen its range in the URDF or "
+                    "lock the joint",
+                    path=self.path,
+                    key="initial.joints",
+                )
+            if x == lo or x == hi:
+                side = "lower" if x == lo else "upper"
+                raise ScenarioError(
+                    f"initial joint {name} = {float(x):g} is exactly at its {side} limit; the "
+                    "planners need every joint strictly inside its range (the plan would stop "
+                    "at step 0 as joint_limit): move it inside",
+                    path=self.path,
+                    key="initial.joints",
+                )
+        far = [float(x) for x in q[: robot.dim] if abs(x) > MAX_COORDINATE]
+        if far:
+            raise ScenarioError(
+                f"initial base position {[float(x) for x in q[: robot.dim]]} m is beyond "
+                f"{MAX_COORDINATE:g} m from the origin; put the scenario near the origin",
+                path=self.path,
+                key="initial.base_pose",
+            )
+        for i, box in enumerate(self.obstacles):
+            if np.any(np.abs(box.center) > MAX_COORDINATE) or np.any(box.size > MAX_COORDINATE):
+                raise ScenarioError(
+                    f"obstacle {box.name or i} has a centre or size beyond {MAX_COORDINATE:g} m "
+                    f"(centre {box.center.tolist()}, size {box.size.tolist()}); use coordinates "
+                    "near the origin",
+                    path=self.path,
+                    key=f"obstacles[{i}]",
+                )
+        if np.any(v != 0.0):
+            mom = robot.momentum(q, v)
+            size = float(np.linalg.norm(mom.linear) + np.linalg.norm(mom.angular))
+            scale = robot.link_momentum_scale(q, v) + robot.total_mass * float(
+                np.linalg.norm(v[: robot.nb])
+            )
+            if size > 1e-9 * max(1.0, scale):
+                raise ScenarioError(
+                    f"initial state has non-zero momentum (|p| + |L| = {size:.3g}): the system "
+                    "must start with zero momentum (at rest, or joint rates with the "
+                    "zero-momentum base velocity of robot.state(..., joint_rates=...)); "
+                    "remove the base velocity",
+                    path=self.path,
+                    key="initial",
+                )
 
     @property
     def enlarged_obstacles(self) -> tuple[Box, ...]:
@@ -425,6 +495,11 @@ def _collision_keys(reader: _Reader, tab: Mapping[str, Any]) -> tuple[str, float
             raise reader.fail("robot.capsule_radius", f"must be >= 0 [m], got {radius}")
         if collision != "capsules":
             raise reader.fail("robot.capsule_radius", 'only used with collision = "capsules"')
+    elif collision == "capsules":
+        raise reader.fail(
+            "robot.capsule_radius",
+            'missing: collision = "capsules" needs the links\' radius [m] (or use "segments")',
+        )
     return collision or "", radius
 
 

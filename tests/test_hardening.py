@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ovf_pin import FreeFloatingRobot, State, load_scenario, make_planner
+from ovf_pin import FreeFloatingRobot, Scenario, State, load_scenario, make_planner
 from ovf_pin.backends import LocalBackend
 from ovf_pin.cli import main
 from ovf_pin.errors import (
@@ -581,3 +581,89 @@ def test_deeply_nested_scenario_toml_is_a_scenario_error(tmp_path):
     path.write_text(CASE1_TEXT + "\nx = " + "[" * 5000 + "]" * 5000 + "\n", encoding="utf-8")
     with pytest.raises(ScenarioError, match="nest too deeply"):
         load_scenario(path)
+
+
+def test_robot_and_point_inputs_refused_by_name():
+    """FreeFloatingRobot(None), a boolean target, LinkPoint(s=7), capsules without radius."""
+    from ovf_pin.model import LinkPoint
+
+    with pytest.raises(ModelError, match="urdf_path"):
+        FreeFloatingRobot(None)
+    with pytest.raises(PlanningInputError, match="true/false"):
+        make_planner("ovf", load_scenario("case1")).plan([True, False])
+    with pytest.raises(ConfigurationError, match=r"outside \[0, 1\]"):
+        LinkPoint(0, 7.0)
+    assert LinkPoint(1, 1.0).s == 1.0
+    with pytest.raises(ModelError, match="capsule_radius"):
+        FreeFloatingRobot(URDF, collision="capsules")
+    text = CASE1_TEXT.replace(
+        'ee_frame = "end_effector"', 'ee_frame = "end_effector"\ncollision = "capsules"'
+    )
+    with pytest.raises(ScenarioError, match="capsule_radius"):
+        _scenario_from(text)
+
+
+def _scenario_from(text: str):
+    from ovf_pin.scenario import _scenario_from_text
+
+    return _scenario_from_text(text, ROOT / "scenarios" / "variant.toml")
+
+
+def test_messages_show_plain_numbers():
+    """A numpy number in a message reads -1.0, not np.float64(-1.0)."""
+    from ovf_pin._validation import as_nonnegative
+
+    with pytest.raises(ConfigurationError) as info:
+        as_nonnegative(np.float64(-1.0), "safe_zone")
+    assert "got -1.0" in str(info.value) and "np." not in str(info.value)
+
+
+def test_starts_no_plan_can_leave_are_refused_at_load(tmp_path):
+    """A joint exactly at its limit, lower = upper, 1e300 m coordinates, non-zero momentum.
+
+    Each is a ScenarioError naming the joint or key, instead of a plan that stops at step 0
+    or an "initial state is in collision".
+    """
+    sc = load_scenario("case1")
+    robot = sc.robot
+    lo = robot.lower_limits
+    with pytest.raises(ScenarioError, match=r"joint1 .* exactly at its lower limit"):
+        _scenario_from(
+            CASE1_TEXT.replace("joints = [0.982, -2.608]", f"joints = [{float(lo[0])!r}, -2.608]")
+        )
+    with pytest.raises(ScenarioError, match="beyond 1e\\+06 m") as info:
+        _scenario_from(
+            CASE1_TEXT.replace("base_pose = [0.0, 0.0, 0.0]", "base_pose = [1e300, 0.0, 0.0]")
+        )
+    assert "collision" not in str(info.value)
+    with pytest.raises(ScenarioError, match="zero momentum"):
+        Scenario(
+            robot=robot,
+            initial=robot.state([0.0, 0.0, 0.0], [0.982, -2.608], base_velocity_world=[0.1, 0, 0]),
+            obstacles=sc.obstacles,
+        )
+    moving = robot.state([0.0, 0.0, 0.0], [0.982, -2.608], joint_rates=[0.1, 0.0])
+    assert Scenario(robot=robot, initial=moving, obstacles=sc.obstacles).initial is moving
+    urdf = tmp_path / "stuck.urdf"
+    urdf.write_text(
+        URDF_TEXT.replace(
+            '<limit lower="-2.9670597283903604" upper="2.9670597283903604"',
+            '<limit lower="-2.608" upper="-2.608"',
+        ),
+        encoding="utf-8",
+    )
+    stuck = FreeFloatingRobot(urdf)
+    with pytest.raises(ScenarioError, match="joint2 has lower limit = upper limit"):
+        Scenario(robot=stuck, initial=stuck.state([0.0, 0.0, 0.0], [0.982, -2.608]))
+
+
+def test_timing_line_without_limits_says_so():
+    """No limits: the timing line says there is no time-optimal motion, not "nan s"."""
+    from ovf_pin.cli_extra import timing_lines
+    from ovf_pin.retime import JointLimits, retime
+
+    sc = load_scenario("case1")
+    result = make_planner("ovf", sc).plan()
+    free = JointLimits(np.zeros(2), np.zeros(2), sc.robot.joint_names)
+    lines = timing_lines(retime(sc.robot, result.trajectory, 20.0, limits=free))
+    assert "nan" not in lines[0] and "no time-optimal motion" in lines[0]

@@ -194,6 +194,29 @@ class _Sphere:
     rot0_rows: np.ndarray
 
 
+#: From this many obstacles on, they go into the GeometryModel in one compiled step.
+BULK_OBJECTS = 256
+
+
+def _add_objects(gmodel: pin.GeometryModel, objects: list[pin.GeometryObject]) -> None:
+    """Add geometry objects in order, as ``addGeometryObject`` on each would.
+
+    Pinocchio's ``addGeometryObject`` copies the ngeoms x ngeoms pair map per object (cubic
+    in the count: 3 000 obstacles took 20 s). From :data:`BULK_OBJECTS` objects on, the
+    compiled batch (:mod:`ovf_pin._native`) appends them with one resize; without it (no
+    compiler, ``OVF_PIN_NATIVE=0``) they are added one by one.
+    """
+    if len(objects) >= BULK_OBJECTS:
+        from ovf_pin import _native
+
+        native = _native.load()
+        if native is not None:
+            native.append_geometry_objects(gmodel, list(objects))
+            return
+    for obj in objects:
+        gmodel.addGeometryObject(obj)
+
+
 class CollisionChecker:
     """Geometric queries between a robot's geometry and a set of box obstacles.
 
@@ -288,6 +311,7 @@ class CollisionChecker:
         for obj in arm:
             gmodel.addGeometryObject(obj)
         first_obstacle = gmodel.ngeoms
+        boxes = []
         for i, box in enumerate(self.enlarged):
             if box.dim == 2:
                 size = [box.size[0], box.size[1], PLANAR_DEPTH]
@@ -299,7 +323,8 @@ class CollisionChecker:
             obj = pin.GeometryObject(
                 f"obstacle_{i}", 0, pin.SE3(rot, np.asarray(center, float)), coal.Box(*size)
             )
-            gmodel.addGeometryObject(obj)
+            boxes.append(obj)
+        _add_objects(gmodel, boxes)
         first_fixed = gmodel.ngeoms
         for obj in fixed:
             gmodel.addGeometryObject(obj)

@@ -30,6 +30,17 @@ def rotation_2d(angle: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
+_EYE = {2: np.eye(2), 3: np.eye(3)}
+
+
+def _det(r: np.ndarray) -> float:
+    """Determinant of a 2x2 or 3x3 matrix (its sign tells a proper rotation)."""
+    if r.shape[0] == 2:
+        return float(r[0, 0] * r[1, 1] - r[0, 1] * r[1, 0])
+    (a, b, c), (d, e, f), (g, h, i) = r.tolist()
+    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+
+
 def segment_meets_box(
     a: tuple[float, ...] | list[float], b: tuple[float, ...] | list[float], half: Sequence[float]
 ) -> bool:
@@ -93,11 +104,11 @@ class Box:
             raise GeometryError(
                 f"box {self.name!r}: side lengths must be positive, got {size.tolist()} [m]"
             )
-        if not np.all(np.isfinite(rot)) or not np.allclose(
-            rot.T @ rot, np.eye(dim), rtol=0.0, atol=1e-9
-        ):
+        # |R^T R - I| <= 1e-9 elementwise (np.allclose with rtol = 0, several times cheaper:
+        # scenarios with 10 000 obstacles build 20 000 boxes).
+        if not np.all(np.isfinite(rot)) or float(np.abs(rot.T @ rot - _EYE[dim]).max()) > 1e-9:
             raise GeometryError(f"box {self.name!r}: rotation must be an orthonormal matrix")
-        if np.linalg.det(rot) < 0.0:
+        if _det(rot) < 0.0:
             raise GeometryError(f"box {self.name!r}: rotation must be proper (det = +1)")
         for arr in (center, size, rot):
             arr.setflags(write=False)

@@ -467,3 +467,58 @@ def test_non_unit_base_orientation_refused(bundled, rot):
     with pytest.raises(ScenarioError, match="unit vector") as info:
         Scenario(robot=sc.robot, initial=State(q, sc.initial.v), obstacles=sc.obstacles)
     assert info.value.key == "initial.base_pose"
+
+
+def _many_boxes_text(n: int) -> str:
+    """case 1 with n small boxes far from the arm (a 100-wide lattice from x = 3 m)."""
+    text = case1_text()
+    head = text[: text.index("[[obstacles]]")]
+    boxes = "".join(
+        f"[[obstacles]]\ncenter = [{3.0 + (i % 100) * 0.5}, {-25.0 + (i // 100) * 0.5}]\n"
+        "width = 0.1\nheight = 0.1\n"
+        for i in range(n)
+    )
+    return head + boxes
+
+
+def test_ten_thousand_obstacles_load_in_seconds(tmp_path):
+    """10 000 boxes load in seconds; the checker holds every box.
+
+    3 000 took 32 s before: Pinocchio's addGeometryObject copies the pair map per object.
+    """
+    import time
+
+    from ovf_pin import _native
+
+    if _native.load() is None:  # the one-step append needs the compiled batch
+        pytest.skip("the compiled batch is not available (no C++ compiler or OVF_PIN_NATIVE=0)")
+    path = tmp_path / "many.toml"
+    path.write_text(_many_boxes_text(10_000), encoding="utf-8")
+    t0 = time.perf_counter()
+    sc = load_scenario(path)
+    elapsed = time.perf_counter() - t0
+    assert len(sc.obstacles) == 10_000
+    assert sc.checker.geometry_model.ngeoms == 10_000 + sc.robot.n_joints
+    assert elapsed < 10.0  # ~3 s measured; the margin is for a loaded machine
+
+
+def test_bulk_obstacles_give_the_same_checker(monkeypatch):
+    """Adding 300 obstacles in one compiled step gives the checker one-by-one adds give."""
+    from ovf_pin import _native, geometry
+    from ovf_pin.scenario import _scenario_from_text
+
+    if _native.load() is None:
+        pytest.skip("the compiled batch is not available")
+    text = _many_boxes_text(300)
+    bulk = _scenario_from_text(text, REPO / "scenarios" / "many.toml")
+    monkeypatch.setattr(geometry, "BULK_OBJECTS", 10**9)
+    single = _scenario_from_text(text, REPO / "scenarios" / "many.toml")
+    a, b = bulk.checker.geometry_model, single.checker.geometry_model
+    assert a.ngeoms == b.ngeoms == 302
+    np.testing.assert_array_equal(a.collisionPairMapping, b.collisionPairMapping)
+    assert [o.name for o in a.geometryObjects] == [o.name for o in b.geometryObjects]
+    assert [(p.first, p.second) for p in a.collisionPairs] == [
+        (p.first, p.second) for p in b.collisionPairs
+    ]
+    q = bulk.initial.q
+    np.testing.assert_array_equal(bulk.checker.distances(q), single.checker.distances(q))

@@ -617,6 +617,28 @@ extern "C"
   }
 }
 
+// Append geometry objects to a GeometryModel in one step: the model is the one that calling
+// addGeometryObject(object) on each, in order, would give. That call grows the
+// ngeoms x ngeoms collisionPairMapping by one row and column per object, copying it each
+// time (cubic in the object count: 3 000 obstacles took 20 s); here it is resized once and
+// the new rows and columns set to -1 (no pair), as addGeometryObject sets them.
+static void append_geometry_objects(bp::object gmodel, bp::list objects)
+{
+  GeometryModel & g = bp::extract<GeometryModel &>(gmodel)();
+  const long k = bp::len(objects);
+  std::vector<pinocchio::GeometryObject> add;
+  add.reserve(static_cast<std::size_t>(k));
+  for (long i = 0; i < k; ++i)
+    add.push_back(bp::extract<const pinocchio::GeometryObject &>(objects[i])());
+  const Eigen::Index old = static_cast<Eigen::Index>(g.ngeoms);
+  g.geometryObjects.insert(g.geometryObjects.end(), add.begin(), add.end());
+  g.ngeoms += static_cast<pinocchio::Index>(k);
+  const Eigen::Index n = static_cast<Eigen::Index>(g.ngeoms);
+  g.collisionPairMapping.conservativeResize(n, n);
+  g.collisionPairMapping.rightCols(n - old).fill(-1);
+  g.collisionPairMapping.bottomRows(n - old).fill(-1);
+}
+
 static void translate(const BadArray & e)
 {
   PyErr_SetString(PyExc_ValueError, e.what());
@@ -647,4 +669,7 @@ BOOST_PYTHON_MODULE(_batch)
     bp::init<bp::object, bp::object, bp::object, bp::object, bp::object>())
     .add_property("address", &RrtCalls::address)
     .add_property("last_error", &RrtCalls::last_error);
+  bp::def(
+    "append_geometry_objects", &append_geometry_objects, (bp::arg("gmodel"), bp::arg("objects")),
+    "Add the objects to the GeometryModel in order, as addGeometryObject would, in one step.");
 }

@@ -15,6 +15,7 @@ import argparse
 import json
 import math
 import os
+import re
 import shlex
 import sys
 import traceback
@@ -48,6 +49,10 @@ def _parse_override(text: str) -> tuple[str, Any]:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw
+    except RecursionError:  # tomllib recurses per nested array
+        raise OvfPinError(
+            f"--set {key}: the value nests arrays too deeply; give a flat list such as [-1, 1]"
+        ) from None
     return key, value
 
 
@@ -323,6 +328,17 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
     return overrides
 
 
+def name_slug(name: str) -> str:
+    """A safe folder-name fragment of a scenario name: letters, digits, ``.``, ``_``, ``-``.
+
+    Anything else (``/``, ``..``, spaces, newlines, NUL, ...) becomes ``_``; leading dots and
+    separators are dropped, so the result is never absolute, never ``..`` and never empty
+    (``"scenario"`` then). At most 80 characters.
+    """
+    slug = re.sub(r"[^A-Za-z0-9._-]+", "_", str(name)).strip("._-")[:80].rstrip("._-")
+    return slug or "scenario"
+
+
 def _resume_command(args: argparse.Namespace, out: Path) -> str:
     """The ``ovf-pin map`` command line that finishes an interrupted study."""
     parts = ["ovf-pin", "map", str(args.scenario), "--method", args.method]
@@ -362,7 +378,8 @@ def _cmd_map(args: argparse.Namespace) -> int:
         if args.grid < 1:
             raise OvfPinError(f"--grid must be at least 1, got {args.grid}")
         grid = grid.with_shape(args.grid)
-    out = args.out or Path("maps") / f"{scenario.name}_{args.method}_{grid.shape[0]}"
+    # The scenario's name is free text: only its slug may choose a folder under ./maps.
+    out = args.out or Path("maps") / f"{name_slug(scenario.name)}_{args.method}_{grid.shape[0]}"
     backend = make_backend(args.backend, args.jobs, args.address)
     try:
         summary = run_map(
@@ -436,7 +453,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
         trajectory = Trajectory.read(args.traj)
         trajectory.check_robot(scenario.robot)
         if args.tf is not None:
-            trajectory = trajectory.retimed(t_f)
+            trajectory = trajectory.time_scaled(t_f)
     elif args.method is not None or target is not None:
         overrides = dict(_parse_override(t) for t in args.overrides)
         planner = make_planner(args.method or "ovf", scenario, **overrides)
@@ -445,7 +462,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
         print(f"{result.method.upper()}: {result.status.value} ({result.message})")
         target = result.target
         if result.trajectory is not None:
-            trajectory = result.trajectory.retimed(t_f)
+            trajectory = result.trajectory.time_scaled(t_f)
     if target is None:
         target = scenario.default_target
     style = "segments" if args.segments else "auto"
@@ -469,6 +486,10 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     from ovf_pin.viz.figures import make_figures
 
     check_option_sizes({"vertices": args.vertices})
+    if args.vertices is not None and args.vertices < 2:
+        raise OvfPinError(
+            f"--vertices must be at least 2 (the root and one more), got {args.vertices}"
+        )
     scenario = load_scenario(args.scenario)
     target = _target(args)
     if target is not None:
@@ -494,7 +515,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if args.out or args.json or args.verify or args.time_optimal:  # rest to rest, limits
         timing, shortcut_info = cli_extra.plan_timing(args, planner, result)
     if args.out is not None and timing is not None and timing.trajectory is not None:
-        written = timing.trajectory.write(args.out)
+        # The file says the plan's status (RRT's shortcut path does not carry it).
+        written = timing.trajectory.with_status(result.status.value, result.message).write(args.out)
     if args.verify:
         verification = cli_extra.plan_verification(args, scenario, planner, result, timing)
     figures = None
@@ -515,7 +537,9 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         print(_human_summary(result, scenario.name, figures))
         for line in cli_extra.timing_lines(timing):
             print(line)
-        for line in cli_extra.verify_lines(verification) if args.verify else []:
+        for line in (
+            cli_extra.verify_lines(verification, result.status.value) if args.verify else []
+        ):
             print(line)
         if written is not None:
             print(f"  trajectory   {written}")

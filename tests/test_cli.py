@@ -23,6 +23,8 @@ from ovf_pin.cli import main
 from ovf_pin.scenario import load_scenario
 from ovf_pin.trajectory import Trajectory
 
+REPO = Path(__file__).resolve().parents[1]
+
 EPSILON = 0.002  # ε [m], Section 4.3
 TARGET = [1.0, -0.25]  # P_T [m], Section 4.3
 KEYS = {
@@ -141,13 +143,19 @@ def test_forced_gamma(capsys):
 
 
 # ---------------------------------------------------------------------------- output files
+def _csv_rows(path: Path) -> np.ndarray:
+    """The numbers of a trajectory CSV: its ``#`` lines and header row skipped."""
+    lines = [ln for ln in path.read_text(encoding="utf-8").splitlines() if not ln.startswith("#")]
+    return np.loadtxt(lines[1:], delimiter=",", ndmin=2)
+
+
 def test_out_csv_retimed(capsys, tmp_path):
     """``--out x.csv --tf 20`` writes a CSV whose last time is 20 s and reports the file."""
     path = tmp_path / "x.csv"
     code, doc = run_json(capsys, "--out", str(path), "--tf", "20")
     assert code == 0
     assert Path(doc["trajectory_file"]) == path
-    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    data = _csv_rows(path)
     assert data[0, 0] == 0.0
     assert data[-1, 0] == pytest.approx(20.0, abs=1e-12)
     # The rest-to-rest retiming within the URDF limits (issue 12): TOPP-RA's grid holds every
@@ -164,7 +172,7 @@ def test_out_csv_other_tf(capsys, tmp_path):
     path = tmp_path / "y.csv"
     code, _ = run_json(capsys, "--out", str(path), "--tf", "7.5")
     assert code == 0
-    assert np.loadtxt(path, delimiter=",", skiprows=1)[-1, 0] == pytest.approx(7.5, abs=1e-12)
+    assert _csv_rows(path)[-1, 0] == pytest.approx(7.5, abs=1e-12)
 
 
 def test_out_npz_readable(capsys, tmp_path):
@@ -388,3 +396,39 @@ def test_a_failure_prints_no_gamma_none(capsys):
     assert "none succeeded (8 γ set(s) tried; the closest run had [" in out
     code, out, _ = run(capsys, "plan", "case1", "--method", "apf")
     assert code == 1 and "gamma" not in out
+
+
+@pytest.mark.parametrize(
+    ("name", "slug"),
+    [
+        ("/tmp/abs", "tmp_abs"),
+        ("../up", "up"),
+        ("a/b/c", "a_b_c"),
+        ("two\nlines", "two_lines"),
+        ("nul\x00byte", "nul_byte"),
+        ("..", "scenario"),
+        ("", "scenario"),
+        ("case1", "case1"),
+    ],
+)
+def test_scenario_name_slug(name, slug):
+    """A scenario name becomes a folder slug without separators, parents or control bytes."""
+    from ovf_pin.cli import name_slug
+
+    assert name_slug(name) == slug
+
+
+def test_map_folder_stays_under_maps(capsys, tmp_path, monkeypatch):
+    """A scenario named "../../escape/x" maps into ./maps/escape_x_ovf_1, not outside it."""
+    text = (REPO / "scenarios" / "case1.toml").read_text(encoding="utf-8")
+    text = text.replace('name = "case1"', 'name = "../../escape/x"')
+    text = text.replace('"../urdf/', f'"{REPO}/urdf/')
+    (tmp_path / "run").mkdir()
+    path = tmp_path / "run" / "odd.toml"
+    path.write_text(text, encoding="utf-8")
+    monkeypatch.chdir(tmp_path / "run")
+    code = main(["map", str(path), "--grid", "1", "--jobs", "1", "--no-progress", "--no-plot"])
+    capsys.readouterr()
+    assert code == 0
+    assert (tmp_path / "run" / "maps" / "escape_x_ovf_1" / "summary.json").is_file()
+    assert not (tmp_path / "escape").exists()

@@ -128,10 +128,10 @@ class FieldOptions(PlannerOptions):
 
     def validate(self) -> None:
         """Positive gains, steps and tolerances; a known engine."""
-        self._positive("t_RK", "k_step", "epsilon", "t_f", "max_rate")
+        self._positive("g_A1", "t_RK", "k_step", "epsilon", "t_f", "max_rate")
         if self.g_u is not None:
             self._positive("g_u")
-        self._nonnegative("g_v", "damping_sigma", "damping_lambda")
+        self._nonnegative("g_A2", "g_A3", "g_v", "damping_sigma", "damping_lambda")
         if self.engine not in ENGINES:
             raise PlanningInputError(
                 f"option engine must be one of {', '.join(ENGINES)}, got {self.engine!r}"
@@ -342,9 +342,10 @@ class FieldPlanner(Planner):
         Returns:
             One :class:`PlanResult` per target, in order.
         """
-        if self._certifies():
-            return [self.plan(t) for t in targets]
-        return self._lockstep_engine(slots).plan_many(targets)
+        with self._exclusive():  # one thread per planner, as plan()
+            if self._certifies():
+                return [self.plan(t) for t in targets]
+            return self._lockstep_engine(slots).plan_many(targets)
 
     def _certifies(self) -> bool:
         return bool(self.options.certify_steps) and self.scenario.checker.n_obstacles > 0

@@ -77,6 +77,10 @@ _REBUILD_EVERY = 4096
 _ARG1 = pin.ArgumentPosition.ARG1
 
 
+#: Largest RRTOptions.max_bisections: 2^-60 of a sub-step is below double precision.
+MAX_BISECTIONS = 60
+
+
 @dataclass(frozen=True)
 class RRTOptions(PlannerOptions):
     """RRT parameters.
@@ -139,6 +143,11 @@ class RRTOptions(PlannerOptions):
         self._nonnegative(
             "tolerance", "connect_radius", "max_bisections", "max_samples", "seed", "time_limit"
         )
+        if self.max_bisections > MAX_BISECTIONS:
+            raise PlanningInputError(
+                f"option max_bisections must be at most {MAX_BISECTIONS} (each halves the "
+                f"sub-step: {MAX_BISECTIONS} already reach 1e-18 of it), got {self.max_bisections}"
+            )
 
 
 @dataclass
@@ -693,7 +702,15 @@ class RRTPlanner(Planner):
             target: P_T (dim,) [m] for a goal-biased tree (``goal_bias > 0``): the tree is
                 grown toward it and stops at the first vertex within ``tolerance`` of it.
                 Ignored (the paper's target-free tree) when ``goal_bias == 0``.
+
+        Raises:
+            PlanningInputError: Another thread is planning or building with this planner.
         """
+        with self._exclusive():
+            return self._build_tree(progress, target)
+
+    def _build_tree(self, progress: Callable[[int], None] | None, target: Any) -> RRTTree:
+        """:meth:`build` in the thread that owns the planner."""
         o = self.options
         goal = None if o.goal_bias <= 0.0 or target is None else np.asarray(target, float)
         if self._tree is not None and (
@@ -1003,7 +1020,8 @@ class RRTPlanner(Planner):
 
         Times are the joint-space arc length [rad] / (1 rad/s); joint rates are constant on
         each edge (those of the outgoing edge at each state, zero at the end) and the base
-        velocity is the zero-momentum one. Retime it with :meth:`Trajectory.retimed`.
+        velocity is the zero-momentum one. Time it with :meth:`Trajectory.time_scaled` or
+        :meth:`Trajectory.rest_to_rest`.
         """
         tree = self._tree if self._tree is not None else self.build()
         robot = self.scenario.robot

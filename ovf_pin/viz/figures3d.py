@@ -25,6 +25,7 @@ from ovf_pin.obstacles import Box
 from ovf_pin.planners import make_planner
 from ovf_pin.planners.base import PlanResult
 from ovf_pin.scenario import Scenario
+from ovf_pin.trajectory import JOINT_PREFIX
 from ovf_pin.viz._mpl import pyplot
 from ovf_pin.viz.drawing import COLORS
 
@@ -172,14 +173,16 @@ def make_figures_3d(
     ax.set_title(title, fontsize=9)
     save(fig, "fig6_paths")
 
-    retimed = {m: r.trajectory.retimed(t_f) for m, r in results.items() if r.trajectory is not None}
+    retimed = {
+        m: r.trajectory.time_scaled(t_f) for m, r in results.items() if r.trajectory is not None
+    }
     columns = [
         ("fig7_x", "ee_x", "x of P_ee [m]"),
         ("fig7_y", "ee_y", "y of P_ee [m]"),
         ("fig7_z", "ee_z", "z of P_ee [m]"),
     ]
     columns += [
-        (f"fig9_{name}", name, f"θ{k + 1} ({name}) [rad]")
+        (f"fig9_{name}", JOINT_PREFIX + name, f"θ{k + 1} ({name}) [rad]")
         for k, name in enumerate(scenario.robot.joint_names)
     ]
     for stem, column, label in columns:

@@ -2,7 +2,7 @@
 
 Runs ``ovf-pin map SCENARIO --grid N --jobs J`` twice on this machine, one after the other:
 first with the code of ``--baseline`` (a git ref, checked out in a temporary worktree; the
-default is the commit issue 13 was measured on, where OVF maps planned one target at a time),
+default is the last commit where OVF maps planned one target at a time),
 then with this checkout (OVF maps advance 32 targets in lock step,
 ``ovf_pin.planners._lockstep``). Prints the wall-time ratio first, then both times, and
 checks that every target got the same status and step count.
@@ -30,7 +30,7 @@ from pathlib import Path
 from _common import cpu_model
 
 ROOT = Path(__file__).resolve().parents[1]
-#: main when issue 13 was filed (OVF maps one target at a time, 400-425 us per step).
+#: The last commit whose OVF maps planned one target at a time (400-425 us per step).
 BASELINE = "2b0d847"
 
 

@@ -1,6 +1,6 @@
 """Where a lock-step run-step goes: the C++ Pinocchio/Coal phases next to the compiled algebra.
 
-In ONE process, for a paper case (default case 3, the map of issue 13): 32 OVF runs (4 of
+In ONE process, for a paper case (default case 3): 32 OVF runs (4 of
 the targets the stored map fails on, 8 γ sets each, restarted as they stop) are advanced in
 lock step until they are well under way, then each phase of a step is timed alone on that
 state, per run:

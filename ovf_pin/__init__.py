@@ -23,7 +23,7 @@ from ovf_pin.planners import PlanResult, Status, available_planners, make_planne
 from ovf_pin.scenario import Scenario, TargetGrid, load_scenario
 from ovf_pin.trajectory import Trajectory
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "BaseType",

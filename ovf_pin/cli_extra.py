@@ -1,4 +1,4 @@
-"""Command-line pieces of retiming and verification (issue 12, items 1 and 5).
+"""Command-line pieces of retiming and verification.
 
 * ``ovf-pin plan ... [--time-optimal] [--verify ...]``: the written trajectory (``--out``) is
   the rest-to-rest retiming within the URDF's joint velocity and effort limits

@@ -1,4 +1,4 @@
-"""Limit-aware rest-to-rest retiming of planned paths (issue 12, item 1).
+"""Limit-aware rest-to-rest retiming of planned paths.
 
 At zero momentum the satellite's motion depends on the joint path, not on its timing: the base
 velocity is v_b = G(θ) θ̇ with G = -M_bb^-1 M_bm (Rybus 2022, eq. 15), linear in θ̇. Any time

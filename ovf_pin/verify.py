@@ -1,4 +1,4 @@
-"""Closed-loop verification of a retimed plan under model error (issue 12, item 5).
+"""Closed-loop verification of a retimed plan under model error.
 
 A plan is a joint-space reference θ_d(t), θ̇_d(t), θ̈_d(t) (the :class:`~ovf_pin.retime.TimeLaw`
 of a rest-to-rest retiming). It is tracked in closed loop on a *perturbed* robot, integrated

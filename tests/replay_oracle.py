@@ -285,7 +285,7 @@ def quat_matrix(quat_xyzw: Sequence[float]) -> np.ndarray:
 def read_scenario(path: str | Path) -> ScenarioDescription:
     """Read a mounted-arm scenario file (TOML) with the oracle's own parser.
 
-    Only the keys of issue 10 are read: ``[satellite]``, ``[robot]`` (``arm`` or ``arm_urdf``,
+    Only the mounted-arm keys are read: ``[satellite]``, ``[robot]`` (``arm`` or ``arm_urdf``,
     ``package_dirs``, ``mount_xyz``, ``mount_rpy``/``mount_rpy_deg``, ``ee_frame``,
     ``locked_joints``; ``base`` must be ``"free_flyer"``), ``[initial]``, ``[[obstacles]]``,
     ``[target]``.

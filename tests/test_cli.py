@@ -158,7 +158,7 @@ def test_out_csv_retimed(capsys, tmp_path):
     data = _csv_rows(path)
     assert data[0, 0] == 0.0
     assert data[-1, 0] == pytest.approx(20.0, abs=1e-12)
-    # The rest-to-rest retiming within the URDF limits (issue 12): TOPP-RA's grid holds every
+    # The rest-to-rest retiming within the URDF limits: TOPP-RA's grid holds every
     # planned state plus refinements; the base is re-propagated along the joint path, so the
     # end effector agrees with the planner's to the resolution of its 1 ms states.
     assert len(data) >= doc["steps"] + 1

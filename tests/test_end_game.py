@@ -1,4 +1,4 @@
-"""The OVF end games (issue 12 item 2): the paper's, unchanged by default, and the smooth one."""
+"""The OVF end games: the paper's, unchanged by default, and the smooth one."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Tests of OVF's geometric γ order (option ``gamma_order="geometric"``, issue 13 item 5)."""
+"""Tests of OVF's geometric γ order (option ``gamma_order="geometric"``)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Tests of :class:`ovf_pin.geometry.CollisionChecker` on real geometry (issue 10, item 3).
+"""Tests of :class:`ovf_pin.geometry.CollisionChecker` on real geometry.
 
 Real arms from example-robot-data (UR5, Panda with locked fingers) mounted on a 150 kg
 satellite, in ``urdf`` mode (collision meshes as convex hulls, primitives), ``capsules`` and

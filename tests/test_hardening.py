@@ -1,9 +1,8 @@
-"""Issue 9, case by case: bad or hostile input gets a clear error, study files survive damage.
+"""Bad or hostile input gets a clear error, study files survive damage, case by case.
 
-Each test is named after the numbered failure of issue 9 it pins (``test_issue9_NN_...``).
 Inputs are built here from the bundled case 1 (paper, Section 4.3) by small textual edits.
 
-The sections after them are named by what they check: collision meshes that would crash
+Sections are named by what they check: collision meshes that would crash
 qhull, URDF and SRDF messages, damaged compiled caches (the C++ module, numba's), map
 workers (meshes, temporary folders), the Ray backend's address and jobs, and the identity of
 a study that ``--resume`` finishes. Their meshes are small STL files written in the test.
@@ -91,7 +90,7 @@ def case1():
 
 
 # ------------------------------------------------------------------ 1. URDF with a cycle
-def test_issue9_01_urdf_cycle_is_refused_not_a_segfault(tmp_path):
+def test_urdf_cycle_is_refused_not_a_segfault(tmp_path):
     """A joint link2 -> link1 closing a loop: exit 2 naming the joint, not SIGSEGV (exit 139)."""
     loop = (
         '<joint name="loop" type="revolute"><parent link="link2"/><child link="link1"/>'
@@ -105,7 +104,7 @@ def test_issue9_01_urdf_cycle_is_refused_not_a_segfault(tmp_path):
 
 
 # ------------------------------------------------------------------ 2. --json, no obstacles
-def test_issue9_02_json_plan_without_obstacles(tmp_path, capsys):
+def test_json_plan_without_obstacles(tmp_path, capsys):
     """No obstacles: clearance is infinite; --json prints valid JSON (null) and exits 0."""
     path = scenario_file(tmp_path, drop_obstacles(CASE1_TEXT))
     code, out, err = run(capsys, "plan", str(path), "--json")
@@ -128,7 +127,7 @@ BAD_INERTIALS = {
 
 
 @pytest.mark.parametrize("case", sorted(BAD_INERTIALS))
-def test_issue9_03_bad_inertials_are_refused_at_load(tmp_path, capsys, case):
+def test_bad_inertials_are_refused_at_load(tmp_path, capsys, case):
     """NaN, non-numeric, negative or zero masses, a zero axis, a negative Izz: exit 2 at load.
 
     Before, each loaded (urdfdom printing at most a warning) and the plan succeeded with
@@ -145,7 +144,7 @@ def test_issue9_03_bad_inertials_are_refused_at_load(tmp_path, capsys, case):
 
 
 # ------------------------------------------------------------------ 4. no free target
-def test_issue9_04_map_with_every_target_in_obstacles(tmp_path, capsys):
+def test_map_with_every_target_in_obstacles(tmp_path, capsys):
     """A grid inside Γ1: δ is undefined, said in the summary and on screen; resume works."""
     pytest.importorskip("matplotlib")
     path = scenario_file(tmp_path, with_grid(CASE1_TEXT, (0.89, 0.91), (-0.22, -0.21)))
@@ -190,7 +189,7 @@ def _copy_study(src: Path, dst: Path) -> Path:
 
 
 @pytest.mark.parametrize("damage", ["empty", "torn"])
-def test_issue9_05_damaged_manifest_says_what_to_do(tmp_path, capsys, small_rrt_map, damage):
+def test_damaged_manifest_says_what_to_do(tmp_path, capsys, small_rrt_map, damage):
     """A torn or empty manifest.json: exit 2 saying it is damaged and how to rebuild it.
 
     Following that advice (delete it, --resume) finishes the study without recomputing.
@@ -211,7 +210,7 @@ def test_issue9_05_damaged_manifest_says_what_to_do(tmp_path, capsys, small_rrt_
     assert json.loads((out / "manifest.json").read_text()) == json.loads(text)
 
 
-def test_issue9_05_damaged_tree_is_regrown_or_not_needed(tmp_path, capsys, small_rrt_map):
+def test_damaged_tree_is_regrown_or_not_needed(tmp_path, capsys, small_rrt_map):
     """A torn tree.npz is not needed when every result is present, else grown again.
 
     The same seed gives the same tree and results; stderr says so (before: a bare exit 2).
@@ -236,7 +235,7 @@ def test_issue9_05_damaged_tree_is_regrown_or_not_needed(tmp_path, capsys, small
     }
 
 
-def test_issue9_05_study_files_are_written_atomically(tmp_path, monkeypatch, case1):
+def test_study_files_are_written_atomically(tmp_path, monkeypatch, case1):
     """A writer that dies mid-file leaves the previous summary.json whole (no torn JSON)."""
     import ovf_pin._atomic as atomic
 
@@ -266,7 +265,7 @@ def small_ovf_map(tmp_path_factory, case1):
     return out
 
 
-def test_issue9_06_damaged_middle_row_is_reported_and_recomputed(tmp_path, capsys, small_ovf_map):
+def test_damaged_middle_row_is_reported_and_recomputed(tmp_path, capsys, small_ovf_map):
     """A damaged middle row ``5,,,,`` is reported and recomputed on --resume.
 
     It does not count as done; only target 5 is recomputed, and the rewritten results.csv
@@ -293,7 +292,7 @@ def test_issue9_06_damaged_middle_row_is_reported_and_recomputed(tmp_path, capsy
 
 # ------------------------------------------------------------------ 7. negative seed
 @pytest.mark.parametrize("command", ["plan", "map"])
-def test_issue9_07_negative_seed(tmp_path, capsys, command):
+def test_negative_seed(tmp_path, capsys, command):
     """--seed -3 (RRT): exit 2 saying the seed must be >= 0, before any work."""
     argv = [command, "case1", "--method", "rrt", "--seed", "-3", "--vertices", "50"]
     if command == "map":
@@ -307,7 +306,7 @@ def test_issue9_07_negative_seed(tmp_path, capsys, command):
 
 
 # ------------------------------------------------------------------ 8. frame count
-def test_issue9_08_animation_frames_are_bounded(case1):
+def test_animation_frames_are_bounded(case1):
     """A trajectory retimed to t_f = 1e9 s or 1e300 s gives at most MAX_FRAMES frames.
 
     The frame rate drops so the frames still span t_f (before: ~3e10 frames, 224 GiB).
@@ -323,7 +322,7 @@ def test_issue9_08_animation_frames_are_bounded(case1):
     assert _frames(traj.time_scaled(10.0), 30) == (_frames(traj.time_scaled(10.0), 30)[0], 30.0)
 
 
-def test_issue9_08_show_with_huge_tf(tmp_path, capsys):
+def test_show_with_huge_tf(tmp_path, capsys):
     """``show --tf 1e9`` and a file with t_f = 1e300 export small HTML; a bad --tf is exit 2."""
     pytest.importorskip("meshcat")
     big = tmp_path / "big.csv"
@@ -341,7 +340,7 @@ def test_issue9_08_show_with_huge_tf(tmp_path, capsys):
 
 
 # ------------------------------------------------------------------ 9. huge grid
-def test_issue9_09_huge_grid_refused_before_writing(tmp_path, capsys):
+def test_huge_grid_refused_before_writing(tmp_path, capsys):
     """--grid 100000 (1e10 targets) is exit 2 naming the limit, before anything is written.
 
     So a rerun without --resume works.
@@ -358,7 +357,7 @@ def test_issue9_09_huge_grid_refused_before_writing(tmp_path, capsys):
 
 
 # ------------------------------------------------------------------ 10. not UTF-8
-def test_issue9_10_scenario_not_utf8(tmp_path, capsys):
+def test_scenario_not_utf8(tmp_path, capsys):
     """A Latin-1 scenario file: ScenarioError naming the file and UTF-8, exit 2."""
     path = scenario_file(tmp_path)
     path.write_bytes(path.read_bytes().replace("Γ1".encode(), b"\xc9\xe9"))
@@ -369,7 +368,7 @@ def test_issue9_10_scenario_not_utf8(tmp_path, capsys):
 
 
 # ------------------------------------------------------------------ 11. Ctrl-C
-def test_issue9_11_ctrl_c_during_a_map(tmp_path):
+def test_ctrl_c_during_a_map(tmp_path):
     """Ctrl-C (SIGINT to the process group) during a 2-worker map prints no traceback.
 
     It says the data is intact and prints the --resume command, which then finishes the study.
@@ -413,7 +412,7 @@ def test_issue9_11_ctrl_c_during_a_map(tmp_path):
 
 
 # ------------------------------------------------------------------ 12. one writer
-def test_issue9_12_second_writer_is_refused(tmp_path, case1, capsys):
+def test_second_writer_is_refused(tmp_path, case1, capsys):
     """While another process holds the study lock, a map into the same folder is refused."""
     out = tmp_path / "m"
     out.mkdir()
@@ -447,7 +446,7 @@ def test_issue9_12_second_writer_is_refused(tmp_path, case1, capsys):
 
 
 # ------------------------------------------------------------------ 13. API input checks
-def test_issue9_13_api_input_checks(case1):
+def test_api_input_checks(case1):
     """Bad API input raises ovf_pin errors, not Boost, C++ or numpy ones.
 
     ee_frame=None, wrong sizes to kinematics/momentum/rk4_step/center_of_mass, malformed
@@ -479,7 +478,7 @@ def test_issue9_13_api_input_checks(case1):
 
 
 # ------------------------------------------------------------------ 14. satellite body
-def test_issue9_14_obstacle_on_the_satellite_body_is_refused(tmp_path):
+def test_obstacle_on_the_satellite_body_is_refused(tmp_path):
     """An obstacle overlapping the satellite body at the start: ScenarioError naming it.
 
     The satellite is the URDF's 0.433 m square; the links are clear of the obstacle (the arm
@@ -491,7 +490,7 @@ def test_issue9_14_obstacle_on_the_satellite_body_is_refused(tmp_path):
         load_scenario(scenario_file(tmp_path, text))
 
 
-def test_issue9_14_target_inside_the_satellite_body(case1, capsys):
+def test_target_inside_the_satellite_body(case1, capsys):
     """A target inside the satellite body: target_in_obstacle, saying "satellite body"."""
     for method in ("ovf", "apf", "rrt"):
         planner = make_planner(method, case1, **({"vertices": 50} if method == "rrt" else {}))
@@ -503,7 +502,7 @@ def test_issue9_14_target_inside_the_satellite_body(case1, capsys):
 
 
 # ------------------------------------------------------------------ 15. cosmetics
-def test_issue9_15_clearance_printed_with_4_decimals_and_readme_in_sync(capsys):
+def test_clearance_printed_with_4_decimals_and_readme_in_sync(capsys):
     """The clearance has 4 decimals; README's sample output is what `ovf-pin plan` prints.
 
     The planning time line is not compared.
@@ -520,7 +519,7 @@ def test_issue9_15_clearance_printed_with_4_decimals_and_readme_in_sync(capsys):
             assert a == b
 
 
-def test_issue9_15_spatial_base_line_has_units(capsys):
+def test_spatial_base_line_has_units(capsys):
     """In 3D the final base is a position [m] and roll/pitch/yaw [rad], labelled so."""
     _, out, _ = run(capsys, "plan", "spatial_demo", "--method", "rrt", "--vertices", "200")
     line = next(x for x in out.splitlines() if "final base" in x)
@@ -529,7 +528,7 @@ def test_issue9_15_spatial_base_line_has_units(capsys):
     assert len(re.findall(r"-?\d+\.\d{4}", line)) == 6
 
 
-def test_issue9_15_huge_target_no_overflow_warning(capsys):
+def test_huge_target_no_overflow_warning(capsys):
     """A 1e300 target: unreachable with a finite distance in the message, no warning."""
     with warnings.catch_warnings():
         warnings.simplefilter("error")

@@ -1,7 +1,7 @@
 """Lock-step OVF (planners/_lockstep.py) against the one-target planner, target by target.
 
 The lock-step loop must give every target the result ``OVFPlanner.plan`` gives it: the same
-status, steps, γ set and attempts, and the same end state within 1e-9 (issue 13). Every run
+status, steps, γ set and attempts, and the same end state within 1e-9. Every run
 starts its distance queries cold (``geometry.reset_warm_start``), so the results are in fact
 bit for bit the same, whatever ran before or beside a target, and that is what is asserted.
 """

@@ -1,4 +1,4 @@
-"""Real arms from example-robot-data mounted on a satellite (issue 10, first acceptance bullet).
+"""Real arms from example-robot-data mounted on a satellite.
 
 The reference for every physical quantity is :mod:`replay_oracle`'s model, built without
 ovf_pin from the same description (its own combined URDF on a free-flyer root). Mesh loading

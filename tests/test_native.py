@@ -18,7 +18,7 @@ import pytest
 from ovf_pin import _native, load_scenario
 from ovf_pin.geometry import reset_warm_start
 from ovf_pin.planners import make_planner
-from ovf_pin.planners._lockstep import LockstepOVF
+from ovf_pin.planners._lockstep import LockstepField
 
 ROOT = Path(__file__).resolve().parents[1]
 SOURCES = [
@@ -38,15 +38,15 @@ def _native_or_skip():
     return module
 
 
-def _engine(source, slots: int) -> LockstepOVF:
+def _engine(source, slots: int) -> LockstepField:
     planner = make_planner("ovf", load_scenario(source))
-    engine = LockstepOVF(planner, slots)
+    engine = LockstepField(planner, slots)
     engine._allocate(slots)
     assert engine._batch is not None
     return engine
 
 
-def _random_states(engine: LockstepOVF, rng: np.random.Generator) -> None:
+def _random_states(engine: LockstepField, rng: np.random.Generator) -> None:
     robot = engine._robot
     q0 = np.asarray(engine.planner.scenario.initial.q, dtype=float)
     for s in range(engine.q.shape[0]):
@@ -149,7 +149,7 @@ def _with_and_without_batch(monkeypatch, method, scenario, targets, slots):
     """(plans with the compiled batch, plans with OVF_PIN_NATIVE=0), asserted equal."""
     fast = make_planner(method, scenario).plan_many(targets, slots=slots)
     monkeypatch.setenv("OVF_PIN_NATIVE", "0")
-    engine = LockstepOVF(make_planner(method, scenario), slots)
+    engine = LockstepField(make_planner(method, scenario), slots)
     slow = engine.plan_many(targets)
     assert engine._batch is None
     for a, b in zip(fast, slow, strict=True):

@@ -1,4 +1,4 @@
-"""Every successful plan for a real arm passes the independent replay (issue 10 acceptance).
+"""Every successful plan for a real arm passes the independent replay.
 
 A UR5 and a Panda (fingers locked) sit on the +z face of a 150 kg, 0.8 m satellite among two
 boxes. RRT grows one small tree per arm (1 500 vertices); it answers the file's default target
@@ -246,7 +246,7 @@ def test_replayed_path_is_free_of_penetration(planned, request):
 
 @pytest.mark.parametrize("method", ["ovf", "apf"])
 def test_field_planners_in_3d_pass_the_replay(planned, method):
-    """OVF and APF plans in 3D (once they exist) pass the same replay (issue 11)."""
+    """OVF and APF plans in 3D (once they exist) pass the same replay."""
     name, path, desc, oracle, _ = planned
     scenario = load_scenario(path)
     try:
@@ -330,7 +330,7 @@ def test_ovf_solves_the_bundled_real_arm_scenarios_and_passes_the_replay(name):
 
     The straight line from the hand to the target passes through a box; the independent
     replay finds the same base pose, the hand at the target and no penetration of the real
-    collision meshes into the real boxes or the satellite body (issue 11 acceptance).
+    collision meshes into the real boxes or the satellite body.
     """
     path = BUNDLED_3D / f"{name}.toml"
     scenario = load_scenario(path)

@@ -1,4 +1,4 @@
-"""Tests of the limit-aware rest-to-rest retiming (ovf_pin.retime, issue 12 item 1).
+"""Tests of the limit-aware rest-to-rest retiming (ovf_pin.retime).
 
 Independent pieces: the base replay integrates v_b = -M_bb^-1 M_bm θ̇ (M from ``pin.crba``
 here, in world coordinates with classical RK4, not the library's RKMK on Pinocchio's

@@ -1,4 +1,4 @@
-"""Tests of RRT path shortcutting (ovf_pin.planners.shortcut, issue 12 item 1).
+"""Tests of RRT path shortcutting (ovf_pin.planners.shortcut).
 
 Independent pieces: every edge of the shortcut path is replayed here in fine straight steps
 (``robot.propagate`` at 2 mrad, against the planner's 25 mrad sub-steps) and checked with the

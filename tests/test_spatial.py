@@ -68,7 +68,7 @@ def test_rrt_path_carries_zero_momentum_and_moves_the_base(spatial, rrt_plan):
 
 
 def test_force_fields_plan_in_3d(spatial):
-    """OVF and APF (the 3D fields of issue 11) reach the spatial scenario's default target."""
+    """OVF and APF (the 3D fields) reach the spatial scenario's default target."""
     for method in ("ovf", "apf"):
         r = make_planner(method, spatial).plan()
         assert r.status is Status.SUCCESS, (method, r.message)

@@ -1,4 +1,4 @@
-"""No tunnelling (issue 12 item 4): the swept motion of a field step can be certified.
+"""No tunnelling: the swept motion of a field step can be certified.
 
 The paper's loop checks the states at the steps only; a thin obstacle between two steps is
 stepped through. With ``certify_steps`` the motion bound of every body between two steps must

@@ -1,4 +1,4 @@
-"""Tests of closed-loop verification under model error (ovf_pin.verify, issue 12 item 5).
+"""Tests of closed-loop verification under model error (ovf_pin.verify).
 
 The perturbed model is checked against hand-made inertias (a point-mass payload moves the
 system centre of mass by m_p (P_ee - c) / (M + m_p)); tracking on the unperturbed model must

@@ -1,4 +1,4 @@
-"""Optional compiled batch of the Pinocchio/Coal calls of a lock-step step (issue 13).
+"""Optional compiled batch of the Pinocchio/Coal calls of a lock-step step.
 
 :mod:`ovf_pin.planners._lockstep` advances many OVF runs together; per step it makes ~20
 Pinocchio and Coal calls per run, and through the Python bindings each call costs more than

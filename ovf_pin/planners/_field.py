@@ -7,7 +7,7 @@ an enlarged obstacle, a joint out of its range, a non-finite or exploding state,
 reported by the field, or after k_step steps. The same loop runs planar (dim = 2) and spatial
 (dim = 3) systems; :class:`~ovf_pin.planners._kernel.FieldKernel` gives it the geometry.
 
-Stiffness guard (issue 12). Over one t_RK the torque is held, so the joint-rate error of a
+Stiffness guard. Over one t_RK the torque is held, so the joint-rate error of a
 joint with inertia λ shrinks by the factor 1 - r per step, r = g_u t_RK / λ: the loop
 oscillates for r > 1 and blows up for r > 2. The loop computes r with λ = λ_min(H*), the
 smallest eigenvalue of the reduced joint inertia H* = M_mm - M_mb M_bb^-1 M_bm, at every step;

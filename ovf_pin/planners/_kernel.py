@@ -14,7 +14,7 @@ segments: P_r and P_D are Coal's nearest points, and J_D is taken at the world p
 the body of the arm object's ``parentJoint``. One refinement keeps the paper's numbers: where
 an arm object *is* the paper's link segment (a zero-radius capsule from joint k to joint k+1),
 Coal's nearest point, which sits a few 1e-17 m off the axis, is projected back onto the
-segment between the joint positions. Case 1 is chaotic at the 1e-12 rad level (issue 12), so
+segment between the joint positions. Case 1 is chaotic at the 1e-12 rad level, so
 without this the planar results would move; with meshes the refinement does not apply.
 
 J_D at a world point p on body b (world frame, dim x n):

@@ -76,7 +76,7 @@ from ovf_pin.planners.apf import _apf_rates
 from ovf_pin.planners.base import PlanResult, Status
 from ovf_pin.planners.ovf import _ovf_rates
 
-__all__ = ["LockstepField", "LockstepOVF", "auto_slots"]
+__all__ = ["LockstepField", "auto_slots"]
 
 # Per-slot step codes of the compiled pass (what _step_slots decided for the slot).
 _GO, _HIT, _CONTACT, _LIMIT, _SUCCESS, _MAX, _STIFF, _SUBSTEP, _STALL = range(9)
@@ -1168,7 +1168,3 @@ class LockstepField:
             float(np.linalg.norm(ees[-1] - target)),
             extras,
         )
-
-
-#: The name of the class before APF ran in lock step too.
-LockstepOVF = LockstepField

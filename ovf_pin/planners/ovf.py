@@ -27,7 +27,7 @@ so the tangential term of eq. (30) is g_h γ_i (â_i × η̂_i) and vanishes whe
 plane through P_ee(0), P_T and the obstacle's centre, oriented along the satellite's z axis
 at t = 0. In the plane â = ẑ and this is eq. (27) exactly: ẑ × η̂ is η̂ turned by +90°.
 
-End game (issue 12, beyond the paper). With eq. (24) |F_A| never drops below g_A1 g_A3, so the
+End game (beyond the paper). With eq. (24) |F_A| never drops below g_A1 g_A3, so the
 end effector, whose joint rates lag the command by τ = λ(H*)/g_u (up to ~10 ms here), reaches
 P_T at speed and orbits it; success is declared in mid-flight and the end state is chaotic.
 ``end_game="smooth"`` (off by default) replaces F_A inside a ball of radius r_s around P_T,
@@ -61,7 +61,7 @@ stiffness guard: c is capped at a / (1 - a) so that the factor never changes sig
 trial without the cap diverged in case 1 at T_d = 0.03 s). The cap binds on the 3D arms
 (r = 0.68 for the 3-DoF arm; the UR5 and Panda are sub-stepped, a ≈ 0, and lose the velocity
 term): there the slow, heavy directions still lag and the end effector can pass P_T a few
-times before it settles (results/issue12/end_game.md); a damping that knows H* per
+times before it settles (results/flyable_plans/end_game.md); a damping that knows H* per
 direction would be needed. The rest tolerance 0.05 rad/s is reached a few to a few tens of
 steps after ε.
 """

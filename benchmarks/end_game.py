@@ -1,4 +1,4 @@
-"""Issue 12 item 2: the paper's OVF end game and the smooth one, side by side.
+"""The paper's OVF end game and the smooth one, side by side.
 
 For each scenario and each ``end_game`` ("paper", "smooth"):
     * the default-target plan: status, steps, final distance and joint rates;
@@ -11,10 +11,10 @@ For each scenario and each ``end_game`` ("paper", "smooth"):
       rest-to-rest retiming (:func:`ovf_pin.retime.retime`, URDF limits);
     * δ of eq. (34) on a small grid (same area as the scenario's grid), one process.
 
-Writes results/issue12/end_game.md and end_game.json; the maps go to
-results/issue12/end_game_maps/<scenario>_<end game>/ (recomputed on every run).
+Writes results/flyable_plans/end_game.md and end_game.json; the maps go to
+results/flyable_plans/end_game_maps/<scenario>_<end game>/ (recomputed on every run).
 
-    python benchmarks/issue12_end_game.py [--scenarios case1 ...] [--samples 40] [--no-maps]
+    python benchmarks/end_game.py [--scenarios case1 ...] [--samples 40] [--no-maps]
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ from ovf_pin.retime import retime
 from ovf_pin.scenario import BUNDLED_SCENARIOS, TargetGrid
 from ovf_pin.study import run_map
 
-OUT = Path(__file__).resolve().parent.parent / "results" / "issue12"
+OUT = Path(__file__).resolve().parent.parent / "results" / "flyable_plans"
 SCENARIOS = BUNDLED_SCENARIOS
 END_GAMES = ("paper", "smooth")
 #: Map grid per scenario (points per axis): small, so that the whole run stays short.
@@ -287,11 +287,11 @@ def main() -> None:
         f"{platform.python_version()}, ovf_pin {__version__}, pin {pin.__version__}; one "
         f"process; {wall:.0f} s in all"
     )
-    cmd = "python benchmarks/issue12_end_game.py" + (
+    cmd = "python benchmarks/end_game.py" + (
         "" if args.scenarios == list(SCENARIOS) else " --scenarios " + " ".join(args.scenarios)
     )
     text = [
-        "# Issue 12 item 2: the paper's OVF end game and the smooth one",
+        "# The paper's OVF end game and the smooth one",
         "",
         f"Made by `{cmd}` (seeded, deterministic but for the wall times). OVF with the paper's",
         'gains; `smooth` = `end_game = "smooth"` with its defaults (r_s = 0.05 m, T_d = 0.02 s,',

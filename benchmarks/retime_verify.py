@@ -1,9 +1,10 @@
-"""Issue 12 items 1 and 5: the retiming table and the case-1 verification under model error.
+"""The retiming table and the case-1 verification under model error.
 
 Every planner on every reference scenario is retimed time-optimally; the case-1 OVF plan
-(t_f = 20 s) is verified in closed loop. Writes results/issue12/{retime.md, verify*.json, .png}.
+(t_f = 20 s) is verified in closed loop. Writes results/flyable_plans/: retime.md and
+verify*.json, .png.
 
-Run: python benchmarks/issue12_retime_verify.py [--samples 100]
+Run: python benchmarks/retime_verify.py [--samples 100]
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from ovf_pin.retime import retime
 from ovf_pin.scenario import load_scenario
 from ovf_pin.verify import VerifyOptions, plot_verification, verify
 
-OUT = Path(__file__).resolve().parent.parent / "results" / "issue12"
+OUT = Path(__file__).resolve().parent.parent / "results" / "flyable_plans"
 CASES = [(c, m) for c in ("case1", "case2", "case3") for m in ("ovf", "apf", "rrt")]
 CASES.append(("spatial_demo", "rrt"))
 
@@ -72,7 +73,7 @@ def main() -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     if not args.skip_table:
         (OUT / "retime.md").write_text(
-            "# Issue 12: rest-to-rest time-optimal retiming within the URDF limits\n\n"
+            "# Rest-to-rest time-optimal retiming within the URDF limits\n\n"
             "RRT: 3000 vertices, seed 0, shortcut with seed 0. Limits of the bundled URDFs: "
             "100 rad/s and 100 N m per joint; TOPP-RA runs with 2 % margin and refines its "
             "grid until interval midpoints are within the limits too.\n\n" + retime_table() + "\n",

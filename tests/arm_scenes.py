@@ -10,8 +10,10 @@ come from a seeded search (:func:`arm_scene`), so the scenes do not depend on tu
 from __future__ import annotations
 
 import importlib.metadata
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -133,6 +135,49 @@ def scenario_text(
     return "\n".join(lines) + "\n"
 
 
+def joint_draws(
+    robot: Any,
+    rng: np.random.Generator,
+    normal: np.ndarray,
+    face: float,
+    tries: int,
+    step_norm: Callable[[], float],
+) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """Seeded start and goal joints of a scene: (θ0, θ1, P_ee(θ0), P_ee(θ1)), at most ``tries``.
+
+    θ0 is drawn within the middle 70 % of each joint's range (unbounded joints: [-π, π]),
+    θ1 = θ0 + a step of norm ``step_norm()`` [rad] in a random direction; both within the
+    limits, free of collisions (the satellite at the origin) and with the end effector more
+    than 5 cm beyond the mount face (``normal`` · P_ee > ``face`` + 0.05 m).
+    """
+    from ovf_pin.geometry import CollisionChecker
+
+    checker = CollisionChecker(robot, [], 0.0)
+    lo = np.where(np.isfinite(robot.lower_limits), robot.lower_limits, -np.pi)
+    hi = np.where(np.isfinite(robot.upper_limits), robot.upper_limits, np.pi)
+    base = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+
+    def ee_if_valid(theta: np.ndarray) -> np.ndarray | None:
+        if not np.all((theta > lo) & (theta < hi)):
+            return None
+        q = robot.configuration(base, theta)
+        ee = robot.ee_position(q)
+        if float(ee @ normal) <= face + 0.05 or checker.colliding_objects(q):
+            return None
+        return ee
+
+    for _ in range(tries):
+        theta0 = lo + (hi - lo) * (0.15 + 0.7 * rng.random(robot.n_joints))
+        ee0 = ee_if_valid(theta0)
+        if ee0 is None:
+            continue
+        step = rng.normal(size=robot.n_joints)
+        theta1 = theta0 + step_norm() * step / np.linalg.norm(step)
+        ee1 = ee_if_valid(theta1)
+        if ee1 is not None:
+            yield theta0, theta1, ee0, ee1
+
+
 def arm_scene(name: str, folder: Path, seed: int = 0) -> Path:
     """Write the scene of arm ``name`` into ``folder``; returns the scenario file.
 
@@ -143,7 +188,6 @@ def arm_scene(name: str, folder: Path, seed: int = 0) -> Path:
     """
     from ovf_pin import FreeFloatingRobot, load_scenario
     from ovf_pin.errors import ScenarioError
-    from ovf_pin.geometry import CollisionChecker
     from ovf_pin.mounting import Satellite
 
     case = ARM_CASES[name]
@@ -158,31 +202,10 @@ def arm_scene(name: str, folder: Path, seed: int = 0) -> Path:
         package_dirs=[str(share)],
         collision=case.collision,
     )
-    checker = CollisionChecker(robot, [], 0.0)
     rng = np.random.default_rng(seed)
-    lo = np.where(np.isfinite(robot.lower_limits), robot.lower_limits, -np.pi)
-    hi = np.where(np.isfinite(robot.upper_limits), robot.upper_limits, np.pi)
-    base = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
-
-    def valid(theta: np.ndarray) -> bool:
-        if not np.all((theta > lo) & (theta < hi)):
-            return False
-        q = robot.configuration(base, theta)
-        return robot.ee_position(q)[2] > case.side / 2 + 0.05 and not (
-            checker.colliding_objects(q)
-        )
-
     path = folder / f"{name}.toml"
-    for _ in range(2000):
-        theta0 = lo + (hi - lo) * (0.15 + 0.7 * rng.random(robot.n_joints))
-        if not valid(theta0):
-            continue
-        step = rng.normal(size=robot.n_joints)
-        theta1 = theta0 + 0.4 * step / np.linalg.norm(step)
-        if not valid(theta1):
-            continue
-        ee0 = robot.ee_position(robot.configuration(base, theta0))
-        target = robot.ee_position(robot.configuration(base, theta1))
+    draws = joint_draws(robot, rng, np.array([0.0, 0.0, 1.0]), case.side / 2, 2000, lambda: 0.4)
+    for theta0, _, ee0, target in draws:
         side = np.cross(target - ee0, [0.0, 0.0, 1.0])
         side = side / (np.linalg.norm(side) or 1.0)
         box = (0.5 * (ee0 + target) + 0.12 * side, np.full(3, 0.05))

@@ -56,7 +56,6 @@ def scene(k: int, seed: int, folder: Path) -> Path | None:
     """Write scene k of the suite into ``folder``; ``None`` if no valid draw was found."""
     from ovf_pin import load_scenario
     from ovf_pin.errors import OvfPinError
-    from ovf_pin.geometry import CollisionChecker
 
     rng = np.random.default_rng([seed, k])
     names = sorted(arm_scenes.ARM_CASES)
@@ -66,30 +65,9 @@ def scene(k: int, seed: int, folder: Path) -> Path | None:
     side = float(np.clip(0.8 * (mass / 150.0) ** (1.0 / 3.0), 0.3, 1.6))
     face = "top" if rng.random() < 0.5 else "side"
     robot, normal = _robot(case, mass, side, face)
-    checker = CollisionChecker(robot, [], 0.0)
-    lo = np.where(np.isfinite(robot.lower_limits), robot.lower_limits, -np.pi)
-    hi = np.where(np.isfinite(robot.upper_limits), robot.upper_limits, np.pi)
-    base = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
-
-    def valid(theta: np.ndarray) -> bool:
-        if not np.all((theta > lo) & (theta < hi)):
-            return False
-        q = robot.configuration(base, theta)
-        return float(robot.ee_position(q) @ normal) > side / 2 + 0.05 and not (
-            checker.colliding_objects(q)
-        )
-
     path = folder / f"scene_{k:03d}_{arm}_{face}.toml"
-    for _ in range(400):
-        theta0 = lo + (hi - lo) * (0.15 + 0.7 * rng.random(robot.n_joints))
-        if not valid(theta0):
-            continue
-        step = rng.normal(size=robot.n_joints)
-        theta1 = theta0 + rng.uniform(0.6, 1.2) * step / np.linalg.norm(step)
-        if not valid(theta1):
-            continue
-        ee0 = robot.ee_position(robot.configuration(base, theta0))
-        target = robot.ee_position(robot.configuration(base, theta1))
+    draws = arm_scenes.joint_draws(robot, rng, normal, side / 2, 400, lambda: rng.uniform(0.6, 1.2))
+    for theta0, _, ee0, target in draws:
         reach = float(np.linalg.norm(target - ee0))
         if reach < 0.05:
             continue

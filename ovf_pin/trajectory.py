@@ -22,6 +22,7 @@ no joint name can collide with one. Files of version 1 (no comment lines, bare j
 
 from __future__ import annotations
 
+import copy
 import csv
 import io
 import json
@@ -153,8 +154,18 @@ class Trajectory:
         return int(self.t.shape[0])
 
     def with_status(self, status: str | None, message: str | None = None) -> Trajectory:
-        """The same states labelled with a plan's status (e.g. ``"success"``) and message."""
-        return replace(self, status=status, message=message)
+        """The same states labelled with a plan's status (e.g. ``"success"``) and message.
+
+        The states were checked when this trajectory was made; they are shared, not checked
+        again (a plan stamps every result).
+        """
+        for name, value in (("status", status), ("message", message)):
+            if value is not None and not isinstance(value, str):
+                raise TrajectoryError(f"trajectory {name} must be a string or None, got {value!r}")
+        out = copy.copy(self)
+        object.__setattr__(out, "status", status)
+        object.__setattr__(out, "message", message)
+        return out
 
     @property
     def succeeded(self) -> bool | None:

@@ -220,9 +220,8 @@ def _human_summary(
     result: PlanResult, scenario_name: str, written: dict[str, Any] | None = None
 ) -> str:
     """The printout of ``plan``; ``written``: the figures of the file written (``--out``)."""
-    s = result.summary()
-    if written is not None:
-        s.update(written)
+    raw = result.summary()  # the planner's path
+    s = {**raw, **(written or {})}
     clearance = s["min_clearance_m"]
     if s["final_ee"] is None:
         final = "  final ee     none (nothing was integrated)"
@@ -257,7 +256,6 @@ def _human_summary(
         f"  planning     {s['planning_time_s']:.3f} s",
     ]
     if written is not None:
-        raw = result.summary()
         lines.append(
             f"  written file {written['trajectory_rows']} rows over "
             f"{written['trajectory_duration_s']:.6g} s; final ee, joints, base and clearance "

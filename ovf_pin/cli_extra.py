@@ -176,8 +176,7 @@ def written_figures(scenario: Scenario, trajectory: Any, target: Any) -> dict[st
         "final_joints": [float(x) for x in trajectory.joints[-1]],
         "final_base": [float(x) for x in trajectory.base_pose[-1]],
         "min_clearance_m": float(clearance) if math.isfinite(clearance) else None,
-        "attitude_final_deg": float(np.degrees(trajectory.attitude_change()[-1])),
-        "attitude_max_deg": float(np.degrees(trajectory.attitude_change().max())),
+        **trajectory.attitude_figures(),
         "trajectory_rows": len(trajectory),
         "trajectory_duration_s": float(trajectory.duration),
     }

@@ -66,7 +66,7 @@ class Satellite:
     appendages: tuple[Box, ...] = ()
 
     def __post_init__(self) -> None:
-        mass = _positive_number(self.mass, "satellite mass [kg]")
+        mass = _number(self.mass, "satellite mass [kg]")
         size = _positive_triple(self.size, "satellite size [m]")
         object.__setattr__(self, "mass", mass)
         object.__setattr__(self, "size", size)
@@ -118,23 +118,15 @@ class Satellite:
         return out
 
 
-def _positive_number(value: Any, name: str) -> float:
+def _number(value: Any, name: str, *, zero: bool = False) -> float:
+    """``value`` as a finite float > 0 (``zero``: >= 0), else a ModelError naming ``name``."""
+    kind = "a number >= 0" if zero else "a positive number"
     try:
         x = float(value)
     except (TypeError, ValueError):
-        raise ModelError(f"{name} must be a positive number, got {value!r}") from None
-    if isinstance(value, bool) or not np.isfinite(x) or x <= 0.0:
-        raise ModelError(f"{name} must be a positive number, got {value!r}")
-    return x
-
-
-def _nonnegative_number(value: Any, name: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ModelError(f"{name} must be a number >= 0, got {value!r}") from None
-    if isinstance(value, bool) or not np.isfinite(x) or x < 0.0:
-        raise ModelError(f"{name} must be a number >= 0, got {value!r}")
+        raise ModelError(f"{name} must be {kind}, got {value!r}") from None
+    if isinstance(value, bool) or not np.isfinite(x) or x < 0.0 or (x == 0.0 and not zero):
+        raise ModelError(f"{name} must be {kind}, got {value!r}")
     return x
 
 
@@ -268,18 +260,17 @@ def _unique_frame_names(model: pin.Model) -> dict[str, str]:
     ``<name>_frame``, with ``_2``, ``_3``... if those are taken too.
     """
     names = [f.name for f in model.frames]
-    counts: dict[str, int] = {}
-    for n in names:
-        counts[n] = counts.get(n, 0) + 1
+    keeper: dict[str, int] = {}  # per name: its first link's frame, else its first frame
+    for i, frame in enumerate(model.frames):
+        first = keeper.setdefault(frame.name, i)
+        if frame.type == pin.BODY and model.frames[first].type != pin.BODY:
+            keeper[frame.name] = i
     taken = set(names) | set(model.names)
     renamed: dict[str, str] = {}
     for i, frame in enumerate(model.frames):
-        name = frame.name
-        if counts[name] < 2:
-            continue
-        keep = [j for j, f in enumerate(model.frames) if f.name == name and f.type == pin.BODY]
-        if (keep and keep[0] == i) or (not keep and names.index(name) == i):
-            continue  # the link (or, without one, the first frame) keeps the name
+        name = names[i]
+        if keeper[name] == i:
+            continue  # a unique name, or the frame that keeps a shared one
         is_joint = frame.type in (pin.JOINT, pin.FIXED_JOINT)
         base = f"{name}_joint" if is_joint else f"{name}_frame"
         new, k = base, 1
@@ -552,7 +543,7 @@ def mount_arm(
     }
     if mount_tolerance is not None:
         description["mount_tolerance"] = float(
-            _nonnegative_number(mount_tolerance, "mount_tolerance [m]")
+            _number(mount_tolerance, "mount_tolerance [m]", zero=True)
         )
     robot = FreeFloatingRobot.from_model(
         model,

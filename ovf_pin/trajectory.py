@@ -220,6 +220,14 @@ class Trajectory:
         dot = np.abs(quat @ quat[0])  # |<q_0, q_k>| = cos(angle / 2)
         return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
 
+    def attitude_figures(self) -> dict[str, float]:
+        """The satellite's rotation from row 0 [deg], at the last row and at most.
+
+        Keys ``attitude_final_deg`` and ``attitude_max_deg`` (:meth:`attitude_change`).
+        """
+        change = np.degrees(self.attitude_change())
+        return {"attitude_final_deg": float(change[-1]), "attitude_max_deg": float(change.max())}
+
     def base_columns(self) -> list[str]:
         """Names of the base-pose columns of :attr:`base_pose`."""
         if self.base_type == BaseType.PLANAR.value:

@@ -105,7 +105,7 @@ class AutoPlanner(Planner):
         start = time.perf_counter()
         deadline = start + o.budget if o.budget > 0 else None
         tried: list[dict[str, Any]] = []
-        results: list[tuple[PlanResult, Planner]] = []
+        results: list[tuple[float, PlanResult, Planner]] = []  # (final distance [m], ...)
         for method in o.methods:
             left = None if deadline is None else deadline - time.perf_counter()
             if left is not None and left <= 0.0:
@@ -129,18 +129,14 @@ class AutoPlanner(Planner):
                     "time_s": spent,
                 }
             )
-            results.append((result, stage))
+            results.append((np.inf if error is None else error, result, stage))
             if result.success:
                 self.producer = stage
                 return self._wrap(result, method, tried, "")
 
         # The first method always runs (the budget is positive or unlimited): results is not
         # empty. The closest run is the one whose trajectory ended nearest the target.
-        def gap(entry: tuple[PlanResult, Planner]) -> float:
-            traj = entry[0].trajectory
-            return np.inf if traj is None else float(np.linalg.norm(traj.ee[-1] - target))
-
-        result, stage = min(results, key=gap)
+        _, result, stage = min(results, key=lambda entry: entry[0])
         self.producer = stage
         summary = "; ".join(
             f"{t['method']}: {t['status']}"

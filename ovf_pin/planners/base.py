@@ -147,8 +147,7 @@ class PlanResult:
         """
         if self.trajectory is None:
             return {"attitude_final_deg": None, "attitude_max_deg": None}
-        change = np.degrees(self.trajectory.attitude_change())
-        return {"attitude_final_deg": float(change[-1]), "attitude_max_deg": float(change.max())}
+        return self.trajectory.attitude_figures()
 
     def summary(self) -> dict[str, Any]:
         """A JSON-ready dict of the result (no trajectory arrays)."""

@@ -97,7 +97,6 @@ def summarise(rows: list[dict], methods: list[str], out: Path) -> dict:
         table[m] = {
             "scenes": len(mine),
             "solved": len(ok),
-            "solved_of_feasible": len([r for r in ok if r["scene"] in feasible]),
             "success_rate_feasible": len(ok) / len(feasible) if feasible else None,
             "median_time_s": _percentile([r["time_s"] for r in mine], 50),
             "p90_time_s": _percentile([r["time_s"] for r in mine], 90),
@@ -206,9 +205,8 @@ def main() -> None:
             sink.write(json.dumps(row) + "\n")
             sink.flush()
             print(f"[label] {path.stem}: {row['status']} in {row['time_s']:.1f} s", flush=True)
-    summary = summarise(rows, list(args.methods), args.out)
+    summarise(rows, list(args.methods), args.out)
     print((args.out / "summary.md").read_text(encoding="utf-8"))
-    del summary
 
 
 if __name__ == "__main__":

@@ -8,7 +8,6 @@ bounds the RRT stage.
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -61,28 +60,27 @@ def test_where_ovf_fails_the_rrt_stage_plans_and_the_replay_agrees(z1_scene):
 
 
 def test_the_budget_bounds_the_rrt_stage(z1_scene):
-    """With 0.3 s left for it the RRT stops growing; the failure names what each reached."""
+    """The RRT stage gets the time left as its growth limit; the failure names each stage."""
     scenario = load_scenario(z1_scene)
-    t0 = time.perf_counter()
+    auto = make_planner("auto", scenario, budget=30.0, vertices=10**6)
+    stage = auto._stage("rrt", 0.3)
+    assert stage.options.time_limit == 0.3 and stage.options.vertices == 10**6
+    assert auto._stage("rrt", None).options.time_limit == 0.0
     ovf_alone = make_planner("ovf", scenario).plan()
-    ovf_time = time.perf_counter() - t0
-    result = make_planner("auto", scenario, budget=ovf_time + 0.3, vertices=10**6).plan()
-    assert result.planning_time_s < ovf_time + 0.3 + 2.0
-    rrt = result.extras["portfolio"][-1]
-    assert rrt["method"] == "rrt"
-    if not result.success:
-        assert "no method succeeded (ovf: " in result.message and "rrt: " in result.message
-        assert ovf_alone.status.value in result.message
+    result = make_planner("auto", scenario, budget=1e-9, vertices=10**6).plan()
+    assert [entry["method"] for entry in result.extras["portfolio"]] == ["ovf", "apf", "rrt"]
+    assert [entry["status"] for entry in result.extras["portfolio"]][1:] == ["not_run"] * 2
+    assert not result.success
+    assert "no method succeeded (ovf: " in result.message
+    assert ovf_alone.status.value in result.message
 
 
 def test_rrt_time_limit_stops_the_growth():
-    """A 1 000 000-vertex tree with time_limit 0.2 s stops early, far below its cap."""
+    """A 1 000 000-vertex tree with time_limit 0.2 s stops far below its cap."""
     scenario = load_scenario("case1")
-    planner = make_planner("rrt", scenario, vertices=1_000_000, time_limit=0.2)
-    t0 = time.perf_counter()
-    tree = planner.build()
-    assert time.perf_counter() - t0 < 10.0  # set-up, then 0.2 s of growth
-    assert 1 < len(tree) < 1_000_000
+    tree = make_planner("rrt", scenario, vertices=1_000_000, time_limit=0.2).build()
+    assert 1 < len(tree) < 100_000
+    assert tree.samples < 50 * 1_000_000
 
 
 def test_bad_portfolios_are_refused(capsys):

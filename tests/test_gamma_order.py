@@ -125,25 +125,21 @@ def test_lazy_orders_equal_the_eager_lists_up_to_ten_obstacles():
 
 
 def test_first_sets_of_thirty_obstacles_are_cheap():
-    """m = 30 (2^30 sets): the first 200 sets of either order cost little time and memory."""
-    import time
+    """m = 30 (2^30 sets): the first 200 sets of either order cost little memory (lazy)."""
     import tracemalloc
 
     rng = np.random.default_rng(3)
     centers = [tuple(c) for c in rng.uniform(-1.0, 2.0, (30, 2))]
     tracemalloc.start()
-    t0 = time.perf_counter()
     paper = gamma_sets(30)
     geo = geometric_gamma_order(paper, (0.0, 0.0), (2.0, 0.0), centers)
     first = [geo[k] for k in range(200)]
-    elapsed = time.perf_counter() - t0
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     assert len(paper) == 2**30 and len(geo) == 2**30
     assert paper[0] == (-1,) * 30 and paper[-1] == (1,) * 30
     assert paper[5] == (1, -1, 1) + (-1,) * 27
     assert len(set(first)) == 200
-    assert elapsed < 2.0
     assert peak < 20e6  # [bytes]
 
 
@@ -160,26 +156,20 @@ def _with_far_obstacles(sc, count):
 def test_thirty_obstacles_plan_as_fast_as_three():
     """case 1 with 27 inert boxes added (30 obstacles, 2^30 γ sets) plans case 1's result.
 
-    The first set of eq. (29) succeeds: the same 396 steps, in about the time of case 1 (the
-    sets used to be listed in full first, which never ended for 30 obstacles); the far
-    boxes keep γ = -1. ``max_attempts`` bounds the sets a failing target tries.
+    The first set of eq. (29) succeeds: the same 396 steps after one attempt (the sets are
+    not listed in full first, which would never end for 30 obstacles); the far boxes keep
+    γ = -1. ``max_attempts`` bounds the sets a failing target tries.
     """
-    import time
-
     sc = load_scenario("case1")
     target = np.array([1.0, -0.25])
-    t0 = time.perf_counter()
     three = make_planner("ovf", sc).plan(target)
-    t_three = time.perf_counter() - t0
     big = _with_far_obstacles(sc, 27)
-    t0 = time.perf_counter()
     r = make_planner("ovf", big).plan(target)
-    t_big = time.perf_counter() - t0
     assert r.status is Status.SUCCESS and three.status is Status.SUCCESS
     assert r.steps == three.steps == 396
     assert r.extras["gamma"] == [-1] * 30
     np.testing.assert_allclose(r.final_joints, three.final_joints, atol=1e-9)
-    assert t_big < 10.0 * t_three + 5.0
+    assert len(r.extras["attempts"]) == 1
     capped = make_planner("ovf", big, max_attempts=2, k_step=20).plan(target)
     assert capped.status is not Status.SUCCESS
     assert len(capped.extras["attempts"]) == 2

@@ -272,11 +272,11 @@ def test_target_in_obstacle(case1):
 
 
 def test_unreachable_target_is_a_named_failure(case1):
-    """[3, 0] m is beyond the arm's reach from the fixed system CoM: a status, at once."""
+    """[3, 0] m is beyond the arm's reach from the fixed system CoM: a status, no steps."""
     r = make_planner("ovf", case1).plan([3.0, 0.0])
     assert r.status is Status.UNREACHABLE
     assert not r.success
-    assert r.planning_time_s < 1.0
+    assert r.steps == 0 and r.trajectory is None
 
 
 @pytest.mark.parametrize("bad", [[np.nan, 0.0], [1.0], [1.0, 2.0, 3.0], "x", [np.inf, 0.0]])

@@ -481,25 +481,35 @@ def _many_boxes_text(n: int) -> str:
     return head + boxes
 
 
-def test_ten_thousand_obstacles_load_in_seconds(tmp_path):
-    """10 000 boxes load in seconds; the checker holds every box.
+def test_ten_thousand_obstacles_go_in_one_compiled_step(tmp_path, monkeypatch):
+    """10 000 boxes load through the one-step append; the checker holds every box.
 
-    3 000 took 32 s before: Pinocchio's addGeometryObject copies the pair map per object.
+    One-by-one ``addGeometryObject`` copies the pair map per object (3 000 took 32 s); the
+    load time itself is measured in ``benchmarks/``, not here.
     """
-    import time
+    from ovf_pin import _native, geometry
 
-    from ovf_pin import _native
-
-    if _native.load() is None:  # the one-step append needs the compiled batch
+    native = _native.load()
+    if native is None:  # the one-step append needs the compiled batch
         pytest.skip("the compiled batch is not available (no C++ compiler or OVF_PIN_NATIVE=0)")
+    appended: list[int] = []
+
+    class Counting:
+        def __getattr__(self, name):
+            return getattr(native, name)
+
+        def append_geometry_objects(self, gmodel, objects):
+            appended.append(len(objects))
+            return native.append_geometry_objects(gmodel, objects)
+
+    monkeypatch.setattr(_native, "load", lambda: Counting())
     path = tmp_path / "many.toml"
     path.write_text(_many_boxes_text(10_000), encoding="utf-8")
-    t0 = time.perf_counter()
     sc = load_scenario(path)
-    elapsed = time.perf_counter() - t0
+    assert appended == [10_000]
     assert len(sc.obstacles) == 10_000
     assert sc.checker.geometry_model.ngeoms == 10_000 + sc.robot.n_joints
-    assert elapsed < 10.0  # ~3 s measured; the margin is for a loaded machine
+    assert geometry.BULK_OBJECTS <= 10_000
 
 
 def test_bulk_obstacles_give_the_same_checker(monkeypatch):

@@ -108,7 +108,7 @@ class AutoPlanner(Planner):
         results: list[tuple[float, PlanResult, Planner]] = []  # (final distance [m], ...)
         for method in o.methods:
             left = None if deadline is None else deadline - time.perf_counter()
-            if left is not None and left <= 0.0:
+            if left is not None and left <= 0.0 and results:  # the first method always runs
                 tried.append({"method": method, "status": "not_run", "message": "no time left"})
                 continue
             stage = self._stage(method, left)
@@ -134,8 +134,7 @@ class AutoPlanner(Planner):
                 self.producer = stage
                 return self._wrap(result, method, tried, "")
 
-        # The first method always runs (the budget is positive or unlimited): results is not
-        # empty. The closest run is the one whose trajectory ended nearest the target.
+        # The first method always runs: results is not empty. The closest run is the one whose trajectory ended nearest the target.
         _, result, stage = min(results, key=lambda entry: entry[0])
         self.producer = stage
         summary = "; ".join(

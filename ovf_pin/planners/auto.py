@@ -134,7 +134,8 @@ class AutoPlanner(Planner):
                 self.producer = stage
                 return self._wrap(result, method, tried, "")
 
-        # The first method always runs: results is not empty. The closest run is the one whose trajectory ended nearest the target.
+        # The first method always runs: results is not empty. The closest run is the one
+        # whose trajectory ended nearest the target.
         _, result, stage = min(results, key=lambda entry: entry[0])
         self.producer = stage
         summary = "; ".join(

@@ -106,3 +106,21 @@ def test_auto_out_file_of_an_rrt_plan_is_shortcut_and_reaches_the_target(
     assert code == 0 and doc["planned_by"] == "rrt"
     assert doc["timing"]["shortcut"] is not None
     assert doc["final_error_m"] <= 2e-3
+
+
+def test_compilation_does_not_spend_the_budget(z1_scene, monkeypatch):
+    """OVF compiling for 1000 s (a first run) leaves a 30 s budget to APF and the RRT."""
+    from ovf_pin import _compile_time
+    from ovf_pin.planners.ovf import OVFPlanner
+
+    plan = OVFPlanner._plan
+
+    def compiling_plan(self, target):
+        _compile_time.add(1000.0)
+        return plan(self, target)
+
+    monkeypatch.setattr(OVFPlanner, "_plan", compiling_plan)
+    result = make_planner("auto", load_scenario(z1_scene), budget=30.0, seed=0).plan()
+    stages = [t["status"] for t in result.extras["portfolio"]]
+    assert stages[0] != "success" and "not_run" not in stages
+    assert result.compile_time_s >= 1000.0

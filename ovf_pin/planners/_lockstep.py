@@ -45,6 +45,7 @@ import pinocchio as pin
 from numba import njit
 
 from ovf_pin import _native
+from ovf_pin._compile_time import Stopwatch
 from ovf_pin._native import phases
 from ovf_pin.geometry import reset_warm_start
 from ovf_pin.model import _ARG1
@@ -825,12 +826,13 @@ class LockstepField:
         results: list[PlanResult | None] = [None] * len(points)
         for index, p_t in enumerate(points):
             start = time.perf_counter()
+            watch = Stopwatch()
             pre = planner._precheck(p_t)
             if pre is not None:
                 results[index] = planner._prechecked(p_t, pre, start)
                 continue
             entry = self._target(index, p_t)
-            entry.time_s = time.perf_counter() - start
+            entry.time_s = watch.work_s
             todo.append(entry)
         return self._solve(todo, results)
 
@@ -895,12 +897,12 @@ class LockstepField:
             act = np.array([s for s in range(slots) if owner[s] is not None], dtype=np.int64)
             if act.size == 0:
                 break
-            start = time.perf_counter()
+            watch = Stopwatch()
             if self._batch is None:
                 self._step(act)
             else:  # compiled code steps until a slot stops or needs sub-steps
                 self._drive(act)
-            share = (time.perf_counter() - start) / act.size
+            share = watch.work_s / act.size  # compilation is not a target's planning time
             for s in act.tolist():
                 entry = owner[s]
                 if entry is None:  # freed this step: its target's result was taken

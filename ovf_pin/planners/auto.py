@@ -16,12 +16,12 @@ budget the RRT tree depends on the machine's speed (it stops growing when the ti
 from __future__ import annotations
 
 import dataclasses
-import time
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from ovf_pin._compile_time import Stopwatch
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners.base import Planner, PlannerOptions, PlanResult
 
@@ -39,9 +39,9 @@ class AutoOptions(PlannerOptions):
     """Options of the portfolio.
 
     Attributes:
-        budget: Wall time [s] for all methods together; 0: no limit (deterministic). A method
-            started within the budget finishes its current attempt (OVF its γ set); the RRT
-            stops growing when the budget is spent.
+        budget: Wall time [s] for all methods together (compilation of kernels not counted);
+            0: no limit (deterministic). A method started within the budget finishes its
+            current attempt (OVF its γ set); the RRT stops growing when the budget is spent.
         methods: The methods, in order (a subset of ``"ovf"``, ``"apf"``, ``"rrt"``).
         vertices: The RRT stage's vertex cap (0: the scenario's ``[planner.rrt]`` value, else
             20 000).
@@ -102,19 +102,17 @@ class AutoPlanner(Planner):
 
     def _plan(self, target: np.ndarray) -> PlanResult:
         o = self.options
-        start = time.perf_counter()
-        deadline = start + o.budget if o.budget > 0 else None
+        watch = Stopwatch()  # the budget counts planning, not the compilation of kernels
         tried: list[dict[str, Any]] = []
         results: list[tuple[float, PlanResult, Planner]] = []  # (final distance [m], ...)
         for method in o.methods:
-            left = None if deadline is None else deadline - time.perf_counter()
+            left = o.budget - watch.work_s if o.budget > 0 else None
             if left is not None and left <= 0.0 and results:  # the first method always runs
                 tried.append({"method": method, "status": "not_run", "message": "no time left"})
                 continue
             stage = self._stage(method, left)
-            t0 = time.perf_counter()
             result = stage.plan(target)
-            spent = time.perf_counter() - t0
+            spent = result.planning_time_s
             error = (
                 None
                 if result.trajectory is None

@@ -23,6 +23,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ovf_pin._compile_time import Stopwatch
 from ovf_pin._validation import as_vector
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.scenario import Scenario
@@ -93,12 +94,15 @@ class PlanResult:
         target: P_T (dim,) [m].
         trajectory: States at every planning step (for a failure, those of the attempt that
             ended closest to the target), or ``None`` when nothing was integrated.
-        planning_time_s: Wall time of ``plan`` [s] (``time.perf_counter``).
+        planning_time_s: Wall time of ``plan`` [s] (``time.perf_counter``), less the time
+            spent compiling code (``compile_time_s``).
         steps: Integration steps of the returned trajectory.
         min_clearance_m: Smallest distance from the arm to the enlarged obstacles along the
             returned trajectory [m] (negative: penetration; inf: no obstacles).
         message: A human-readable reason.
         extras: Planner-specific details (OVF: ``gamma``, ``attempts``; RRT: vertex, tree).
+        compile_time_s: Wall time of ``plan`` spent compiling the planner's kernels [s]
+            (the first plan of a fresh installation; 0 once they are in numba's cache).
     """
 
     status: Status
@@ -110,6 +114,7 @@ class PlanResult:
     min_clearance_m: float
     message: str = ""
     extras: dict[str, Any] = field(default_factory=dict)
+    compile_time_s: float = 0.0
 
     def __post_init__(self) -> None:
         # The trajectory carries the plan's status, so a file written from it says whether
@@ -172,6 +177,7 @@ class PlanResult:
             **self.attitude_figures(),
             "steps": self.steps,
             "planning_time_s": self.planning_time_s,
+            "compile_time_s": self.compile_time_s,
             "min_clearance_m": _json_float(self.min_clearance_m),
             "message": self.message,
         }
@@ -336,11 +342,14 @@ class Planner(ABC):
         p_t = self.check_target(target)
         with self._exclusive():
             start = time.perf_counter()
+            watch = Stopwatch()
             pre = self._precheck(p_t)
             if pre is not None:
                 return self._prechecked(p_t, pre, start)
             result = self._plan(p_t)
-            return dataclasses.replace(result, planning_time_s=time.perf_counter() - start)
+            return dataclasses.replace(
+                result, planning_time_s=watch.work_s, compile_time_s=watch.compile_s
+            )
 
     @contextlib.contextmanager
     def _exclusive(self) -> Iterator[None]:

@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import time
 import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -55,6 +54,7 @@ from scipy.linalg.lapack import dgesv as _dgesv
 from scipy.spatial import cKDTree
 
 from ovf_pin import _native
+from ovf_pin._compile_time import Stopwatch
 from ovf_pin._native import phases
 from ovf_pin.errors import PlanningInputError, TrajectoryError
 from ovf_pin.model import CollisionMode
@@ -100,7 +100,8 @@ class RRTOptions(PlannerOptions):
             default 7 mm is half the spacing of the paper's 64 x 64 grid.
         seed: Seed of the ``numpy.random.Generator`` that samples the joint space.
         max_samples: Give up growing after this many samples (0: 50 x vertices).
-        time_limit: Stop growing after this wall time of growth [s] (0: no limit). A tree
+        time_limit: Stop growing after this wall time of growth [s], compilation of kernels
+            not counted (0: no limit). A tree
             cut by time depends on the machine's speed; the default keeps the tree a function
             of the seed.
         t_f: Time of motion the returned path is retimed to for output [s].
@@ -162,7 +163,7 @@ class RRTTree:
         cost: Joint-space path length from the root (N,) [rad].
         samples: Samples drawn to grow it.
         rejected: Samples whose edge was rejected (collision or not certified).
-        build_time_s: Wall time of the growth [s].
+        build_time_s: Wall time of the growth [s], less the time spent compiling kernels.
         seed: The seed it was grown with.
         fingerprint: Hash of the robot, initial state and enlarged obstacles it was grown
             for; :meth:`RRTPlanner.use_tree` refuses a tree of another problem.
@@ -717,7 +718,7 @@ class RRTPlanner(Planner):
             goal is None or self._tree.fingerprint == self.fingerprint(goal)
         ):
             return self._tree
-        start = time.perf_counter()
+        watch = Stopwatch()
         sc = self.scenario
         robot = sc.robot
         kernel = self._kernel()
@@ -736,14 +737,15 @@ class RRTPlanner(Planner):
         coin = np.random.default_rng([int(o.seed), 1]) if goal is not None else None
         block, j = np.empty((0, n)), 0
         compiled = goal is None and kernel._calls is not None  # the same tree, faster
-        # The limit counts the growth, not the set-up (kernels load from their caches).
-        deadline = time.perf_counter() + o.time_limit if o.time_limit > 0.0 else math.inf
+        # The limit counts the growth: not the set-up, not the compilation of kernels.
+        limit = o.time_limit if o.time_limit > 0.0 else math.inf
+        growing = Stopwatch()
         if compiled:
             samples, rejected = self._grow_compiled(
-                grown, index, rng, max_samples, progress, deadline
+                grown, index, rng, max_samples, progress, limit, growing
             )
         while not compiled and grown.count < cap and samples < max_samples:
-            if deadline < math.inf and time.perf_counter() > deadline:
+            if limit < math.inf and growing.work_s > limit:
                 break
             samples += 1
             if coin is not None and coin.random() < o.goal_bias:
@@ -789,7 +791,7 @@ class RRTPlanner(Planner):
             grown.cost[:count].copy(),
             samples,
             rejected,
-            time.perf_counter() - start,
+            watch.work_s,
             int(o.seed),
             self.fingerprint(goal),
         )
@@ -803,14 +805,15 @@ class RRTPlanner(Planner):
         rng: np.random.Generator,
         max_samples: int,
         progress: Callable[[int], None] | None,
-        deadline: float = math.inf,
+        limit: float = math.inf,
+        growing: Stopwatch | None = None,
     ) -> tuple[int, int]:
         """The plain tree's loop of :meth:`build` in compiled blocks; (samples, rejected).
 
         :func:`~ovf_pin.planners._rrt_kernel.grow_block` runs the samples of a block until
         the KD-tree is due for a rebuild or progress for a report; here the blocks are drawn
         (the same stream), the KD-tree rebuilt and queried, and progress reported, as the
-        Python loop does.
+        Python loop does. Growth stops once ``growing`` has run ``limit`` [s] of work.
         """
         o, kernel = self.options, grown.kernel
         n, cap = grown.joints.shape[1], grown.capacity
@@ -819,8 +822,9 @@ class RRTPlanner(Planner):
         limits = np.array([cap, max_samples, index._rebuild_every, 1000], dtype=np.int64)
         growth = np.array([o.step, o.resolution, o.max_bisections, _ARC_MARGIN], dtype=float)
         block = np.empty((0, n))
+        growing = growing or Stopwatch()
         while state[1] < cap and state[2] < max_samples:
-            if deadline < math.inf and time.perf_counter() > deadline:
+            if limit < math.inf and growing.work_s > limit:
                 break
             if state[0] == len(block):
                 block = rng.uniform(lo, hi, size=(_SAMPLE_BLOCK, n))

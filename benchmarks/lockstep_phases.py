@@ -117,7 +117,7 @@ def main() -> None:
     vs0 = eng.vs.copy()
 
     def step_slots() -> None:
-        L._step_slots(act, *eng._step_args)
+        L._step_slots(eng._law, act, *eng._step_args)
         eng.j[:] = j0
 
     def stage_next() -> None:

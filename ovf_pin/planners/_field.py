@@ -22,9 +22,9 @@ from __future__ import annotations
 
 import math
 from abc import abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numba import njit
@@ -32,6 +32,7 @@ from numba import njit
 from ovf_pin.errors import ConfigurationError, PlanningInputError
 from ovf_pin.planners._kernel import FieldKernel, Frame, norm, rk4_step
 from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
+from ovf_pin.planners.field_law import FieldLaw
 from ovf_pin.trajectory import Trajectory
 
 __all__ = [
@@ -306,9 +307,22 @@ class _Run:
 
 
 class FieldPlanner(Planner):
-    """Base of planners driven by virtual forces (OVF, APF), planar or spatial."""
+    """Base of planners driven by virtual forces (OVF, APF, ...), planar or spatial.
+
+    A field planner is its :attr:`law` (:mod:`~ovf_pin.planners.field_law`), its options
+    and, where they differ from one run per target, :meth:`law_runs`; the lock-step engine
+    does the rest (kinematics, distances, stopping rules, torques, integration, batches).
+
+    Attributes:
+        law: The compiled field law (a :class:`~ovf_pin.planners.field_law.FieldLaw`).
+        law_centres: Whether the law reads P_G, the centres of the arm objects nearest
+            the obstacles (``centres_g``).
+        _par: The law's parameters (its ``par`` argument), set by the subclass.
+    """
 
     Options = FieldOptions
+    law: ClassVar[FieldLaw]
+    law_centres: ClassVar[bool] = False
 
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
         super().__init__(scenario, options, **overrides)
@@ -317,6 +331,29 @@ class FieldPlanner(Planner):
             gain = default_torque_gain(sc.robot, sc.initial.q, self.options.t_RK)
             self.options = self.options.replace(g_u=gain)
         self._kernel = FieldKernel(self.scenario)
+
+    def law_runs(self, target: np.ndarray) -> tuple[Sequence[tuple[int, ...]], np.ndarray]:
+        """The runs a target takes, in order (their γ sets), and the axes â_i (m, 3).
+
+        One run without a γ set by default; OVF tries its γ sets (eq. 29).
+        """
+        return [()], np.zeros((len(self.scenario.field_obstacles), 3))
+
+    def law_stop(
+        self, code: int, aux: float, j: int, ee: np.ndarray
+    ) -> tuple[Status, str, dict[str, Any]]:
+        """Status, message and extras for a stop code of the law (``code >= LAW_STOP``).
+
+        Args:
+            code: The law's return value.
+            aux: The number the law stored in ``aux[s]``.
+            j: The step it stopped at.
+            ee: P_ee (dim,) [m] at that step.
+        """
+        raise NotImplementedError(
+            f"the field law of {type(self).__name__} returned stop code {code}, which its "
+            "law_stop does not describe"
+        )
 
     def _plan(self, target: np.ndarray) -> PlanResult:
         """One target: the lock-step loop with one slot, or the reference loop (``engine``)."""

@@ -71,16 +71,16 @@ from ovf_pin.planners._kernel import (
     frame_work,
     norm,
     rk_work,
-    segment_blocks,
 )
-from ovf_pin.planners.apf import _apf_rates
 from ovf_pin.planners.base import PlanResult, Status
-from ovf_pin.planners.ovf import _ovf_rates
+from ovf_pin.planners.field_law import GO, LAW_STOP
 
 __all__ = ["LockstepField", "auto_slots"]
 
-# Per-slot step codes of the compiled pass (what _step_slots decided for the slot).
-_GO, _HIT, _CONTACT, _LIMIT, _SUCCESS, _MAX, _STIFF, _SUBSTEP, _STALL = range(9)
+# Per-slot step codes of the compiled pass (what _step_slots decided for the slot); a field
+# law's own stop codes are LAW_STOP and above.
+_GO, _HIT, _CONTACT, _LIMIT, _SUCCESS, _MAX, _STIFF, _SUBSTEP = range(8)
+assert _GO == GO and _SUBSTEP < LAW_STOP
 
 
 def auto_slots(n_targets: int, m: int) -> int:
@@ -149,22 +149,9 @@ def _frames(
         inertia[s] = _frame_algebra(jfull[s], mass[s], nb, rows, jac[s], work, iwork)
 
 
-@njit(cache=True, inline="always")
-def _damping_cap(ratio: float) -> float:  # pragma: no cover - compiled
-    """The smooth end game's cap on K T_d w for g_u t_RK / λ_min(H*) = ratio.
-
-    The arithmetic of ``cap`` in :meth:`OVFPlanner._field <ovf_pin.planners.ovf.OVFPlanner>`
-    (libm's pow, as Python's float ** int).
-    """
-    n_sub = 1 if ratio <= STIFF_RATIO else math.ceil(ratio)
-    a = math.pow(1.0 - ratio / n_sub, float(n_sub))
-    if not a > 0.0:
-        return 0.0
-    return a / (1.0 - a) if a < 1.0 else math.inf
-
-
 @njit(cache=True)
 def _step_slots(
+    law: Any,
     act: np.ndarray,
     j: np.ndarray,
     q: np.ndarray,
@@ -206,16 +193,15 @@ def _step_slots(
     """Record the state, apply the stopping rules and evaluate the field's torques, per slot.
 
     The order of :meth:`FieldPlanner._run`: record, obstacle contact, other contact, joint
-    limits, success, k_step, then the field (OVF: eq. 32 with F_A and the (F_R)_i; APF: its
-    stall test, then eq. 32 with the superquadric repulsions), the stiffness guard and u
-    (eq. 33). ipar: nbq, nb, k_step, ee_columns, m, field (0 OVF, 1 APF), stall window.
-    fpar: ε, g_u, t_RK, rest_rate (-1: none), stall progress [m]. par: the field's gains.
-    pg_all: (slots, pairs, 3) centres P_G of the pairs' arm objects (APF; unused for
-    segments). rec_dist: (slots, k_step + 1) |P_T - P_ee| per step (APF's stall test).
-    code[s] gets one of the _GO.._STALL codes, aux[s] the number its message needs.
+    limits, success, k_step, then the planner's field law (:mod:`~ovf_pin.planners.
+    field_law`: θ̇_cmd, or a stop code of its own), the stiffness guard and u (eq. 33).
+    ipar: nbq, nb, k_step, ee_columns, m. fpar: ε, g_u, t_RK, rest_rate (-1: none). par:
+    the planner's parameters. pg_all: (slots, pairs, 3) centres P_G of the pairs' arm
+    objects (when the planner asks for them). rec_dist: (slots, k_step + 1), the law's.
+    code[s] gets one of the _GO.._SUBSTEP codes or the law's, aux[s] the number its
+    message needs.
     """
     nbq, nb, k_step, ee_columns, m = ipar[0], ipar[1], ipar[2], ipar[3], ipar[4]
-    apf, window = ipar[5] == 1, ipar[6]
     eps, g_u, dt, rest = fpar[0], fpar[1], fpar[2], fpar[3]
     dim = ee.shape[1]
     n = rates.shape[1]
@@ -224,8 +210,6 @@ def _step_slots(
     links = np.empty(m, dtype=np.int64)
     p_r = np.empty((m, dim))
     error = np.empty(dim)
-    blocks = np.empty(m, dtype=np.bool_)
-    p_g = np.empty((m, dim))
     out = np.empty(n)
     work = field_work(dim, n)
     for s in act:
@@ -275,37 +259,14 @@ def _step_slots(
             continue
         _project_points(p1[s], links, ends[s], dim, p_r)
         ratio = g_u * dt / inertia[s]
-        if apf:
-            rec_dist[s, js] = dist
-            if js >= window:  # APF's stall test (APFPlanner._field)
-                back = js - window
-                for r in range(dim):
-                    error[r] = ee[s, r] - rec_ee[s, back, r]
-                moved = norm(error)
-                for r in range(dim):
-                    error[r] = target[s, r] - ee[s, r]
-                if rec_dist[s, back] - dist < fpar[4] and moved < fpar[4]:
-                    code[s] = _STALL
-                    aux[s] = dist
-                    continue
-            for i in range(m):  # P_G of the arm object nearest obstacle i
-                b = best[s, i]
-                link = pair_link[b]
-                for r in range(dim):
-                    if link >= 0:  # a link segment: its midpoint
-                        p_g[i, r] = 0.5 * (ends[s, link, r] + ends[s, link + 1, r])
-                    else:
-                        p_g[i, r] = pg_all[s, b, r]
-            _apf_rates(
-                jac[s], ee[s], error, dist, p_r, p_d[s], p_g, cols, centers, rotations,
-                halves, ee_columns, par, out, work,
-            )  # fmt: skip
-        else:
-            segment_blocks(ee[s], target[s], centers, rotations, halves, blocks)
-            _ovf_rates(
-                jac[s], ee[s], error, dist, m_d, p_r, p_d[s], cols, blocks, gammas[s],
-                axes[s], ee_columns, par, v[s, nb:], _damping_cap(ratio), out, work,
-            )  # fmt: skip
+        stop = law(
+            s, js, jac, ee, target, error, dist, m_d, p_r, p_d, cols, best, pair_link, ends,
+            pg_all, centers, rotations, halves, gammas, axes, v, nb, ee_columns, par, ratio,
+            rec_ee, rec_dist, aux, out, work,
+        )  # fmt: skip
+        if stop != _GO:
+            code[s] = stop
+            continue
         for c in range(n):
             rates[s, c] = out[c]
         aux[s] = ratio
@@ -438,6 +399,7 @@ def _commit_slots(
 # ---------------------------------------------------------------------- the driver
 @njit(cache=True)
 def _advance(
+    law: Any,
     fns: np.ndarray,
     batch: int,
     act: np.ndarray,
@@ -476,9 +438,9 @@ def _advance(
     advance`). It returns after the first step that stopped a slot (code not _GO), which
     Python then handles, as it does after one ``_step``.
 
-    step_args: the arguments of :func:`_step_slots` after act. a: the four RK4 stage
-    accelerations (slots, nv). Returns (steps taken, 0), or (steps, 1) when a phase failed
-    (the batch's ``last_error`` says why).
+    law: the planner's field law. step_args: the arguments of :func:`_step_slots` after
+    law and act. a: the four RK4 stage accelerations (slots, nv). Returns (steps taken, 0),
+    or (steps, 1) when a phase failed (the batch's ``last_error`` says why).
     """
     (j, q, v, ee, target, dist_all, best, p1, p_d, pair_columns, pair_link, ends, contact,
      jac, inertia, gammas, axes, lower, upper, centers, rotations, halves, ipar, fpar, par,
@@ -496,7 +458,7 @@ def _advance(
         _gather(act, best, p1_all, p2_all, p1, p_d)
         _frames(act, jfull, mass, nb, rows, jac, inertia)
         _step_slots(
-            act, j, q, v, ee, target, dist_all, best, p1, p_d, pair_columns, pair_link, ends,
+            law, act, j, q, v, ee, target, dist_all, best, p1, p_d, pair_columns, pair_link, ends,
             contact, jac, inertia, gammas, axes, lower, upper, centers, rotations, halves,
             ipar, fpar, par, rec_t, rec_q, rec_v, rec_ee, min_clear, code, aux, rates, tau,
             pg_all, rec_dist,
@@ -654,18 +616,12 @@ class LockstepField:
         ).reshape(len(flat))
         self._segments = bool((self._pair_link >= 0).any())
         o = planner.options
-        self._apf = planner.name == "apf"
-        window = int(o.stall_window) if self._apf else 0
-        self._ipar = np.array(
-            [robot.nbq, robot.nb, int(o.k_step), kernel.ee_columns, m, int(self._apf), window],
-            np.int64,
-        )
+        self._law = planner.law
+        self._centres = bool(planner.law_centres)
+        self._ipar = np.array([robot.nbq, robot.nb, int(o.k_step), kernel.ee_columns, m], np.int64)
         rest = o.rest_tolerance()
         self._rest = rest
-        progress = float(o.stall_progress) if self._apf else 0.0
-        self._fpar = np.array(
-            [o.epsilon, o.g_u, o.t_RK, -1.0 if rest is None else rest, progress], float
-        )
+        self._fpar = np.array([o.epsilon, o.g_u, o.t_RK, -1.0 if rest is None else rest], float)
         # APF's P_G per pair: the arm object's joint and its centre in that joint's frame.
         objects = [g for row in kernel._arm_objects for g in row]
         geoms = self._gmodel.geometryObjects
@@ -786,8 +742,8 @@ class LockstepField:
                 list(kernel._joint_ids) if self._segments else [],
                 dim,
             )
-            centres = self._apf and not bool((self._pair_link >= 0).all())
-            if centres:  # APF with real geometry: P_G from the batch's frame phase
+            centres = self._centres and not bool((self._pair_link >= 0).all())
+            if centres:  # P_G of real-geometry arm objects from the batch's frame phase
                 self._batch.set_centres(self._centre_joint, self._centre_local)
             self._batch.bind(self._bound_arrays(centres))
             self._fns = phases.addresses(native)
@@ -841,11 +797,9 @@ class LockstepField:
         return self._solve([self._target(0, target)], [None])[0]
 
     def _target(self, index: int, point: np.ndarray) -> _Target:
-        """A target's runs: OVF's γ sets in order (and its axes â_i); one run for APF."""
-        planner = self.planner
-        if self._apf:
-            return _Target(index, point, [()], np.zeros((self.m, 3)))
-        return _Target(index, point, planner._gamma_order(point), planner.axes(point))
+        """A target's runs, in order, and the axes â_i (:meth:`FieldPlanner.law_runs`)."""
+        sets, axes = self.planner.law_runs(point)
+        return _Target(index, point, sets, axes)
 
     def _solve(self, todo: list[_Target], results: list[PlanResult | None]) -> list[PlanResult]:
         """Plan the targets of todo in lock step; their results go to results[entry.index]."""
@@ -931,7 +885,7 @@ class LockstepField:
         self.v[s] = np.asarray(sc.initial.v, dtype=float)
         self.j[s] = 0
         self.target[s] = entry.point
-        if not self._apf:
+        if gamma:  # a run of one γ set (OVF); the others have none
             self.gammas[s] = np.asarray(gamma, dtype=float)
         self.axes[s] = entry.axes
         self.min_clear[s] = math.inf
@@ -963,7 +917,7 @@ class LockstepField:
         o = self.planner.options
         most = int(o.k_step) + 1 if max_steps is None else int(max_steps)
         steps, failed = _advance(
-            self._fns, self._batch.address, act, most, self._first, self._count,
+            self._law, self._fns, self._batch.address, act, most, self._first, self._count,
             self.p1_all, self.p2_all, self._kernel._rows, self.jfull, self.mass,
             self._step_args, tuple(self.a), self.k2, self.k3, self.o, self.vs, self.jr,
             self.dq, self.v_next, self.q_next, self.bad, self.ok, float(o.t_RK),
@@ -1028,7 +982,7 @@ class LockstepField:
                 r = res[k]
                 a[i] = r.getNearestPoint1()
                 b[i] = r.getNearestPoint2()[:dim]
-        if self._apf:  # P_G of every pair's arm object (read for the pairs not on segments)
+        if self._centres:  # P_G of every pair's arm object (read for pairs not on segments)
             pg, joints, local = self.pg_all, self._centre_joint, self._centre_local
             for s in idx:
                 oMi = self._oMi[s]
@@ -1039,7 +993,7 @@ class LockstepField:
         """The compiled pass (stopping rules, field, torques), then RK4 or sub-steps."""
         kernel = self._kernel
         _frames(act, self.jfull, self.mass, self._robot.nb, kernel._rows, self.jac, self.inertia)
-        _step_slots(act, *self._step_args)
+        _step_slots(self._law, act, *self._step_args)
         go = act[self.code[act] == _GO]
         sub = act[self.code[act] == _SUBSTEP]
         if go.size:
@@ -1139,14 +1093,11 @@ class LockstepField:
             message = f"{int(o.k_step)} steps without reaching the target ({dist:.4f} m away)"
             if dist < o.epsilon:
                 message += f"; within ε, but joint rates above rest_rate = {self._rest:g} rad/s"
-        elif code == _STALL:
-            dist = float(self.aux[s])
-            status = Status.LOCAL_MINIMUM
-            message = (
-                f"stalled {dist:.4f} m from the target at step {j} "
-                f"(progress < {o.stall_progress:g} m over {int(o.stall_window)} steps)"
+        elif code >= LAW_STOP:
+            status, message, more = self.planner.law_stop(
+                code, float(self.aux[s]), j, self.rec_ee[s, j].copy()
             )
-            extras["stall_point"] = self.rec_ee[s, j].tolist()
+            extras.update(more)
         elif code == _STIFF:
             ratio = float(self.aux[s])
             status, message = Status.DIVERGED, stiff_message(ratio, math.ceil(ratio), j, o.g_u)

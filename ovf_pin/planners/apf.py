@@ -48,6 +48,7 @@ from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners._field import Field, FieldOptions, FieldPlanner, StepContext
 from ovf_pin.planners._kernel import field_work, jd_at, norm, pinv_into
 from ovf_pin.planners.base import PlanResult, Status
+from ovf_pin.planners.field_law import GO, LAW_STOP, field_law
 from ovf_pin.planners.ovf import _attractive_force
 
 __all__ = [
@@ -236,16 +237,63 @@ def _apf_rates(
         pinv_into(jd, k, f, sig, lam, out, pw)
 
 
+#: APF's stop code: the stall test fired (a local minimum).
+STALLED = LAW_STOP
+
+
+@field_law
+def apf_law(
+    s, j, jac, ee, target, error, dist, m_d, p_r, p_d, columns, best, pair_link, ends,
+    centres_g, centers, rotations, halves, gammas, axes, v, nb, ee_columns, par, ratio,
+    rec_ee, rec_dist, aux, out, work,
+):  # fmt: skip  # pragma: no cover - compiled
+    """APF's field law (:mod:`~ovf_pin.planners.field_law`): the stall test, then eq. (32).
+
+    Stalled (:data:`STALLED`, aux = |P_T - P_ee|) when, over the last ``par[10]`` steps, the
+    end effector moved less than ``par[11]`` [m] and got no closer than that. Otherwise
+    :func:`_apf_rates` with P_G the centre of each obstacle's nearest arm object (a link
+    segment's midpoint).
+    """
+    dim = ee.shape[1]
+    rec_dist[s, j] = dist
+    window, progress = int(par[10]), par[11]
+    if j >= window:
+        back = j - window
+        step = np.empty(dim)
+        for r in range(dim):
+            step[r] = ee[s, r] - rec_ee[s, back, r]
+        if rec_dist[s, back] - dist < progress and norm(step) < progress:
+            aux[s] = dist
+            return STALLED
+    m = m_d.shape[0]
+    p_g = np.empty((m, dim))
+    for i in range(m):  # P_G of the arm object nearest obstacle i
+        b = best[s, i]
+        link = pair_link[b]
+        for r in range(dim):
+            if link >= 0:  # a link segment: its midpoint
+                p_g[i, r] = 0.5 * (ends[s, link, r] + ends[s, link + 1, r])
+            else:
+                p_g[i, r] = centres_g[s, b, r]
+    _apf_rates(
+        jac[s], ee[s], error, dist, p_r, p_d[s], p_g, columns, centers, rotations, halves,
+        ee_columns, par, out, work,
+    )  # fmt: skip
+    return GO
+
+
 class APFPlanner(FieldPlanner):
     """Artificial potential field planner with superquadric obstacle potentials (2D and 3D)."""
 
     name = "apf"
     Options = APFOptions
+    law = apf_law
+    law_centres = True  # P_G of the real-geometry arm objects
 
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
         super().__init__(scenario, options, **overrides)
         o = self.options
-        #: The gains of :func:`_apf_rates`.
+        #: The gains of :func:`_apf_rates`, then the stall test's window and progress.
         self._par = np.array(
             [
                 o.g_A1,
@@ -258,6 +306,8 @@ class APFPlanner(FieldPlanner):
                 o.sq_range,
                 o.damping_sigma,
                 o.damping_lambda,
+                int(o.stall_window),
+                o.stall_progress,
             ],
             dtype=float,
         )
@@ -313,6 +363,18 @@ class APFPlanner(FieldPlanner):
             return out
 
         return rates
+
+    def law_stop(
+        self, code: int, aux: float, j: int, ee: np.ndarray
+    ) -> tuple[Status, str, dict[str, Any]]:
+        """The stall of :func:`apf_law`: a local minimum, where the end effector stopped."""
+        o = self.options
+        return (
+            Status.LOCAL_MINIMUM,
+            f"stalled {aux:.4f} m from the target at step {j} "
+            f"(progress < {o.stall_progress:g} m over {int(o.stall_window)} steps)",
+            {"stall_point": ee.tolist()},
+        )
 
     def _plan_loop(self, target: np.ndarray) -> PlanResult:
         return self._pack(target, [self._run(target, self._field())], [()], None)

@@ -79,8 +79,9 @@ from numba import njit
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners._field import STIFF_RATIO, Field, FieldOptions, FieldPlanner, StepContext
 from ovf_pin.planners._gamma import GammaSequence, geometric_gamma_order, paper_gamma_order
-from ovf_pin.planners._kernel import field_work, jd_at, norm, pinv_into
+from ovf_pin.planners._kernel import field_work, jd_at, norm, pinv_into, segment_blocks
 from ovf_pin.planners.base import Attempt, PlanResult, Status
+from ovf_pin.planners.field_law import GO, field_law
 
 __all__ = [
     "COLLINEAR_SINE",
@@ -631,6 +632,40 @@ def _ovf_rates(
 
 
 # ---------------------------------------------------------------------- the planner
+@njit(cache=True, inline="always")
+def _damping_cap(ratio: float) -> float:  # pragma: no cover - compiled
+    """The smooth end game's cap on K T_d w for g_u t_RK / λ_min(H*) = ratio.
+
+    The arithmetic of ``cap`` in :meth:`OVFPlanner._field` (libm's pow, as Python's
+    float ** int).
+    """
+    n_sub = 1 if ratio <= STIFF_RATIO else math.ceil(ratio)
+    a = math.pow(1.0 - ratio / n_sub, float(n_sub))
+    if not a > 0.0:
+        return 0.0
+    return a / (1.0 - a) if a < 1.0 else math.inf
+
+
+@field_law
+def ovf_law(
+    s, j, jac, ee, target, error, dist, m_d, p_r, p_d, columns, best, pair_link, ends,
+    centres_g, centers, rotations, halves, gammas, axes, v, nb, ee_columns, par, ratio,
+    rec_ee, rec_dist, aux, out, work,
+):  # fmt: skip  # pragma: no cover - compiled
+    """OVF's field law (:mod:`~ovf_pin.planners.field_law`): eq. (32) with the OVF forces.
+
+    Which obstacles block the segment P_ee -> P_T, then :func:`_ovf_rates` for the run's γ
+    set and axes, with the smooth end game's damping capped for the stiffness ratio.
+    """
+    blocks = np.empty(m_d.shape[0], dtype=np.bool_)
+    segment_blocks(ee[s], target[s], centers, rotations, halves, blocks)
+    _ovf_rates(
+        jac[s], ee[s], error, dist, m_d, p_r, p_d[s], columns, blocks, gammas[s], axes[s],
+        ee_columns, par, v[s, nb:], _damping_cap(ratio), out, work,
+    )  # fmt: skip
+    return GO
+
+
 class OVFPlanner(FieldPlanner):
     """Obstacle vector field planner (Rybus 2022, Algorithm 1), planar or spatial.
 
@@ -643,6 +678,7 @@ class OVFPlanner(FieldPlanner):
 
     name = "ovf"
     Options = OVFOptions
+    law = ovf_law
 
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
         super().__init__(scenario, options, **overrides)
@@ -677,6 +713,10 @@ class OVFPlanner(FieldPlanner):
             ],
             dtype=float,
         )
+
+    def law_runs(self, target: np.ndarray) -> tuple[Sequence[tuple[int, ...]], np.ndarray]:
+        """A target's runs: its γ sets in order (lazy), and the axes â_i (m, 3)."""
+        return self._gamma_order(target), self.axes(target)
 
     def _gamma_order(self, target: np.ndarray) -> Sequence[tuple[int, ...]]:
         """The γ sets to try for a target, in order (lazy: produced as they are tried)."""
@@ -718,15 +758,6 @@ class OVFPlanner(FieldPlanner):
         gdt = self.options.g_u * self.options.t_RK
         work = field_work(self.scenario.robot.dim, n)  # _ovf_rates' scratch, reused per step
 
-        def cap(inertia_min: float) -> float:
-            """Largest c = K T_d w that keeps the torque loop's factor non-negative."""
-            r = gdt / inertia_min
-            n_sub = 1 if r <= STIFF_RATIO else math.ceil(r)  # as the stiffness guard splits
-            a = (1.0 - r / n_sub) ** n_sub
-            if not a > 0.0:
-                return 0.0
-            return a / (1.0 - a) if a < 1.0 else math.inf
-
         def rates(ctx: StepContext) -> np.ndarray:
             frame = ctx.frame
             out = np.empty(n)
@@ -745,7 +776,7 @@ class OVFPlanner(FieldPlanner):
                 frame.ee_columns,
                 par,
                 ctx.v[nb:],
-                cap(frame.inertia_min),
+                _damping_cap(gdt / frame.inertia_min),
                 out,
                 work,
             )

@@ -36,7 +36,6 @@ from _common import cpu_model
 from ovf_pin import __version__, load_scenario
 from ovf_pin.backends import LocalBackend
 from ovf_pin.planners import make_planner
-from ovf_pin.planners._field import StepContext
 from ovf_pin.planners._kernel import norm
 from ovf_pin.retime import retime
 from ovf_pin.scenario import BUNDLED_SCENARIOS, TargetGrid
@@ -80,11 +79,20 @@ def _area(grid: TargetGrid) -> str:
 
 
 def _raw_peaks(planner: Any, result: Any) -> tuple[float, float]:
-    """Peak |θ̇| [rad/s] and peak |u| [N m] of eq. (33) along the raw plan."""
+    """Peak |θ̇| [rad/s] and peak |u| [N m] of eq. (33) along the raw plan.
+
+    The field is re-evaluated at every state by the tests' reference loop
+    (``tests/field_reference.py``).
+    """
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from field_reference import StepContext, ovf_field
+
     traj = result.trajectory
     rates = float(np.abs(traj.joint_rates).max())
     gammas = result.extras.get("gamma") or result.extras.get("closest_gamma")
-    field = planner._field(gammas, planner.axes(result.target))
+    field = ovf_field(planner, gammas, planner.axes(result.target))
     kernel = planner._kernel
     nb = planner.scenario.robot.nb
     g_u = planner.options.g_u

@@ -669,15 +669,16 @@ def _solve_all(
     extra: dict[str, Any],
     progress: bool,
 ) -> Iterable[dict[str, Any]]:
-    if method == "rrt":
-        yield from _solve_rrt(scenario, overrides, todo, out, extra, progress)
+    if get_planner(method).shares_a_tree:
+        yield from _solve_tree(scenario, method, overrides, todo, out, extra, progress)
         return
     backend = backend or LocalBackend()
     yield from backend.run(scenario_bundle(scenario), method, overrides, todo)
 
 
-def _solve_rrt(
+def _solve_tree(
     scenario: Scenario,
+    method: str,
     overrides: Mapping[str, Any],
     todo: list[tuple[int, tuple[float, ...]]],
     out: Path,
@@ -688,7 +689,7 @@ def _solve_rrt(
 
     from ovf_pin.planners.rrt import RRTTree
 
-    planner = make_planner("rrt", scenario, **dict(overrides))
+    planner = make_planner(method, scenario, **dict(overrides))
     if planner.options.goal_bias > 0.0:
         # Each target grows its own tree toward it (RRTPlanner._plan): no shared tree is
         # grown or stored, and each row's planning time includes its tree.

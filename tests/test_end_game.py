@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from field_reference import StepContext, ovf_field
 
 from ovf_pin.cli import main
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners import make_planner
-from ovf_pin.planners._field import StepContext
 from ovf_pin.planners.ovf import (
     SMOOTH_RADIUS,
     SMOOTH_REST_RATE,
@@ -117,7 +117,7 @@ def test_velocity_term_is_the_documented_law(case1, plans):
     d = np.linalg.norm(traj.ee - res.target, axis=1)
     j = int(np.argmax(d < 0.6 * SMOOTH_RADIUS))  # well inside the ball, still moving
     q, v = traj.q[j], traj.v[j]
-    field = planner._field(res.extras["gamma"], planner.axes(res.target))
+    field = ovf_field(planner, res.extras["gamma"], planner.axes(res.target))
     frame = planner._kernel.evaluate(q)
     err = res.target - frame.ee
     rho = float(np.linalg.norm(err))

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from field_reference import StepContext, ovf_field
 
 from ovf_pin import Box, FreeFloatingRobot, LinkPoint, Scenario, State, load_scenario
 from ovf_pin.planners import make_planner
-from ovf_pin.planners._field import StepContext
 from ovf_pin.planners._kernel import FieldKernel, norm, pinv_add, rk4_step
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -214,7 +214,7 @@ def test_ovf_field_matches_numpy_reference(scenario):
     rng = np.random.default_rng(5)
     for q in _random_states(scenario, 15, seed=2):
         gammas = tuple(int(g) for g in rng.choice([-1, 1], m))
-        field = planner._field(gammas, axes)
+        field = ovf_field(planner, gammas, axes)
         frame = planner._kernel.evaluate(q)
         err = target - frame.ee
         ctx = StepContext(

@@ -1,6 +1,7 @@
-"""Lock-step OVF (planners/_lockstep.py) against the one-target planner, target by target.
+"""The lock-step engine (planners/_lockstep.py) against the reference loop, target by target.
 
-The lock-step loop must give every target the result ``OVFPlanner.plan`` gives it: the same
+The engine must give every target the result the reference loop (``field_reference``) gives
+it, alone or in a batch of any size, with the compiled batch or the bindings: the same
 status, steps, γ set and attempts, and the same end state within 1e-9. Every run
 starts its distance queries cold (``geometry.reset_warm_start``), so the results are in fact
 bit for bit the same, whatever ran before or beside a target, and that is what is asserted.
@@ -12,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from field_reference import reference_plan
 
 from ovf_pin import FreeFloatingRobot, Scenario, State, load_scenario
 from ovf_pin.backends import LocalBackend, chunk_size, chunks, solve_targets
@@ -62,7 +64,7 @@ def test_lockstep_gives_each_target_the_one_target_result(source, count, slots):
     assert len(batch) == count
     statuses = set()
     for target, many in zip(targets, batch, strict=True):
-        one = make_planner("ovf", scenario, engine="loop").plan(target)
+        one = reference_plan(make_planner("ovf", scenario), target)
         _assert_same(one, many, tol=0.0)
         np.testing.assert_array_equal(many.target, one.target)
         statuses.add(one.status.value)
@@ -74,7 +76,7 @@ def test_one_target_batch_is_bit_for_bit_and_reused_slots_restart_clean():
     """Bit for bit, also on a second call of the same engine (slots reused)."""
     scenario = load_scenario("case1")
     target = scenario.default_target
-    one = make_planner("ovf", scenario, engine="loop").plan(target)
+    one = reference_plan(make_planner("ovf", scenario), target)
     planner = make_planner("ovf", scenario)
     first = planner.plan_many([target])[0]
     _assert_same(one, first, tol=0.0)
@@ -103,7 +105,7 @@ def test_stiffness_guard_slot_takes_the_one_target_step():
     targets = [np.array([1.2, 0.3]), np.array([0.9, 0.6])]
     batch = make_planner("ovf", sc).plan_many(targets, slots=2)
     for target, many in zip(targets, batch, strict=True):
-        one = make_planner("ovf", sc, engine="loop").plan(target)
+        one = reference_plan(make_planner("ovf", sc), target)
         assert one.extras.get("substeps", 1) > 1
         assert many.extras["substeps"] == one.extras["substeps"]
         _assert_same(one, many, tol=0.0)
@@ -116,7 +118,7 @@ def test_diverging_runs_stop_as_in_the_one_target_loop():
     planner = make_planner("ovf", scenario, max_rate=0.05)
     batch = planner.plan_many(targets, slots=3)
     for target, many in zip(targets, batch, strict=True):
-        one = make_planner("ovf", scenario, max_rate=0.05, engine="loop").plan(target)
+        one = reference_plan(make_planner("ovf", scenario, max_rate=0.05), target)
         assert one.status.value == "diverged"
         _assert_same(one, many, tol=0.0)
 
@@ -144,31 +146,30 @@ def test_smooth_end_game_in_lock_step():
     targets = _targets(scenario, 3, seed=4)
     batch = make_planner("ovf", scenario, end_game="smooth").plan_many(targets, slots=3)
     for target, many in zip(targets, batch, strict=True):
-        one = make_planner("ovf", scenario, end_game="smooth", engine="loop").plan(target)
+        one = reference_plan(make_planner("ovf", scenario, end_game="smooth"), target)
         _assert_same(one, many, tol=0.0)
     assert batch[0].success and "at rest" in batch[0].message
 
 
-@pytest.mark.parametrize("engine", ["lockstep", "auto"])
+@pytest.mark.parametrize("engine", ["bindings", "auto"])
 @pytest.mark.parametrize("source", ["case1", ROOT / "scenarios" / "spatial_demo.toml"])
 def test_plan_gives_the_reference_loop_result_with_every_engine(source, engine):
     """plan() through the lock-step loop (one slot) is the reference loop's plan, bit for bit."""
     scenario = load_scenario(source)
     planner = make_planner("ovf", scenario, engine=engine)
-    reference = make_planner("ovf", scenario, engine="loop")
-    assert reference._engine() == "loop"
-    if engine == "lockstep":
-        assert planner._engine() == "lockstep"
+    engine_of = planner._lockstep_engine(1)
+    engine_of._allocate(1)
+    if engine == "bindings":
+        assert engine_of._batch is None
+    reference = make_planner("ovf", scenario)
     for target in _targets(scenario, 3, seed=4):
-        _assert_same(reference.plan(target), planner.plan(target), tol=0.0)
+        _assert_same(reference_plan(reference, target), planner.plan(target), tol=0.0)
 
 
-def test_engine_option_is_checked_and_certified_steps_use_the_loop():
+def test_engine_option_is_checked():
     scenario = load_scenario("case1")
-    with pytest.raises(PlanningInputError, match="option engine must be one of auto, loop"):
+    with pytest.raises(PlanningInputError, match="option engine must be one of auto, bindings"):
         make_planner("ovf", scenario, engine="gpu")
-    certified = make_planner("ovf", scenario, engine="lockstep", certify_steps=True)
-    assert certified._engine() == "loop"
 
 
 @pytest.mark.parametrize(
@@ -185,12 +186,12 @@ def test_apf_in_lock_step_gives_the_reference_loop_result(source):
     """APF runs in lock step too (maps and plan()): its stall test, P_G and repulsions."""
     scenario = load_scenario(source)
     targets = _targets(scenario, 4, seed=2)
-    reference = make_planner("apf", scenario, engine="loop")
+    reference = make_planner("apf", scenario)
     batch = make_planner("apf", scenario).plan_many(targets, slots=3)
-    single = make_planner("apf", scenario, engine="lockstep")
+    single = make_planner("apf", scenario, engine="bindings")
     statuses = set()
     for target, many in zip(targets, batch, strict=True):
-        one = reference.plan(target)
+        one = reference_plan(reference, target)
         _assert_same(one, many, tol=0.0)
         _assert_same(one, single.plan(target), tol=0.0)
         assert many.extras.get("stall_point") == one.extras.get("stall_point")

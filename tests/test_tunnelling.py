@@ -9,14 +9,48 @@ from __future__ import annotations
 
 import numpy as np
 
-from ovf_pin import Box, Scenario, Status, load_scenario, make_planner
+from ovf_pin import Box, Scenario, Status, load_scenario
+from ovf_pin.planners._field import FieldPlanner
+from ovf_pin.planners.field_law import GO, field_law
+
+
+@field_law
+def constant_law(
+    s, j, jac, ee, target, error, dist, m_d, p_r, p_d, columns, best, pair_link, ends,
+    centres_g, centers, rotations, halves, gammas, axes, v, nb, ee_columns, par, ratio,
+    rec_ee, rec_dist, aux, out, work,
+):  # fmt: skip
+    """θ̇_cmd = par: constant joint rates, whatever the obstacles."""
+    for c in range(out.shape[0]):
+        out[c] = par[c]
+    return GO
+
+
+class ConstantRates(FieldPlanner):
+    """The field loop under constant desired joint rates (a field planner of this file)."""
+
+    name = "constant_rates"
+    law = constant_law
+
+    def __init__(self, scenario, rates, **overrides):
+        super().__init__(scenario, **overrides)
+        self._par = np.asarray(rates, dtype=float)
+
+
+class _Run:
+    """What the test reads of a result: its states and outcome."""
+
+    def __init__(self, result):
+        self.status, self.message, self.steps = result.status, result.message, result.steps
+        self.q, self.ee = result.trajectory.q, result.trajectory.ee
+        self.min_clearance = result.min_clearance_m
 
 
 def _constant_rates_run(scenario, certify):
-    """The field loop under constant desired joint rates: the motion ignores the obstacles."""
-    planner = make_planner("ovf", scenario, k_step=250, certify_steps=certify)
+    """The engine under constant desired joint rates: the motion ignores the obstacles."""
     rates = np.array([0.0, 20.0])  # [rad/s]: the elbow swings the hand fast
-    return planner._run(np.array([5.0, 5.0]), lambda ctx: rates.copy())
+    planner = ConstantRates(scenario, rates, k_step=250, certify_steps=certify)
+    return _Run(planner.plan(np.array([-1.0, 0.6])))  # never reached: the run takes 250 steps
 
 
 def test_thin_wall_is_stepped_through_without_the_certificate_and_caught_with_it():

@@ -1,11 +1,13 @@
-"""The virtual-force planning loop shared by OVF and APF (Rybus 2022, Section 3.4).
+"""Field planners (OVF, APF, ...): their options, base class and stopping rules (Section 3.4).
 
-At every step the planner's field gives the desired joint rates θ̇_des (eq. 32); the joint
+At every step the planner's field law gives the desired joint rates θ̇_des (eq. 32); the joint
 torques u = g_u (θ̇_des - θ̇) (eq. 33) are held over t_RK while RK4 advances the full
-free-floating dynamics (eq. 23). The loop stops on success (|P_ee - P_T| < ε), a link touching
-an enlarged obstacle, a joint out of its range, a non-finite or exploding state, a stall
-reported by the field, or after k_step steps. The same loop runs planar (dim = 2) and spatial
-(dim = 3) systems; :class:`~ovf_pin.planners._kernel.FieldKernel` gives it the geometry.
+free-floating dynamics (eq. 23). A run stops on success (|P_ee - P_T| < ε), a link touching
+an enlarged obstacle, a joint out of its range, a non-finite or exploding state, a stop of
+the law's own (APF's stall), or after k_step steps. The same rules hold planar (dim = 2) and
+spatial (dim = 3); the lock-step engine (:mod:`ovf_pin.planners._lockstep`) runs them, with
+:class:`~ovf_pin.planners._kernel.FieldKernel` for the geometry and each planner's law
+(:mod:`ovf_pin.planners.field_law`).
 
 Stiffness guard. Over one t_RK the torque is held, so the joint-rate error of a
 joint with inertia λ shrinks by the factor 1 - r per step, r = g_u t_RK / λ: the loop
@@ -21,8 +23,7 @@ be needed the attempt ends at once as ``diverged`` and the message gives the rat
 from __future__ import annotations
 
 import math
-from abc import abstractmethod
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -30,7 +31,7 @@ import numpy as np
 from numba import njit
 
 from ovf_pin.errors import ConfigurationError, PlanningInputError
-from ovf_pin.planners._kernel import FieldKernel, Frame, norm, rk4_step
+from ovf_pin.planners._kernel import FieldKernel, rk4_step
 from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.planners.field_law import FieldLaw
 from ovf_pin.trajectory import Trajectory
@@ -42,7 +43,6 @@ __all__ = [
     "STIFF_RATIO",
     "FieldOptions",
     "FieldPlanner",
-    "StepContext",
     "default_torque_gain",
     "reduced_inertia_min",
 ]
@@ -102,13 +102,11 @@ class FieldOptions(PlannerOptions):
             plan then ends at rest within ε. ``None``: the paper's rule (|P_ee - P_T| < ε
             alone, declared in mid-flight). OVF's smooth end game supplies a default
             (:meth:`rest_tolerance`).
-        engine: How :meth:`FieldPlanner.plan` runs the loop. ``"auto"``: the lock-step loop
-            (:mod:`ovf_pin.planners._lockstep`, one slot) when its compiled batch of
-            Pinocchio/Coal calls is available (:mod:`ovf_pin._native`), else ``"loop"``;
-            ``"loop"``: :meth:`FieldPlanner._run`, the reference loop (readable, and what
-            the tests compare the others with); ``"lockstep"``: the lock-step loop even
-            without the compiled batch. The result is the same bit for bit (tested); only
-            the time differs. ``certify_steps`` always uses ``"loop"``.
+        engine: How the lock-step engine (:mod:`ovf_pin.planners._lockstep`) makes its
+            Pinocchio and Coal calls. ``"auto"``: through the compiled batch
+            (:mod:`ovf_pin._native`), or, where it is not available, through the Python
+            bindings after a warning; ``"bindings"``: through the Python bindings (3-10x
+            slower; no compiled batch needed). The result is the same bit for bit (tested).
     """
 
     g_A1: float = 10.0
@@ -145,29 +143,6 @@ class FieldOptions(PlannerOptions):
         return self.rest_rate
 
 
-@dataclass
-class StepContext:
-    """What a field sees at one step (read-only by convention).
-
-    Attributes:
-        j: Step index (0 = initial state).
-        frame: P_ee, J_D data and the closest approach to each enlarged obstacle.
-        blocks: (m,) per obstacle, whether the segment P_ee -> P_T meets the enlarged obstacle.
-        ee: P_ee (dim,) [m], world frame.
-        error: P_T - P_ee (dim,) [m].
-        distance: |P_T - P_ee| [m].
-        v: Current velocity (nv,).
-    """
-
-    j: int
-    frame: Frame
-    blocks: np.ndarray
-    ee: np.ndarray
-    error: np.ndarray
-    distance: float
-    v: np.ndarray
-
-
 @njit(cache=True, inline="always")
 def _inside(q: np.ndarray, start: int, lower: np.ndarray, upper: np.ndarray) -> bool:
     # pragma: no cover - compiled
@@ -179,7 +154,7 @@ def _inside(q: np.ndarray, start: int, lower: np.ndarray, upper: np.ndarray) -> 
 
 
 # ---------------------------------------------------------------------- stop messages
-# Shared by FieldPlanner._run and the lock-step loop (planners/_lockstep.py).
+# The lock-step engine's (planners/_lockstep.py) and the tests' reference loop's.
 def collision_message(scenario: Any, columns: int, hit: int, j: int) -> str:
     """A link (``columns`` joints move it; 0 is the satellite) touched enlarged obstacle hit."""
     link = int(columns) - 1
@@ -284,12 +259,8 @@ def advance(
         return q, np.full_like(v, np.nan)
 
 
-#: A field: desired joint rates (n,) [rad/s] for a step, or (Status, message[, extras]) to stop.
-Field = Callable[[StepContext], "np.ndarray | tuple"]
-
-
 #: Values of :attr:`FieldOptions.engine`.
-ENGINES = ("auto", "loop", "lockstep")
+ENGINES = ("auto", "bindings")
 
 
 @dataclass
@@ -323,6 +294,7 @@ class FieldPlanner(Planner):
     Options = FieldOptions
     law: ClassVar[FieldLaw]
     law_centres: ClassVar[bool] = False
+    _par: np.ndarray = np.zeros(0)
 
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
         super().__init__(scenario, options, **overrides)
@@ -356,21 +328,15 @@ class FieldPlanner(Planner):
         )
 
     def _plan(self, target: np.ndarray) -> PlanResult:
-        """One target: the lock-step loop with one slot, or the reference loop (``engine``)."""
-        if self._engine() == "lockstep":
-            return self._lockstep_engine(1).plan_checked(target)
-        return self._plan_loop(target)
-
-    @abstractmethod
-    def _plan_loop(self, target: np.ndarray) -> PlanResult:
-        """The planner's result for a checked target from :meth:`_run` (the reference loop)."""
+        """One target: the lock-step engine with one slot."""
+        return self._lockstep_engine(1).plan_checked(target)
 
     def plan_many(self, targets: Any, slots: int | None = None) -> list[PlanResult]:
         """Plan many targets in lock step (:mod:`ovf_pin.planners._lockstep`).
 
         Each result is :meth:`plan`'s for that target (tested), but ``planning_time_s`` is
-        the target's share of the batch's wall time. Options the lock-step loop does not
-        run (``certify_steps``) plan the targets one by one.
+        the target's share of the batch's wall time. With ``certify_steps`` the targets are
+        planned one by one (the certificate is computed per run and step, in Python).
 
         Args:
             targets: (k, dim) targets P_T [m], world frame.
@@ -387,142 +353,24 @@ class FieldPlanner(Planner):
     def _certifies(self) -> bool:
         return bool(self.options.certify_steps) and self.scenario.checker.n_obstacles > 0
 
-    def _engine(self) -> str:
-        """``"loop"`` or ``"lockstep"``: what :meth:`plan` runs (see ``options.engine``)."""
-        how = self.options.engine
-        if how == "loop" or self._certifies():
-            return "loop"
-        if how == "lockstep":
-            return how
-        from ovf_pin import _native
-
-        return "lockstep" if _native.load() is not None else "loop"
-
     def _lockstep_engine(self, slots: int | None) -> Any:
         """The :class:`~ovf_pin.planners._lockstep.LockstepField` of this planner for ``slots``."""
         from ovf_pin.planners._lockstep import LockstepField
 
         engines = self.__dict__.setdefault("_lockstep", {})
         if slots not in engines:
-            engines[slots] = LockstepField(self, slots)
+            engines[slots] = LockstepField(self, slots, compiled=self.options.engine == "auto")
         return engines[slots]
 
-    def _run(self, target: np.ndarray, field: Field) -> _Run:
-        """Integrate from the initial state under ``field`` until a stopping rule fires."""
-        sc = self.scenario
-        robot = sc.robot
-        kernel = self._kernel
-        opts = self.options
-        nq, nv, nb, dim = robot.nq, robot.nv, robot.nb, robot.dim
-        k_step = int(opts.k_step)
-        ts = np.empty(k_step + 1)
-        qs = np.empty((k_step + 1, nq))
-        vs = np.empty((k_step + 1, nv))
-        ees = np.empty((k_step + 1, dim))
-        lower, upper = robot.lower_limits, robot.upper_limits
-        nbq = robot.nbq
-        eps, g_u, dt, max_rate = opts.epsilon, opts.g_u, opts.t_RK, opts.max_rate
-        rest = opts.rest_tolerance()  # None: success on the distance alone (the paper)
-        max_rate2 = max_rate * max_rate
-        target = np.array(target, dtype=float)
-        q = np.array(sc.initial.q, dtype=float)
-        v = np.array(sc.initial.v, dtype=float)
-        min_clear = math.inf
-        status, message, extras = Status.MAX_STEPS, "", {}
-        substeps = 1
-        checker = sc.checker
-        certify = bool(opts.certify_steps) and checker.n_obstacles > 0
-        if certify:
-            clear_a, witness_a = checker.clearance_and_witness(q)
-        kernel.reset()  # a run depends on its own inputs only, not on the runs before it
-        j = 0
-        while True:
-            frame = kernel.evaluate(q)
-            ee = frame.ee
-            ts[j], qs[j], vs[j], ees[j] = j * dt, q, v, ee
-            step_min = float(frame.distance.min()) if kernel.m else math.inf
-            if step_min < min_clear:
-                min_clear = step_min
-            if step_min <= 0.0:
-                hit = int(frame.distance.argmin())
-                status = Status.COLLISION
-                message = collision_message(sc, frame.columns[hit], hit, j)
-                break
-            if frame.contact is not None:
-                first, second, depth = frame.contact
-                status = Status.COLLISION
-                message = f"{first} touched {second} ({depth:.4f} m) at step {j}"
-                break
-            if not _inside(q, nbq, lower, upper):
-                status = Status.JOINT_LIMIT
-                message = joint_limit_message(robot, q, j)
-                break
-            error = target - ee
-            dist = norm(error)
-            if dist < eps and (rest is None or float(np.abs(v[nb:]).max()) <= rest):
-                status = Status.SUCCESS
-                message = f"reached the target within {dist:.2e} m in {j} steps"
-                if rest is not None:
-                    message += f", at rest (|θ̇| <= {rest:g} rad/s)"
-                break
-            if j >= k_step:
-                status = Status.MAX_STEPS
-                message = f"{k_step} steps without reaching the target ({dist:.4f} m away)"
-                if dist < eps:
-                    message += f"; within ε, but joint rates above rest_rate = {rest:g} rad/s"
-                break
-            blocks = kernel.blocks(ee, target)
-            out = field(StepContext(j, frame, blocks, ee, error, dist, v))
-            if isinstance(out, tuple):
-                status, message = out[0], out[1]
-                if len(out) > 2:
-                    extras.update(out[2])
-                break
-            ratio = g_u * dt / frame.inertia_min
-            n_sub = substep_split(ratio)  # the stiffness guard
-            if n_sub > MAX_SUBSTEPS:
-                status = Status.DIVERGED
-                message = stiff_message(ratio, n_sub, j, g_u)
-                break
-            substeps = max(substeps, n_sub)
-            q_next, v_next = advance(robot, q, v, out, g_u, dt, n_sub)
-            # NaN fails both comparisons; a finite v keeps q finite.
-            if not (float(v_next @ v_next) <= max_rate2 and math.isfinite(float(q_next.sum()))):
-                status = Status.DIVERGED
-                message = diverged_message(max_rate, j)
-                break
-            if certify:
-                clear_b, witness_b = checker.clearance_and_witness(q_next)
-                if clear_b > 0.0 and not checker.certifies(
-                    clear_a, witness_a, clear_b, witness_b, SWEEP_MARGIN
-                ):
-                    status = Status.COLLISION
-                    message = (
-                        f"the motion between steps {j} and {j + 1} is not certified clear: "
-                        "a point may move farther than the clearances at both ends (it may "
-                        "tunnel through an obstacle); lower t_RK"
-                    )
-                    break
-                clear_a, witness_a = clear_b, witness_b
-            q, v = q_next, v_next
-            j += 1
-        n_rec = j + 1
-        final = float(np.linalg.norm(ees[n_rec - 1] - target))
-        if substeps > 1:
-            extras["substeps"] = substeps
-            message += substeps_note(substeps)
-        return _Run(
-            status,
-            message,
-            n_rec - 1,
-            ts[:n_rec].copy(),
-            qs[:n_rec].copy(),
-            vs[:n_rec].copy(),
-            ees[:n_rec].copy(),
-            min_clear,
-            final,
-            extras,
-        )
+    def _pack(
+        self, target: np.ndarray, runs: Sequence[_Run], sets: Sequence[Any], axes: Any
+    ) -> PlanResult:
+        """The result of a target's runs (one per entry of :meth:`law_runs`' sets).
+
+        By default the planner makes one run per target and this is its result; a planner
+        with several runs per target (OVF's γ sets) chooses among them.
+        """
+        return self._result(target, runs[0], extras={"gamma": None})
 
     def _result(
         self,

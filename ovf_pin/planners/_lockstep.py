@@ -16,19 +16,21 @@ together:
 
 With the compiled batch of :mod:`ovf_pin._native` the phases are C++ calls that numba's
 :func:`_advance` makes by address, step after step, until a slot stops; without it
-:meth:`LockstepField._step` makes them through the Python bindings, one step at a time. Both
-give the same numbers (tested).
+(``engine = "bindings"``) :meth:`LockstepField._step` makes them through the Python
+bindings, one step at a time. Both give the same numbers (tested).
 
-Every slot does exactly the arithmetic of :meth:`FieldPlanner._run
-<ovf_pin.planners._field.FieldPlanner._run>` with :class:`~ovf_pin.planners._kernel.FieldKernel`
-and :func:`~ovf_pin.planners._kernel.rk4_step`, in the same order, with its own Pinocchio data
-and Coal results, so a target's result does not depend on the batch it ran in (tested against
-the reference loop). Where a slot needs what the batch does not do (the stiffness guard's
-sub-steps) that slot takes the one-target code for that step.
+The field itself is the planner's law (:mod:`ovf_pin.planners.field_law`), a compiled
+function the passes call per slot: the engine knows no planner by name. Each slot has its
+own Pinocchio data and Coal results, so a target's result does not depend on the batch it
+ran in; ``tests/field_reference.py`` holds the step-by-step reference loop each result is
+checked against, bit for bit. Where a slot needs what the batch does not do (the stiffness
+guard's sub-steps) that slot takes the one-target code for that step. With
+``certify_steps`` the swept motion of every step is certified after it (in Python, one
+slot per planner call).
 
-A slot that stops (success, collision, ...) hands its target its next γ set, or, when the
-target is done (first success, or every set tried), takes the next target of the queue.
-``plan()`` of OVF and APF runs this loop with one slot (``FieldOptions.engine``).
+A slot that stops (success, collision, ...) hands its target its next run (OVF: γ set), or,
+when the target is done (first success, or every run tried), takes the next target of the
+queue. ``plan()`` of a field planner runs this loop with one slot.
 """
 
 from __future__ import annotations
@@ -52,6 +54,7 @@ from ovf_pin.model import _ARG1
 from ovf_pin.planners._field import (
     MAX_SUBSTEPS,
     STIFF_RATIO,
+    SWEEP_MARGIN,
     _inside,
     _Run,
     advance,
@@ -79,8 +82,8 @@ __all__ = ["LockstepField", "auto_slots"]
 
 # Per-slot step codes of the compiled pass (what _step_slots decided for the slot); a field
 # law's own stop codes are LAW_STOP and above.
-_GO, _HIT, _CONTACT, _LIMIT, _SUCCESS, _MAX, _STIFF, _SUBSTEP = range(8)
-assert _GO == GO and _SUBSTEP < LAW_STOP
+_GO, _HIT, _CONTACT, _LIMIT, _SUCCESS, _MAX, _STIFF, _SUBSTEP, _UNCERTIFIED = range(9)
+assert _GO == GO and _UNCERTIFIED < LAW_STOP
 
 
 def auto_slots(n_targets: int, m: int) -> int:
@@ -192,7 +195,8 @@ def _step_slots(
 ) -> None:  # pragma: no cover - compiled
     """Record the state, apply the stopping rules and evaluate the field's torques, per slot.
 
-    The order of :meth:`FieldPlanner._run`: record, obstacle contact, other contact, joint
+    The order of the reference loop (``tests/field_reference.py``): record, obstacle contact,
+    other contact, joint
     limits, success, k_step, then the planner's field law (:mod:`~ovf_pin.planners.
     field_law`: θ̇_cmd, or a stop code of its own), the stiffness guard and u (eq. 33).
     ipar: nbq, nb, k_step, ee_columns, m. fpar: ε, g_u, t_RK, rest_rate (-1: none). par:
@@ -580,19 +584,26 @@ class _Target:
 
 
 class LockstepField:
-    """Plans many targets with one :class:`~ovf_pin.planners.ovf.OVFPlanner`, in lock step.
+    """Plans many targets with one field planner, in lock step.
 
     Args:
-        planner: The OVF planner (its scenario, options and kernel are used as they are).
+        planner: The field planner (its scenario, options, kernel and law are used as
+            they are).
         slots: Runs advanced together; ``None`` chooses (:func:`auto_slots`).
+        compiled: Make the Pinocchio/Coal calls through the compiled batch where it is
+            available (else through the Python bindings).
 
     Raises:
         PlanningInputError: From :meth:`plan_many` for a target of the wrong size.
     """
 
-    def __init__(self, planner: Any, slots: int | None = None):
+    def __init__(self, planner: Any, slots: int | None = None, compiled: bool = True):
         self.planner = planner
         self._slots = slots
+        self._compiled = compiled
+        checker_ = planner.scenario.checker
+        self._certify = bool(planner.options.certify_steps) and checker_.n_obstacles > 0
+        self._cert: list[tuple[float, Any] | None] = []
         sc = planner.scenario
         kernel = planner._kernel
         self._robot = robot = sc.robot
@@ -725,7 +736,8 @@ class LockstepField:
             self.rec_dist,
         )  # fmt: skip: the arguments of _step_slots after act, in its order
         self._batch = None
-        native = _native.load()
+        self._cert = [None] * slots
+        native = _native.load() if self._compiled else None
         if native is not None:  # the same Pinocchio/Coal calls, one call per phase
             self.p1_all = z((slots, len(self._flat), 3))
             self.p2_all = z((slots, len(self._flat), 3))
@@ -855,7 +867,9 @@ class LockstepField:
             if self._batch is None:
                 self._step(act)
             else:  # compiled code steps until a slot stops or needs sub-steps
-                self._drive(act)
+                self._drive(act, 1 if self._certify else None)
+            if self._certify:
+                self._certify_steps(act)
             share = watch.work_s / act.size  # compilation is not a target's planning time
             for s in act.tolist():
                 entry = owner[s]
@@ -890,7 +904,9 @@ class LockstepField:
         self.axes[s] = entry.axes
         self.min_clear[s] = math.inf
         self.substeps[s] = 1
-        reset_warm_start(self._gdata[s])  # as FieldPlanner._run: the run starts cold
+        reset_warm_start(self._gdata[s])  # as the reference loop: the run starts cold
+        if self._certify:  # the clearance and witness of the step's start
+            self._cert[s] = self.planner.scenario.checker.clearance_and_witness(self.q[s])
 
     def _close_target(self, entry: _Target, used: int) -> PlanResult:
         """The result from the runs of the first ``used`` sets, packed by the planner."""
@@ -1057,6 +1073,27 @@ class LockstepField:
         )
         self._commit(act)
 
+    def _certify_steps(self, act: np.ndarray) -> None:
+        """``certify_steps``: each accepted step's swept motion, or the run stops before it.
+
+        The bound on how far any point of any checked body moved over the step must stay
+        below the clearances at both ends (:meth:`CollisionChecker.certifies
+        <ovf_pin.geometry.CollisionChecker.certifies>`); a step that ends in contact is left
+        to the next step's contact rule.
+        """
+        checker = self.planner.scenario.checker
+        for s in act.tolist():
+            if self.code[s] != _GO:
+                continue
+            clear_b, witness_b = checker.clearance_and_witness(self.q[s])
+            start = self._cert[s]
+            assert start is not None
+            if clear_b > 0.0 and not checker.certifies(*start, clear_b, witness_b, SWEEP_MARGIN):
+                self.j[s] -= 1  # the run ends at the step's start
+                self.code[s] = _UNCERTIFIED
+                continue
+            self._cert[s] = (clear_b, witness_b)
+
     def _commit(self, act: np.ndarray) -> None:
         """Take the new states of the slots whose step was accepted; others diverged."""
         _commit_slots(act, self.ok, self.q, self.v, self.q_next, self.v_next, self.j, self.code)
@@ -1093,6 +1130,13 @@ class LockstepField:
             message = f"{int(o.k_step)} steps without reaching the target ({dist:.4f} m away)"
             if dist < o.epsilon:
                 message += f"; within ε, but joint rates above rest_rate = {self._rest:g} rad/s"
+        elif code == _UNCERTIFIED:
+            status = Status.COLLISION
+            message = (
+                f"the motion between steps {j} and {j + 1} is not certified clear: a point may "
+                "move farther than the clearances at both ends (it may tunnel through an "
+                "obstacle); lower t_RK"
+            )
         elif code >= LAW_STOP:
             status, message, more = self.planner.law_stop(
                 code, float(self.aux[s]), j, self.rec_ee[s, j].copy()

@@ -45,9 +45,9 @@ import numpy as np
 from numba import njit
 
 from ovf_pin.errors import PlanningInputError
-from ovf_pin.planners._field import Field, FieldOptions, FieldPlanner, StepContext
-from ovf_pin.planners._kernel import field_work, jd_at, norm, pinv_into
-from ovf_pin.planners.base import PlanResult, Status
+from ovf_pin.planners._field import FieldOptions, FieldPlanner
+from ovf_pin.planners._kernel import jd_at, norm, pinv_into
+from ovf_pin.planners.base import Status
 from ovf_pin.planners.field_law import GO, LAW_STOP, field_law
 from ovf_pin.planners.ovf import _attractive_force
 
@@ -312,58 +312,6 @@ class APFPlanner(FieldPlanner):
             dtype=float,
         )
 
-    def _field(self) -> Field:
-        """The APF joint-rate law with stall detection."""
-        o = self.options
-        n = self.scenario.robot.n_joints
-        kernel = self._kernel
-        window = int(o.stall_window)
-        par = self._par
-        work = field_work(self.scenario.robot.dim, n)  # _apf_rates' scratch, reused per step
-        distances: list[float] = []
-        positions: list[np.ndarray] = []
-
-        def rates(ctx: StepContext) -> np.ndarray | tuple[Status, str, dict]:
-            distances.append(ctx.distance)
-            positions.append(ctx.ee)
-            if len(distances) > window:
-                moved = norm(ctx.ee - positions[-1 - window])
-                if (
-                    distances[-1 - window] - ctx.distance < o.stall_progress
-                    and moved < o.stall_progress
-                ):
-                    return (
-                        Status.LOCAL_MINIMUM,
-                        f"stalled {ctx.distance:.4f} m from the target at step {ctx.j} "
-                        f"(progress < {o.stall_progress:g} m over {window} steps)",
-                        {"stall_point": ctx.ee.tolist()},
-                    )
-            frame = ctx.frame
-            p_g = np.array([kernel.centre(frame, int(g)) for g in frame.geometry]).reshape(
-                frame.arm_point.shape
-            )
-            out = np.empty(n)
-            _apf_rates(
-                frame.jac,
-                ctx.ee,
-                ctx.error,
-                ctx.distance,
-                frame.arm_point,
-                frame.obstacle_point,
-                p_g,
-                frame.columns,
-                kernel.centers,
-                kernel.rotations,
-                kernel.halves,
-                frame.ee_columns,
-                par,
-                out,
-                work,
-            )
-            return out
-
-        return rates
-
     def law_stop(
         self, code: int, aux: float, j: int, ee: np.ndarray
     ) -> tuple[Status, str, dict[str, Any]]:
@@ -375,10 +323,3 @@ class APFPlanner(FieldPlanner):
             f"(progress < {o.stall_progress:g} m over {int(o.stall_window)} steps)",
             {"stall_point": ee.tolist()},
         )
-
-    def _plan_loop(self, target: np.ndarray) -> PlanResult:
-        return self._pack(target, [self._run(target, self._field())], [()], None)
-
-    def _pack(self, target: np.ndarray, runs: Any, sets: Any, axes: Any) -> PlanResult:
-        """The result of APF's one run (``runs[0]``; sets and axes: only OVF has them)."""
-        return self._result(target, runs[0], extras={"gamma": None})

@@ -300,6 +300,9 @@ class Planner(ABC):
 
     name: ClassVar[str]
     Options: ClassVar[type[PlannerOptions]]
+    #: Whether one tree, grown once, answers every target of a map (the paper's RRT): a
+    #: map then grows it first, stores it beside the results and reuses it on resume.
+    shares_a_tree: ClassVar[bool] = False
 
     def __init__(self, scenario: Scenario, options: PlannerOptions | None = None, **overrides: Any):
         if not isinstance(scenario, Scenario):

@@ -77,9 +77,9 @@ import numpy as np
 from numba import njit
 
 from ovf_pin.errors import PlanningInputError
-from ovf_pin.planners._field import STIFF_RATIO, Field, FieldOptions, FieldPlanner, StepContext
+from ovf_pin.planners._field import STIFF_RATIO, FieldOptions, FieldPlanner
 from ovf_pin.planners._gamma import GammaSequence, geometric_gamma_order, paper_gamma_order
-from ovf_pin.planners._kernel import field_work, jd_at, norm, pinv_into, segment_blocks
+from ovf_pin.planners._kernel import jd_at, norm, pinv_into, segment_blocks
 from ovf_pin.planners.base import Attempt, PlanResult, Status
 from ovf_pin.planners.field_law import GO, field_law
 
@@ -746,54 +746,6 @@ class OVFPlanner(FieldPlanner):
             )
         ee0, centres, rot = start
         return rotation_axes(ee0, np.asarray(target, float), centres, rot)
-
-    def _field(self, gammas: Sequence[int], axes: np.ndarray | None = None) -> Field:
-        """The OVF joint-rate law (eqs. 24-32) for one γ set and the axes â_i (m, 3)."""
-        n = self.scenario.robot.n_joints
-        m = len(self.scenario.field_obstacles)
-        g = np.array(gammas, dtype=float)
-        a = np.tile(_Z, (m, 1)) if axes is None else np.asarray(axes, dtype=float)
-        par = self._par
-        nb = self.scenario.robot.nb
-        gdt = self.options.g_u * self.options.t_RK
-        work = field_work(self.scenario.robot.dim, n)  # _ovf_rates' scratch, reused per step
-
-        def rates(ctx: StepContext) -> np.ndarray:
-            frame = ctx.frame
-            out = np.empty(n)
-            _ovf_rates(
-                frame.jac,
-                ctx.ee,
-                ctx.error,
-                ctx.distance,
-                frame.distance,
-                frame.arm_point,
-                frame.obstacle_point,
-                frame.columns,
-                ctx.blocks,
-                g,
-                a,
-                frame.ee_columns,
-                par,
-                ctx.v[nb:],
-                _damping_cap(gdt / frame.inertia_min),
-                out,
-                work,
-            )
-            return out
-
-        return rates
-
-    def _plan_loop(self, target: np.ndarray) -> PlanResult:
-        axes = self.axes(target)
-        sets = self._gamma_order(target)
-        runs = []
-        for gammas in sets:
-            run = self._run(target, self._field(gammas, axes))
-            runs.append(run)
-            if run.status is Status.SUCCESS and not self.options.try_all:
-                break
-        return self._pack(target, runs, sets, axes)
 
     def _pack(
         self,

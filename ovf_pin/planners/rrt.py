@@ -623,6 +623,7 @@ class RRTPlanner(Planner):
 
     name = "rrt"
     Options = RRTOptions
+    shares_a_tree = True
 
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
         super().__init__(scenario, options, **overrides)

@@ -2,13 +2,20 @@
 
     python benchmarks/suite/generate.py                      # the scenes (once per machine)
     python benchmarks/suite/run.py [--budget 10] [--methods ovf apf rrt auto] [--resume]
+    python benchmarks/suite/run.py --methods ompl_fixed ompl_rrt ompl_kpiece --label-factor 0
 
 Per scene and method: status, planning time, joint-space path length, the satellite's final
 and largest rotation, and for every success the independent replay (``tests/replay_oracle``:
 zero-momentum base re-integrated in its own model, real meshes against the real boxes and the
 satellite). RRT is the goal-biased tree (``goal_bias`` 0.1, at most 20 000 vertices, stopped
-at the budget); ``auto`` gets the budget. A scene is feasible when any method solved it, or a
-labelling run of ``auto`` with ``--label-factor`` times the budget did. Results are appended
+at the budget); ``auto`` gets the budget. With the ``[ompl]`` extra: ``ompl_fixed`` is the
+fixed-base OMPL baseline (:mod:`ovf_pin.planners.ompl_fixed`: RRTConnect with the satellite
+held, the budget its time limit; its row records ``collides_after_replay`` and
+``miss_after_replay_m`` of the path replayed with the base reacting, and the oracle's verdict
+on that replay; it never counts as a success), ``ompl_rrt`` and ``ompl_kpiece`` OMPL's control
+RRT and KPIECE1 with the zero-momentum propagator (:mod:`ovf_pin.planners.ompl_control`, the
+budget their time limit). A scene is feasible when any method solved it, or a labelling run of
+``auto`` with ``--label-factor`` times the budget did (0: no labelling runs). Results are appended
 to ``results.jsonl`` as they come (``--resume`` skips the pairs done) and summarised in
 ``summary.md``, ``summary.json`` and ``suite.png`` in ``--out``.
 """
@@ -30,7 +37,7 @@ sys.path.insert(0, str(HERE.parent))
 import replay_oracle as ro  # noqa: E402
 from _common import cpu_model  # noqa: E402
 
-METHODS = ("ovf", "apf", "rrt", "auto")
+METHODS = ("ovf", "apf", "rrt", "auto", "ompl_fixed", "ompl_rrt", "ompl_kpiece")
 
 
 def _planner(method: str, scenario, budget: float):
@@ -42,6 +49,9 @@ def _planner(method: str, scenario, budget: float):
         )
     if method == "auto":
         return make_planner("auto", scenario, budget=budget, seed=0)
+    if method.startswith("ompl_"):
+        kind = method.removeprefix("ompl_")
+        return make_planner("ompl_control", scenario, kind=kind, time_limit=budget, seed=0)
     return make_planner(method, scenario)
 
 
@@ -50,6 +60,8 @@ def run_one(path: Path, method: str, budget: float) -> dict:
     from ovf_pin import load_scenario
 
     scenario = load_scenario(path)
+    if method == "ompl_fixed":
+        return run_fixed(path, scenario, budget)
     t0 = time.perf_counter()
     result = _planner(method, scenario, budget).plan()
     elapsed = time.perf_counter() - t0
@@ -82,8 +94,74 @@ def run_one(path: Path, method: str, budget: float) -> dict:
     return row
 
 
+def run_fixed(path: Path, scenario, budget: float) -> dict:
+    """The fixed-base OMPL baseline on one scene; its replay with the base reacting."""
+    from ovf_pin.planners.ompl_fixed import FixedBaseOptions, plan_fixed_base
+
+    t0 = time.perf_counter()
+    result = plan_fixed_base(scenario, options=FixedBaseOptions(time_limit=budget))
+    elapsed = time.perf_counter() - t0
+    row = {
+        "scene": path.stem,
+        "method": "ompl_fixed",
+        "budget_s": budget,
+        "status": result.status,
+        "success": False,  # a fixed-base plan does not solve the free-floating problem
+        "fixed_base_path": result.status == "success",
+        "time_s": elapsed,
+        "message": result.message,
+        "planned_by": "ompl_fixed",
+        "attitude_final_deg": result.base_rotation_deg if result.replayed else None,
+        "attitude_max_deg": None,
+        "path_length_rad": None,
+        "replay_ok": None,
+        **result.summary(),
+    }
+    if result.replayed is not None:
+        joints = result.joint_path
+        row["path_length_rad"] = float(np.linalg.norm(np.diff(joints, axis=0), axis=1).sum())
+        row["attitude_max_deg"] = result.replayed.attitude_figures()["attitude_max_deg"]
+        rep = ro.replay(path, result.replayed, result.target, max_motion=0.005)
+        row["oracle_penetrates_after_replay"] = bool(rep.penetrations)
+        row["oracle_max_depth_m"] = rep.max_depth
+        row["oracle_miss_after_replay_m"] = rep.ee_error
+        row["replay"] = rep.summary()
+    return row
+
+
 def _percentile(values: list[float], q: float) -> float | None:
     return float(np.percentile(values, q)) if values else None
+
+
+def _fixed_summary(rows: list[dict]) -> dict:
+    """The fixed-base baseline: paths found, and what the reacting base makes of them."""
+    paths = [r for r in rows if r["fixed_base_path"]]
+    misses = [r["miss_after_replay_m"] for r in paths]
+    return {
+        "scenes": len(rows),
+        "no_ik": sum(r["status"] == "no_ik" for r in rows),
+        "fixed_base_paths": len(paths),
+        "collides_after_replay": sum(bool(r["collides_after_replay"]) for r in paths),
+        "oracle_penetrates_after_replay": sum(
+            bool(r.get("oracle_penetrates_after_replay")) for r in paths
+        ),
+        "miss_above_2mm": sum(m > 2e-3 for m in misses),
+        "median_miss_m": _percentile(misses, 50),
+        "max_miss_m": max(misses, default=None),
+        "median_time_s": _percentile([r["time_s"] for r in rows], 50),
+    }
+
+
+def _fixed_line(t: dict) -> str:
+    med = "-" if t["median_miss_m"] is None else f"{t['median_miss_m'] * 1e3:.0f} mm"
+    top = "-" if t["max_miss_m"] is None else f"{t['max_miss_m'] * 1e3:.0f} mm"
+    return (
+        f"ompl_fixed: {t['fixed_base_paths']} / {t['scenes']} fixed-base paths "
+        f"({t['no_ik']} without a collision-free fixed-base IK solution); replayed with the "
+        f"base reacting, {t['collides_after_replay']} collide (checker, enlarged obstacles), "
+        f"{t['oracle_penetrates_after_replay']} penetrate a real box or the satellite (oracle), "
+        f"{t['miss_above_2mm']} miss the target by more than 2 mm (median {med}, max {top})"
+    )
 
 
 def summarise(rows: list[dict], methods: list[str], out: Path) -> dict:
@@ -129,6 +207,11 @@ def summarise(rows: list[dict], methods: list[str], out: Path) -> dict:
             f"{f(t['median_attitude_final_deg'], '.2f')} | {t['replay_passed']} / "
             f"{t['solved']} |"
         )
+    fixed = [r for r in rows if r["method"] == "ompl_fixed" and r["scene"] in scenes]
+    if fixed:
+        summary["ompl_fixed"] = _fixed_summary(fixed)
+        (out / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
+        lines += ["", _fixed_line(summary["ompl_fixed"])]
     (out / "summary.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     try:
         import matplotlib
@@ -195,6 +278,8 @@ def main() -> None:
         unsolved = [
             f for f in files if not any(r["scene"] == f.stem and r["success"] for r in rows)
         ]
+        if args.label_factor <= 0:
+            unsolved = []
         label_budget = args.budget * args.label_factor
         for path in unsolved:  # the feasibility label: auto with the long budget
             if (path.stem, "auto", label_budget) in done:

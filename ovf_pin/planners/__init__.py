@@ -13,6 +13,7 @@ from ovf_pin.errors import UnknownPlannerError
 from ovf_pin.planners.apf import APFOptions, APFPlanner
 from ovf_pin.planners.auto import AutoOptions, AutoPlanner
 from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
+from ovf_pin.planners.ompl_control import OMPLControlOptions, OMPLControlPlanner
 from ovf_pin.planners.ovf import OVFOptions, OVFPlanner
 from ovf_pin.planners.rrt import RRTOptions, RRTPlanner, RRTTree
 
@@ -22,6 +23,7 @@ REGISTRY: dict[str, type[Planner]] = {
     APFPlanner.name: APFPlanner,
     RRTPlanner.name: RRTPlanner,
     AutoPlanner.name: AutoPlanner,
+    OMPLControlPlanner.name: OMPLControlPlanner,  # needs the [ompl] extra when built
 }
 
 
@@ -57,6 +59,8 @@ __all__ = [
     "Attempt",
     "AutoOptions",
     "AutoPlanner",
+    "OMPLControlOptions",
+    "OMPLControlPlanner",
     "OVFOptions",
     "OVFPlanner",
     "PlanResult",

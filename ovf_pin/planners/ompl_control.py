@@ -76,7 +76,7 @@ class OMPLControlOptions(PlannerOptions):
             the base is not steered, so it should not dominate the nearest neighbours.
     """
 
-    kind: str = "kpiece"
+    kind: str = "rrt"
     time_limit: float = 5.0
     seed: int = 0
     max_rate: float = 1.0
@@ -86,7 +86,7 @@ class OMPLControlOptions(PlannerOptions):
     resolution: float = 0.025
     max_bisections: int = 3
     tolerance: float = 0.002
-    goal_radius: float = 0.02
+    goal_radius: float = 0.05
     goal_bias: float = 0.05
     cell_size: float = 0.05
     base_weight: float = 0.01

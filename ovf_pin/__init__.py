@@ -5,7 +5,11 @@ The obstacle vector field (OVF) method of T. Rybus (2022), with the artificial p
 multibody model and Coal distance queries.
 """
 
-from ovf_pin.errors import (
+from ovf_pin import _jit_cache
+
+_jit_cache.ensure_fresh()  # numba's cache entries must come from these sources (_jit_cache)
+
+from ovf_pin.errors import (  # noqa: E402
     ConfigurationError,
     GeometryError,
     MissingDependencyError,
@@ -16,12 +20,12 @@ from ovf_pin.errors import (
     TrajectoryError,
     UnknownPlannerError,
 )
-from ovf_pin.geometry import CollisionChecker, Proximity
-from ovf_pin.model import BaseType, FreeFloatingRobot, Kinematics, LinkPoint, Momentum, State
-from ovf_pin.obstacles import Box
-from ovf_pin.planners import PlanResult, Status, available_planners, make_planner
-from ovf_pin.scenario import Scenario, TargetGrid, load_scenario
-from ovf_pin.trajectory import Trajectory
+from ovf_pin.geometry import CollisionChecker, Proximity  # noqa: E402
+from ovf_pin.model import BaseType, FreeFloatingRobot, Kinematics, LinkPoint, Momentum, State  # noqa: E402
+from ovf_pin.obstacles import Box  # noqa: E402
+from ovf_pin.planners import PlanResult, Status, available_planners, make_planner  # noqa: E402
+from ovf_pin.scenario import Scenario, TargetGrid, load_scenario  # noqa: E402
+from ovf_pin.trajectory import Trajectory  # noqa: E402
 
 __version__ = "0.2.0"
 

@@ -11,10 +11,19 @@ worker process) and, through :func:`repair`, deletes the entries that are not co
 (it walks their pickle opcodes without running any), so that numba compiles those functions
 again; the message says so, or names the folders to delete when that fails. The check is
 not run on every start: walking the opcodes of all cache files takes seconds.
+
+Numba keys a function's cache by the content of the file that defines it only, but a
+compiled function carries the code of the functions it calls from other files: after a
+change to ``_kernel.py`` alone, the engine in ``_lockstep.py`` would load its old compiled
+code. :func:`ensure_fresh`, run when the package is imported, deletes every ovf_pin cache
+entry when the package's sources differ from those the entries were compiled from (one
+SHA-256 of the modules that use numba, kept beside the entries), so that numba compiles
+them again.
 """
 
 from __future__ import annotations
 
+import hashlib
 import io
 import os
 import pickletools
@@ -22,7 +31,14 @@ import sys
 import traceback
 from pathlib import Path
 
-__all__ = ["cache_error_message", "cache_folders", "damaged_entries", "repair"]
+__all__ = [
+    "cache_error_message",
+    "cache_folders",
+    "damaged_entries",
+    "ensure_fresh",
+    "repair",
+    "sources_digest",
+]
 
 _PACKAGE = Path(__file__).resolve().parent
 _LOADER = "numba/core/caching.py"
@@ -35,6 +51,56 @@ def cache_folders() -> list[Path]:
     if root and Path(root).is_dir():
         folders += sorted({p.parent for p in Path(root).rglob("*.nbi") if "ovf_pin" in str(p)})
     return folders
+
+
+#: Beside the cache entries: the SHA-256 of the sources they were compiled from.
+_STAMP = "ovf_pin_sources.sha256"
+
+
+def sources_digest(package: Path = _PACKAGE) -> str:
+    """SHA-256 of the package's compiled sources: the ``*.py`` that use numba, in order.
+
+    A compiled function can only call functions compiled by numba, which live in modules
+    that import it; relative paths and contents go into the digest.
+    """
+    sha = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        text = path.read_bytes()
+        if b"numba" not in text:
+            continue
+        sha.update(path.relative_to(package).as_posix().encode())
+        sha.update(b"\0")
+        sha.update(text)
+        sha.update(b"\0")
+    return sha.hexdigest()
+
+
+def ensure_fresh(package: Path = _PACKAGE) -> int:
+    """Delete ovf_pin's numba cache entries if they were compiled from other sources.
+
+    Returns:
+        The number of entries (``*.nbi`` and ``*.nbc`` files) deleted. A package folder
+        that cannot be written (a read-only install) is left as it is.
+    """
+    stamp = package / "__pycache__" / _STAMP
+    digest = sources_digest(package)
+    try:
+        if stamp.read_text().strip() == digest:
+            return 0
+    except OSError:
+        pass
+    removed = 0
+    try:
+        for entry in [*package.rglob("__pycache__/*.nbi"), *package.rglob("__pycache__/*.nbc")]:
+            entry.unlink(missing_ok=True)
+            removed += 1
+        stamp.parent.mkdir(exist_ok=True)
+        tmp = stamp.with_name(f"{_STAMP}.{os.getpid()}.tmp")
+        tmp.write_text(digest + "\n")
+        os.replace(tmp, stamp)
+    except OSError:
+        pass
+    return removed
 
 
 def _pickles_end(data: bytes, start: int = 0) -> int:

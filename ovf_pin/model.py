@@ -496,6 +496,7 @@ class FreeFloatingRobot:
         frame = model.frames[self._ee_frame_id]
         self._ee_joint = frame.parentJoint
         self._ee_local = frame.placement.translation.copy()
+        self._ee_rotation_local = frame.placement.rotation.copy()
         # Far end of each link segment, in that link's joint frame (n, 3).
         ends = [model.jointPlacements[j + 1].translation.copy() for j in self._joint_ids[:-1]]
         ends.append(self._ee_local.copy())
@@ -795,6 +796,13 @@ class FreeFloatingRobot:
     def ee_position(self, q: np.ndarray) -> np.ndarray:
         """End-effector position P_ee (dim,) [m], world frame."""
         return self.points(q)[-1]
+
+    def ee_rotation(self, q: np.ndarray) -> np.ndarray:
+        """Orientation R_ee (3, 3) of the end-effector frame ``ee_frame`` in the world frame."""
+        q = self.check_q(q)
+        data = self.__dict__.setdefault("_rotation_data", self.model.createData())
+        pin.forwardKinematics(self.model, data, q)
+        return data.oMi[self._ee_joint].rotation @ self._ee_rotation_local
 
     def link_segments(self, q: np.ndarray) -> np.ndarray:
         """Link segments (n, 2, dim): row k is [P_k, P_k+1] [m], world frame."""

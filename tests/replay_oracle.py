@@ -626,6 +626,11 @@ class OracleModel:
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[self.ee_id].translation.copy()
 
+    def ee_rotation(self, q: np.ndarray) -> np.ndarray:
+        """End-effector frame orientation (3, 3), world frame."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[self.ee_id].rotation.copy()
+
     @property
     def total_mass(self) -> float:
         """Sum of all body masses [kg]."""
@@ -865,6 +870,8 @@ class ReplayReport:
         min_distance_appendages: Smallest arm-to-appendage distance [m] (inf: none), the same
             way.
         closest_appendage_pair: Pair names at ``min_distance_appendages``.
+        ee_rotation: The end-effector frame's orientation (3, 3) at the last sample, world
+            frame, from the oracle's own kinematics (for pose targets).
     """
 
     base_position_error: float
@@ -881,6 +888,7 @@ class ReplayReport:
     max_motion: float
     min_distance_appendages: float = math.inf
     closest_appendage_pair: str = ""
+    ee_rotation: np.ndarray | None = None
 
     @property
     def max_depth(self) -> float:
@@ -958,6 +966,7 @@ def replay(
         ee_k = om.ee(np.concatenate([bases[k], path[k]]))
         ee_gap = max(ee_gap, float(np.linalg.norm(ee_k - trajectory.ee[k])))
     ee_final = om.ee(np.concatenate([bases[-1], path[-1]]))
+    rotation_final = om.ee_rotation(np.concatenate([bases[-1], path[-1]]))
     # 2. joint limits from the URDF.
     limits = _joint_limits(desc.mount.urdf)
     excess = 0.0
@@ -1032,4 +1041,5 @@ def replay(
         joint_limit_violation=max(excess, 0.0),
         checks=checks,
         max_motion=worst_motion,
+        ee_rotation=rotation_final,
     )

@@ -241,6 +241,7 @@ public:
     b_dq = f("dq", {S, nv_});
     b_q_next = f("q_next", {S, nq_});
     b_pg = centre_joint_.empty() ? nullptr : f("pg_all", {S, F, 3});
+    b_rot = held.has_key("ee_rot") ? f("ee_rot", {S, 3, 3}) : nullptr;
     {
       Py_buffer bv{};
       if (PyObject_GetBuffer(item(held, "bad").ptr(), &bv, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0)
@@ -316,6 +317,9 @@ public:
         double * e = b_ee + s * dim_;
         for (int r = 0; r < dim_; ++r)
           e[r] = p[r];
+        if (b_rot != nullptr)  // the end effector's joint rotation, row-major (pose targets)
+          Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(b_rot + s * 9) =
+            data.oMi[ee_joint_].rotation();
         if (!joint_ids_.empty())
         {
           double * row = b_ends + s * n_ends * dim_;
@@ -481,6 +485,7 @@ private:
          *b_jr = nullptr, *b_dq = nullptr, *b_q_next = nullptr;
   double * b_a[4] = {nullptr, nullptr, nullptr, nullptr};
   double * b_pg = nullptr;
+  double * b_rot = nullptr;
   std::vector<std::size_t> centre_joint_;
   std::vector<double> centre_local_;
   std::int64_t * b_contact = nullptr;

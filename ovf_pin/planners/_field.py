@@ -31,6 +31,7 @@ import numpy as np
 from numba import njit
 
 from ovf_pin.errors import ConfigurationError, PlanningInputError
+from ovf_pin.orientation import target_rotation
 from ovf_pin.planners._kernel import FieldKernel, rk4_step
 from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.planners.field_law import FieldLaw
@@ -102,6 +103,15 @@ class FieldOptions(PlannerOptions):
             plan then ends at rest within ε. ``None``: the paper's rule (|P_ee - P_T| < ε
             alone, declared in mid-flight). OVF's smooth end game supplies a default
             (:meth:`rest_tolerance`).
+        target_orientation: Orientation of the end-effector frame at the target, world
+            frame [rad]: [angle about z] in the plane, [roll, pitch, yaw] in space (R =
+            R_z(y) R_y(p) R_x(r)); ``None``: a point target (the paper). Success then also
+            needs the orientation error within ``orientation_tolerance``; the orientation is
+            steered in the null space of the position task
+            (:func:`~ovf_pin.planners._kernel.add_orientation_task`).
+        orientation_tolerance: Largest orientation error of a success [rad] (2°).
+        orientation_gain: ω_cmd = gain e_R [1/s].
+        orientation_rate: Cap on |ω_cmd| [rad/s].
         engine: How the lock-step engine (:mod:`ovf_pin.planners._lockstep`) makes its
             Pinocchio and Coal calls. ``"auto"``: through the compiled batch
             (:mod:`ovf_pin._native`), or, where it is not available, through the Python
@@ -123,6 +133,10 @@ class FieldOptions(PlannerOptions):
     damping_lambda: float = 1.0e-6
     certify_steps: bool = False
     rest_rate: float | None = None
+    target_orientation: tuple[float, ...] | None = None
+    orientation_tolerance: float = math.radians(2.0)
+    orientation_gain: float = 4.0
+    orientation_rate: float = 2.0
     engine: str = "auto"
 
     def validate(self) -> None:
@@ -137,6 +151,16 @@ class FieldOptions(PlannerOptions):
             )
         if self.rest_rate is not None:
             self._positive("rest_rate")
+        self._positive("orientation_tolerance", "orientation_gain", "orientation_rate")
+        if self.target_orientation is not None:
+            try:
+                angles = tuple(float(a) for a in self.target_orientation)
+            except (TypeError, ValueError):
+                raise PlanningInputError(
+                    "option target_orientation must be a list of angles [rad], got "
+                    f"{self.target_orientation!r}"
+                ) from None
+            object.__setattr__(self, "target_orientation", angles)
 
     def rest_tolerance(self) -> float | None:
         """The joint-rate bound of the success test [rad/s], or ``None`` (the paper's rule)."""
@@ -303,6 +327,11 @@ class FieldPlanner(Planner):
             gain = default_torque_gain(sc.robot, sc.initial.q, self.options.t_RK)
             self.options = self.options.replace(g_u=gain)
         self._kernel = FieldKernel(self.scenario)
+        orientation = self.options.target_orientation
+        #: R_T (3, 3) of a pose target (world frame), or None for a point target.
+        self.target_rotation = (
+            None if orientation is None else target_rotation(orientation, self.scenario.robot.dim)
+        )
 
     def law_runs(self, target: np.ndarray) -> tuple[Sequence[tuple[int, ...]], np.ndarray]:
         """The runs a target takes, in order (their γ sets), and the axes â_i (m, 3).

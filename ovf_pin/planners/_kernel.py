@@ -822,3 +822,60 @@ def rk4_step(
     _rk4_last(dint(model, q, o4, _ARG1), nb, v4, v, k2, k3, a1, a2, a3, a4, dt, dq, v_next, k4,
               lu, iw)  # fmt: skip
     return integ(model, q, dq), v_next
+
+
+@njit(cache=True)
+def add_orientation_task(
+    jac: np.ndarray,
+    ee: np.ndarray,
+    ee_columns: int,
+    e_r: np.ndarray,
+    gain: float,
+    max_rate: float,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """Add to the joint rates ``out`` (n,) the end-effector orientation task, below position.
+
+    θ̇ += (J_ω N)^# ω_cmd with N = I - J_D^+ J_D the null space of the position task (J_D at
+    P_ee, generalised: the base reacts), J_ω the generalised angular Jacobian of the
+    end-effector frame and ω_cmd = gain e_R, its norm capped at max_rate [rad/s]; (·)^# is
+    damped least squares (λ = 0.1). The rotation the position task itself causes is not
+    cancelled (cancelling it while the field moves the hand fast throws the arm off its
+    path: the Panda then hits the panel); the error it leaves is corrected as it goes, and
+    the orientation settles once the position does. An arm without spare joints turns what
+    its position task leaves free. In the plane ω is the rate about z (e_R[2]).
+
+    Args:
+        jac: (2, r, n) Jacobian data of the slot (:func:`jd_at`).
+        ee: P_ee (dim,) [m].
+        ee_columns: The joint columns that move the end effector.
+        e_r: (3,) orientation error θ u [rad], world frame.
+        gain: [1/s].
+        max_rate: Cap on |ω_cmd| [rad/s].
+        out: (n,) θ̇_cmd [rad/s], updated.
+    """
+    dim = ee.shape[0]
+    n = out.shape[0]
+    jp = np.zeros((dim, n))
+    jd_at(jac, ee, ee_columns, jp)
+    a = 1 if dim == 2 else 3
+    jw = np.zeros((a, n))
+    w_cmd = np.empty(a)
+    for i in range(a):
+        row = 2 if dim == 2 else 3 + i
+        for c in range(n):
+            jw[i, c] = jac[1, row, c] + (jac[0, row, c] if c < ee_columns else 0.0)
+        w_cmd[i] = gain * (e_r[2] if dim == 2 else e_r[i])
+    size = 0.0
+    for i in range(a):
+        size += w_cmd[i] * w_cmd[i]
+    size = math.sqrt(size)
+    if size > max_rate:
+        for i in range(a):
+            w_cmd[i] *= max_rate / size
+    null = np.eye(n) - np.linalg.pinv(jp) @ jp
+    m = jw @ null
+    gram = m @ m.T
+    for i in range(a):
+        gram[i, i] += 1e-2
+    out += m.T @ np.linalg.solve(gram, w_cmd)

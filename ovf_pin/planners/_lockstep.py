@@ -51,6 +51,7 @@ from ovf_pin._compile_time import Stopwatch
 from ovf_pin._native import phases
 from ovf_pin.geometry import reset_warm_start
 from ovf_pin.model import _ARG1
+from ovf_pin.orientation import orientation_error
 from ovf_pin.planners._field import (
     MAX_SUBSTEPS,
     STIFF_RATIO,
@@ -70,6 +71,7 @@ from ovf_pin.planners._kernel import (
     _rk4_first,
     _rk4_last,
     _rk4_next,
+    add_orientation_task,
     field_work,
     frame_work,
     norm,
@@ -192,6 +194,10 @@ def _step_slots(
     tau: np.ndarray,
     pg_all: np.ndarray,
     rec_dist: np.ndarray,
+    ee_rot: np.ndarray,
+    r_local: np.ndarray,
+    r_target: np.ndarray,
+    orient: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
     """Record the state, apply the stopping rules and evaluate the field's torques, per slot.
 
@@ -203,10 +209,15 @@ def _step_slots(
     the planner's parameters. pg_all: (slots, pairs, 3) centres P_G of the pairs' arm
     objects (when the planner asks for them). rec_dist: (slots, k_step + 1), the law's.
     code[s] gets one of the _GO.._SUBSTEP codes or the law's, aux[s] the number its
-    message needs.
+    message needs. A pose target (ipar[5] = 1): ee_rot (slots, 3, 3) the end effector's
+    joint rotation, r_local (3, 3) the frame's in that joint, r_target (3, 3) R_T; success
+    also needs the orientation error below fpar[4] [rad], the law's rates get the orientation
+    task (gain fpar[5], rate cap fpar[6]), and orient[s] = (e_R, θ).
     """
     nbq, nb, k_step, ee_columns, m = ipar[0], ipar[1], ipar[2], ipar[3], ipar[4]
     eps, g_u, dt, rest = fpar[0], fpar[1], fpar[2], fpar[3]
+    posed = ipar[5] == 1
+    e_r = np.zeros(3)
     dim = ee.shape[1]
     n = rates.shape[1]
     m_d = np.empty(m)
@@ -248,7 +259,14 @@ def _step_slots(
             error[r] = target[s, r] - ee[s, r]
         dist = norm(error)
         aux[s] = dist
-        if dist < eps:
+        aligned = True
+        if posed:
+            angle = orientation_error(ee_rot[s] @ r_local, r_target, e_r)
+            for r in range(3):
+                orient[s, r] = e_r[r]
+            orient[s, 3] = angle
+            aligned = angle < fpar[4]
+        if dist < eps and aligned:
             at_rest = True
             if rest >= 0.0:  # FieldOptions.rest_rate: success also needs small joint rates
                 top = 0.0
@@ -271,6 +289,8 @@ def _step_slots(
         if stop != _GO:
             code[s] = stop
             continue
+        if posed:
+            add_orientation_task(jac[s], ee[s], ee_columns, e_r, fpar[5], fpar[6], out)
         for c in range(n):
             rates[s, c] = out[c]
         aux[s] = ratio
@@ -449,7 +469,7 @@ def _advance(
     (j, q, v, ee, target, dist_all, best, p1, p_d, pair_columns, pair_link, ends, contact,
      jac, inertia, gammas, axes, lower, upper, centers, rotations, halves, ipar, fpar, par,
      rec_t, rec_q, rec_v, rec_ee, min_clear, code, aux, rates, tau, pg_all,
-     rec_dist) = step_args  # fmt: skip
+     rec_dist, ee_rot, r_local, r_target, orient) = step_args  # fmt: skip
     nb = ipar[1]
     go = np.empty(act.shape[0], dtype=np.int64)
     one = np.empty(1, dtype=np.int64)
@@ -465,7 +485,7 @@ def _advance(
             law, act, j, q, v, ee, target, dist_all, best, p1, p_d, pair_columns, pair_link, ends,
             contact, jac, inertia, gammas, axes, lower, upper, centers, rotations, halves,
             ipar, fpar, par, rec_t, rec_q, rec_v, rec_ee, min_clear, code, aux, rates, tau,
-            pg_all, rec_dist,
+            pg_all, rec_dist, ee_rot, r_local, r_target, orient,
         )  # fmt: skip
         n_go = 0
         for s in act:
@@ -629,10 +649,25 @@ class LockstepField:
         o = planner.options
         self._law = planner.law
         self._centres = bool(planner.law_centres)
-        self._ipar = np.array([robot.nbq, robot.nb, int(o.k_step), kernel.ee_columns, m], np.int64)
+        r_target = planner.target_rotation
+        self._posed = r_target is not None
+        self._ipar = np.array(
+            [robot.nbq, robot.nb, int(o.k_step), kernel.ee_columns, m, int(self._posed)],
+            np.int64,
+        )
         rest = o.rest_tolerance()
         self._rest = rest
-        self._fpar = np.array([o.epsilon, o.g_u, o.t_RK, -1.0 if rest is None else rest], float)
+        self._fpar = np.array(
+            [
+                o.epsilon, o.g_u, o.t_RK, -1.0 if rest is None else rest,
+                o.orientation_tolerance, o.orientation_gain, o.orientation_rate,
+            ],
+            float,
+        )  # fmt: skip
+        self._r_local = np.ascontiguousarray(robot._ee_rotation_local, dtype=float)
+        self._r_target = np.ascontiguousarray(
+            np.eye(3) if r_target is None else r_target, dtype=float
+        )
         # APF's P_G per pair: the arm object's joint and its centre in that joint's frame.
         objects = [g for row in kernel._arm_objects for g in row]
         geoms = self._gmodel.geometryObjects
@@ -674,6 +709,8 @@ class LockstepField:
         self.rec_v, self.rec_ee = z((slots, k1, nv)), z((slots, k1, dim))
         self.rec_dist = z((slots, k1))
         self.pg_all = z((slots, len(self._flat), 3))
+        self.ee_rot = z((slots, 3, 3))
+        self.orient = z((slots, 4))
         self.min_clear = np.full(slots, math.inf)
         self.code = z(slots, dtype=np.int64)
         self.aux = z(slots)
@@ -734,7 +771,11 @@ class LockstepField:
             self.tau,
             self.pg_all,
             self.rec_dist,
-        )  # fmt: skip: the arguments of _step_slots after act, in its order
+            self.ee_rot,
+            self._r_local,
+            self._r_target,
+            self.orient,
+        )  # fmt: skip: the arguments of _step_slots after law and act, in its order
         self._batch = None
         self._cert = [None] * slots
         native = _native.load() if self._compiled else None
@@ -775,6 +816,8 @@ class LockstepField:
         }  # fmt: skip
         if centres:
             arrays["pg_all"] = self.pg_all
+        if self._posed:
+            arrays["ee_rot"] = self.ee_rot
         return arrays
 
     # ------------------------------------------------------------------ planning
@@ -970,6 +1013,9 @@ class LockstepField:
             mass[s][:] = crba(model, data[s], q[s])
             jfull[s][:] = data[s].J
             ee[s][:] = self._oMi[s][ee_joint].act(ee_local)[:dim]
+        if self._posed:
+            for s in idx:
+                self.ee_rot[s] = self._oMi[s][ee_joint].rotation
         if self._segments:
             ends, ids = row["ends"], kernel._joint_ids
             for s in idx:
@@ -1122,6 +1168,11 @@ class LockstepField:
             dist = float(self.aux[s])
             status = Status.SUCCESS
             message = f"reached the target within {dist:.2e} m in {j} steps"
+            if self._posed:
+                angle = math.degrees(float(self.orient[s, 3]))
+                message = (
+                    f"reached the target within {dist:.2e} m and {angle:.3f}° in {j} steps"
+                )
             if self._rest is not None:
                 message += f", at rest (|θ̇| <= {self._rest:g} rad/s)"
         elif code == _MAX:
@@ -1148,6 +1199,10 @@ class LockstepField:
         else:  # -1: the new state was not accepted
             status, message = Status.DIVERGED, diverged_message(o.max_rate, j)
         n_rec = j + 1
+        if self._posed:  # the orientation error at the last recorded state [deg]
+            r_ee = self._robot.ee_rotation(self.rec_q[s, j])
+            angle = orientation_error(r_ee, self._r_target, np.empty(3))
+            extras["orientation_error_deg"] = math.degrees(angle)
         substeps = int(self.substeps[s])
         if substeps > 1:
             extras["substeps"] = substeps

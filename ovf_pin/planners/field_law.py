@@ -64,9 +64,7 @@ __all__ = ["GO", "LAW_SIGNATURE", "LAW_STOP", "FieldLaw", "field_law"]
 
 # Laws reach the engine as numba first-class functions (stable since numba 0.49, still
 # flagged experimental): the engine's kernels compile once for all laws.
-warnings.filterwarnings(
-    "ignore", "First-class function type", NumbaExperimentalFeatureWarning, module=r"ovf_pin\."
-)
+warnings.filterwarnings("ignore", "First-class function type", NumbaExperimentalFeatureWarning)
 
 #: A law's return value to go on with the step.
 GO = 0

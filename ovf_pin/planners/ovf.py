@@ -150,7 +150,9 @@ class OVFOptions(FieldOptions):
             ``"smooth"`` (module docstring: inside ``end_radius`` an attraction that falls to
             zero at P_T, damped by the end-effector velocity, through a damped J_D^#;
             success only at rest, see ``rest_rate``). The other ``end_*`` options only act
-            with ``"smooth"``.
+            with ``"smooth"``. Unset: ``"paper"`` for a point target, ``"smooth"`` for a
+            pose target (``target_orientation``: the orientation settles only once the
+            hand does, which the paper's attraction never lets it do).
         end_radius: r_s, radius of the ball around P_T where F_A = K (e - w T_d ẋ_ee) [m].
         end_damping: T_d, derivative time of that law [s] (0: proportional only).
         end_sigma: σ_ε of the damped pseudo-inverse of J_D(P_ee) in the smooth end game
@@ -171,7 +173,7 @@ class OVFOptions(FieldOptions):
     try_all: bool = False
     gamma_order: str = "paper"
     max_attempts: int | None = None
-    end_game: str = "paper"
+    end_game: str | None = None
     end_radius: float = SMOOTH_RADIUS
     end_damping: float = SMOOTH_DAMPING
     end_sigma: float = SMOOTH_SIGMA
@@ -184,9 +186,18 @@ class OVFOptions(FieldOptions):
             raise PlanningInputError(
                 f"option gamma_order must be 'paper' or 'geometric', got {self.gamma_order!r}"
             )
+        if self.end_game is None:
+            game = "paper" if self.target_orientation is None else "smooth"
+            object.__setattr__(self, "end_game", game)
         if self.end_game not in END_GAMES:
             raise PlanningInputError(
                 f"option end_game must be 'paper' or 'smooth', got {self.end_game!r}"
+            )
+        if self.target_orientation is not None and self.end_game == "paper":
+            raise PlanningInputError(
+                "a pose target (option target_orientation) needs end_game = 'smooth': the "
+                "paper's attraction keeps the hand moving at P_T, so the orientation never "
+                "settles; leave end_game unset or set it to 'smooth'"
             )
         if self.max_attempts is not None and self.max_attempts < 1:
             raise PlanningInputError(

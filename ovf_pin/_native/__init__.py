@@ -7,18 +7,40 @@ the Pinocchio libraries: the argument types of their explicit instantiations) fo
 of the batch in one call from Python. Results are bit for bit those of the Python calls
 (``tests/test_native.py``), so maps give the same numbers with or without it.
 
-The module is compiled on first use against the Pinocchio, Coal, Boost.Python and Eigen
-headers that the installed ``pin`` / ``cmeel-eigen`` wheels ship, with the C++ compiler of
-the machine (``$CXX``, else ``g++``), into a cache folder (``$OVF_PIN_CACHE``, else
-``$XDG_CACHE_HOME/ovf_pin``, else ``~/.cache/ovf_pin``) keyed by the source, the compiler
-flags and the versions; later processes load it from there. Beside the module a sidecar
-(``_batch*.so.sha256``, written atomically after a successful build) records its size and
-SHA-256: a module that does not match it (truncated on disk, which would crash the process
-with SIGBUS when loaded) is compiled again. Environment ``OVF_PIN_NATIVE``:
+``pip install`` builds it (``setup.py``, with the flags of :mod:`ovf_pin._native._recipe`)
+into the extension module ``ovf_pin/_native/_batch<suffix>``, against the Pinocchio, Coal,
+Boost.Python and Eigen headers of the ``pin`` / ``cmeel-eigen`` wheels of the build
+environment, with ``-Wall -Wextra`` on ``batch.cpp`` (the libraries' headers as system
+headers). Beside the module the build writes a record, ``_batch<suffix>.json``: the module's
+size and SHA-256, the SHA-256 of ``batch.cpp`` and the Pinocchio and Coal versions it was
+compiled against. :func:`load` uses the installed module when
 
-* unset or ``auto``: use it when it builds; otherwise warn once and use the Python loop;
-* ``0``: never use it (the Python loop);
-* ``1``: require it (a failed build raises :class:`NativeBuildError`).
+* the module is the file its record describes; otherwise (truncated on disk, which would
+  crash the process with SIGBUS once mapped, or no record) it is never loaded: that is a
+  :class:`NativeBuildError` naming the file and saying to reinstall;
+* and the running ``pinocchio.__version__`` and ``coal.__version__`` and ``batch.cpp`` are
+  those it was built from. The versions come from the record, not from the module: the
+  libraries' file names carry no version, so a module built against another Pinocchio would
+  load and could crash at its first call.
+
+Otherwise (ovf-pin installed with ``OVF_PIN_NATIVE=0``, ``pin`` upgraded since the install,
+``batch.cpp`` edited in an editable install) it is built on first use, with one line on
+stderr saying why: the same recipe, with the compiler of the machine (``$CXX``, else
+``g++``), against the running wheels, into a cache folder (``$OVF_PIN_CACHE``, else
+``$XDG_CACHE_HOME/ovf_pin``, else ``~/.cache/ovf_pin``) keyed by the source, the compiler
+command and the versions; later processes load it from there. A cached module gets the same
+record, and one that does not match it is compiled again. This fallback is kept under
+``OVF_PIN_NATIVE=1`` as well: it still gives the compiled batch, for the libraries that run.
+
+Environment ``OVF_PIN_NATIVE``:
+
+* unset or ``auto``: at install, build the module (no C++ compiler: the install fails and
+  says so); at run time, use it when it loads or builds; otherwise warn once and use the
+  Python loop;
+* ``0``: at install, build without the module (an explicit choice); at run time, never use
+  it (the Python loop);
+* ``1``: at install, as ``auto``; at run time, require it (a damaged installed module or a
+  failed first-use build raises :class:`NativeBuildError`).
 """
 
 from __future__ import annotations
@@ -26,7 +48,6 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -35,11 +56,19 @@ import warnings
 from pathlib import Path
 from types import ModuleType
 
+from ovf_pin._native import _recipe
 from ovf_pin.errors import OvfPinError
 
 __all__ = ["NativeBuildError", "build_flags", "load", "mode"]
 
-_SOURCE = Path(__file__).with_name("batch.cpp")
+_SOURCE = _recipe.SOURCE
+_SUFFIX = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
+_INSTALLED = Path(__file__).with_name(f"_batch{_SUFFIX}")
+_MODULE_NAME = "ovf_pin._native._batch"
+_REINSTALL = (
+    "reinstall ovf-pin (pip install --force-reinstall --no-deps ovf-pin; in a source tree: "
+    'pip install -e ".[all]")'
+)
 _CACHE: dict[str, ModuleType | None] = {}
 
 
@@ -53,82 +82,49 @@ def mode() -> str:
     Raises:
         NativeBuildError: For another value (the message lists the valid ones).
     """
-    raw = os.environ.get("OVF_PIN_NATIVE", "auto")
-    value = raw.strip().lower() or "auto"
-    if value not in ("auto", "0", "1"):
-        raise NativeBuildError(
-            f"environment variable OVF_PIN_NATIVE={raw!r} is not valid; use one of auto|0|1 "
-            "(auto: the compiled batch when it builds, 0: never, 1: require it), or unset it"
-        )
-    return value
+    try:
+        return _recipe.native_mode()
+    except _recipe.RecipeError as exc:
+        raise NativeBuildError(str(exc)) from exc
 
 
-def _prefix() -> Path:
-    """The cmeel prefix of the installed ``pin`` wheel (include/, lib/)."""
+def _running_recipe() -> _recipe.Recipe:
+    """The recipe for the running ``pin`` wheel (the first-use build)."""
     import pinocchio
 
-    for parent in Path(pinocchio.__file__).resolve().parents:
-        if (parent / "include" / "pinocchio").is_dir() and (parent / "lib").is_dir():
-            return parent
-    raise NativeBuildError(
-        f"no Pinocchio headers next to {pinocchio.__file__}: the compiled batch needs the "
-        "pip wheel 'pin' (which ships them)"
-    )
+    try:
+        return _recipe.recipe(_recipe.find_prefix(pinocchio.__file__))
+    except _recipe.RecipeError as exc:
+        raise NativeBuildError(str(exc)) from exc
 
 
-def _definitions(prefix: Path) -> list[str]:
-    """The compile definitions Pinocchio and Coal export to their users (their CMake targets).
-
-    They fix the layout of Pinocchio's types (e.g. BOOST_MPL_LIMIT_LIST_SIZE) and select its
-    explicit template instantiations, so they must match the libraries' own build.
-    """
-    found: list[str] = []
-    for name in ("pinocchio/pinocchioTargets.cmake", "coal/coalTargets.cmake"):
-        path = prefix / "lib" / "cmake" / name
-        if not path.is_file():
-            raise NativeBuildError(f"missing {path}: cannot tell how Pinocchio was built")
-        text = path.read_text()
-        for block in re.findall(r'INTERFACE_COMPILE_DEFINITIONS "([^"]*)"', text):
-            for item in block.split(";"):
-                if item and "$<" not in item and item not in found:
-                    found.append(item)
-    return found
-
-
-def build_flags() -> list[str]:
-    """The compiler command (without the output file) that builds ``batch.cpp``."""
-    prefix = _prefix()
-    eigen = prefix / "include" / "eigen3"
-    if not (eigen / "Eigen").is_dir():
-        raise NativeBuildError(
-            f"no Eigen headers in {eigen}: install the 'cmeel-eigen' wheel (a dependency of "
-            "ovf-pin)"
-        )
+def _command(recipe: _recipe.Recipe) -> list[str]:
+    """The first-use compiler command (without the output file) for ``recipe``."""
     cxx = os.environ.get("CXX") or "g++"
     if shutil.which(cxx) is None:
         raise NativeBuildError(f"no C++ compiler: {cxx!r} is not on PATH (set CXX)")
-    py = f"{sys.version_info.major}{sys.version_info.minor}"
-    lib = prefix / "lib"
+    # Python's symbols come from the process that loads the module, as setuptools links it.
+    shared = ["-shared"]
+    if sys.platform == "darwin":
+        shared += ["-undefined", "dynamic_lookup"]
+    lib = recipe.library_dir
     return [
         cxx,
-        "-O3",
-        "-DNDEBUG",
-        "-std=c++17",
+        *recipe.compile_args(),
         "-fPIC",
-        "-shared",
-        "-w",
-        *(f"-D{d}" for d in _definitions(prefix)),
-        f"-I{prefix / 'include'}",
-        f"-I{eigen}",
-        f"-I{sysconfig.get_paths()['include']}",
+        *shared,
+        "-isystem",
+        sysconfig.get_paths()["include"],
         str(_SOURCE),
         f"-L{lib}",
-        "-lpinocchio_collision",
-        "-lpinocchio_default",
-        "-lcoal",
-        f"-lboost_python{py}",
+        *(f"-l{name}" for name in recipe.libraries),
         f"-Wl,-rpath,{lib}",
     ]
+
+
+def build_flags() -> list[str]:
+    """The compiler command (without the output file) of the first-use build of ``batch.cpp``."""
+    return _command(_running_recipe())
 
 
 def _cache_dir() -> Path:
@@ -139,58 +135,67 @@ def _cache_dir() -> Path:
     return (Path(xdg) if xdg else Path.home() / ".cache") / "ovf_pin"
 
 
-def _digest(path: Path) -> str:
-    """``"SIZE SHA256"`` of a file (what its sidecar records)."""
-    sha = hashlib.sha256()
-    with path.open("rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            sha.update(block)
-    return f"{path.stat().st_size} {sha.hexdigest()}"
-
-
-def _sidecar(target: Path) -> Path:
-    return target.with_name(target.name + ".sha256")
-
-
 def _verified(target: Path) -> bool:
-    """Whether ``target`` is the file its sidecar describes (size and SHA-256).
+    """Whether ``target`` exists and is the file its record describes (size and SHA-256).
 
     A module truncated on disk (a full disk, a killed copy) would be mapped and crash the
-    process with SIGBUS on first use; a missing or different sidecar means: build again.
+    process with SIGBUS on first use; a missing or different record means: build again.
     """
-    try:
-        return target.is_file() and _sidecar(target).read_text().strip() == _digest(target)
-    except OSError:
-        return False
+    record = _recipe.read_record(target)
+    return record is not None and _recipe.matches_record(target, record)
 
 
-def _build() -> ModuleType:
+def _running_versions() -> dict[str, str]:
+    """The versions of the Pinocchio and Coal Python packages that run, by module name."""
+    import coal
     import pinocchio
 
-    flags = build_flags()
-    key = hashlib.sha256()
-    key.update(_SOURCE.read_bytes())
-    key.update("\0".join(flags).encode())
-    key.update(f"{pinocchio.__version__} {sys.version}".encode())
-    suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
-    folder = _cache_dir() / key.hexdigest()[:16]
-    target = folder / f"_batch{suffix}"
-    remedy = f"delete the folder {folder} (it is rebuilt on the next run)"
-    try:
-        import fcntl
-    except ImportError as exc:  # not a POSIX system
-        raise NativeBuildError("the native batch is built on POSIX systems only") from exc
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        with open(folder / "lock", "w") as lock:
-            fcntl.flock(lock, fcntl.LOCK_EX)  # one process compiles, the others wait for it
-            if not _verified(target):
-                _compile(flags, folder, target, suffix)
-    except OSError as exc:
+    return {"pinocchio": pinocchio.__version__, "coal": coal.__version__}
+
+
+def _installed_refusal(path: Path) -> str:
+    """Why the installed module at ``path`` is built again on first use ("" when it is not).
+
+    Raises:
+        NativeBuildError: When the module is damaged: it does not match its record, or has
+            none (the message names the file and says to reinstall).
+    """
+    if not path.exists():
+        return (
+            "ovf-pin was installed without it (OVF_PIN_NATIVE=0 at install, or a source tree "
+            "that pip did not build)"
+        )
+    record = _recipe.read_record(path)
+    if record is None:
         raise NativeBuildError(
-            f"the compiled batch's cache cannot be used ({exc}); {remedy}"
-        ) from exc
-    spec = importlib.util.spec_from_file_location("ovf_pin._native._batch", target)
+            f"the installed compiled batch {path} has no readable record "
+            f"{_recipe.record_path(path).name} beside it (a damaged or unfinished install); "
+            f"{_REINSTALL}"
+        )
+    if not _recipe.matches_record(path, record):
+        raise NativeBuildError(
+            f"the installed compiled batch {path} is not the file its record "
+            f"{_recipe.record_path(path).name} describes (damaged on disk, e.g. truncated); "
+            f"{_REINSTALL}"
+        )
+    built = {k: record["versions"].get(k) for k in ("pinocchio", "coal")}
+    running = _running_versions()
+    if built != running:
+
+        def say(v: dict[str, str | None]) -> str:
+            return f"pinocchio {v['pinocchio']} and coal {v['coal']}"
+
+        return f"the installed one was built against {say(built)}, this is {say(running)}"
+    if record["source_sha256"] != _recipe.file_digest(_SOURCE)[1]:
+        return f"{_SOURCE.name} changed since the install built it"
+    return ""
+
+
+def _load_file(target: Path, remedy: str) -> ModuleType:
+    """Load the extension module in ``target`` (its dependencies: the imported Pinocchio's)."""
+    import pinocchio  # noqa: F401  (loads the libraries the module links, by their names)
+
+    spec = importlib.util.spec_from_file_location(_MODULE_NAME, target)
     if spec is None or spec.loader is None:
         raise NativeBuildError(f"cannot load {target}; {remedy}")
     module = importlib.util.module_from_spec(spec)
@@ -201,12 +206,50 @@ def _build() -> ModuleType:
     return module
 
 
-def _compile(flags: list[str], folder: Path, target: Path, suffix: str) -> None:
-    """Compile into ``target`` and write its sidecar, each atomically (temporary + rename)."""
-    tmp = folder / f"_batch.{os.getpid()}.tmp{suffix}"
-    print("ovf_pin: compiling the native lock-step batch (once, ~1 min) ...",
+def _build(reason: str = "") -> ModuleType:
+    """Build the module into the cache on first use (or load the cached one) and load it.
+
+    Args:
+        reason: Why the installed module is not used, said in the line printed when it
+            compiles.
+    """
+    import pinocchio
+
+    recipe = _running_recipe()
+    flags = _command(recipe)
+    key = hashlib.sha256()
+    key.update(_SOURCE.read_bytes())
+    key.update("\0".join(flags).encode())
+    key.update(f"{pinocchio.__version__} {recipe.coal} {sys.version}".encode())
+    folder = _cache_dir() / key.hexdigest()[:16]
+    target = folder / f"_batch{_SUFFIX}"
+    remedy = f"delete the folder {folder} (it is rebuilt on the next run)"
+    try:
+        import fcntl
+    except ImportError as exc:  # not a POSIX system
+        raise NativeBuildError("the native batch is built on POSIX systems only") from exc
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with open(folder / "lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # one process compiles, the others wait for it
+            if not _verified(target):
+                _compile(flags, folder, target, recipe.versions(), reason)
+    except OSError as exc:
+        raise NativeBuildError(
+            f"the compiled batch's cache cannot be used ({exc}); {remedy}"
+        ) from exc
+    return _load_file(target, remedy)
+
+
+def _compile(
+    flags: list[str], folder: Path, target: Path, versions: dict[str, str], reason: str
+) -> None:
+    """Compile into ``target`` and write its record, each atomically (temporary + rename)."""
+    tmp = folder / f"_batch.{os.getpid()}.tmp{_SUFFIX}"
+    why = f": {reason}" if reason else ""
+    print(f"ovf_pin: compiling the native lock-step batch (once, ~1 min{why}) ...",
           file=sys.stderr, flush=True)  # fmt: skip
-    _sidecar(target).unlink(missing_ok=True)
+    _recipe.record_path(target).unlink(missing_ok=True)
     done = subprocess.run([*flags, "-o", str(tmp)], capture_output=True, text=True, timeout=1200)
     if done.returncode != 0:
         tmp.unlink(missing_ok=True)
@@ -214,21 +257,23 @@ def _compile(flags: list[str], folder: Path, target: Path, suffix: str) -> None:
         raise NativeBuildError(f"compiling {_SOURCE.name} failed:\n{tail}")
     with tmp.open("rb") as fh:
         os.fsync(fh.fileno())
-    digest = _digest(tmp)
     os.replace(tmp, target)
-    side = folder / f"sidecar.{os.getpid()}.tmp"
-    with side.open("w") as fh:
-        fh.write(digest + "\n")
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(side, _sidecar(target))
+    _recipe.write_record(target, versions)
+
+
+def _load() -> ModuleType:
+    """The installed module when it fits the running libraries, else the first-use build."""
+    reason = _installed_refusal(_INSTALLED)
+    if not reason:
+        return _load_file(_INSTALLED, _REINSTALL)
+    return _build(reason)
 
 
 def load() -> ModuleType | None:
-    """The compiled ``_batch`` module, or None (disabled, or the build failed under auto).
+    """The compiled ``_batch`` module, or None (disabled, or not available under auto).
 
     Raises:
-        NativeBuildError: When ``OVF_PIN_NATIVE=1`` and it cannot be built or loaded.
+        NativeBuildError: When ``OVF_PIN_NATIVE=1`` and it cannot be loaded or built.
     """
     how = mode()
     if how == "0":
@@ -236,7 +281,7 @@ def load() -> ModuleType | None:
     if how in _CACHE:
         return _CACHE[how]
     try:
-        module: ModuleType | None = _build()
+        module: ModuleType | None = _load()
     except (NativeBuildError, OSError, ImportError, subprocess.TimeoutExpired) as exc:
         if how == "1":
             raise NativeBuildError(str(exc)) from exc

@@ -8,6 +8,10 @@ free-flying 3D demo and the mounted UR5 (meshes, self-collision and satellite pa
 
 from __future__ import annotations
 
+import json
+import re
+import subprocess
+import sys
 import warnings
 from pathlib import Path
 
@@ -16,6 +20,7 @@ import pinocchio as pin
 import pytest
 
 from ovf_pin import _native, load_scenario
+from ovf_pin._native import _recipe
 from ovf_pin.geometry import reset_warm_start
 from ovf_pin.planners import make_planner
 from ovf_pin.planners._lockstep import LockstepField
@@ -172,8 +177,13 @@ def test_lockstep_results_do_not_depend_on_the_native_batch(monkeypatch):
     assert fast[0].steps == 396
 
 
-def test_mode_and_build_errors_are_explained(monkeypatch):
+def test_mode_and_build_errors_are_explained(monkeypatch, tmp_path):
+    """A bad OVF_PIN_NATIVE lists the valid values; a failed first-use build is explained.
+
+    Under 1 it raises, under auto it warns and gives the Python loop.
+    """
     monkeypatch.setattr(_native, "_CACHE", {})
+    monkeypatch.setattr(_native, "_INSTALLED", tmp_path / "absent" / "_batch.so")
     monkeypatch.setenv("OVF_PIN_NATIVE", "yes")
     with pytest.raises(_native.NativeBuildError, match=r"OVF_PIN_NATIVE='yes'.*auto\|0\|1"):
         _native.load()
@@ -188,6 +198,158 @@ def test_mode_and_build_errors_are_explained(monkeypatch):
     assert any("Python loop" in str(w.message) for w in seen)
     monkeypatch.setenv("OVF_PIN_NATIVE", "0")
     assert _native.load() is None
+
+
+# ------------------------------------------------------- the installed module and its record
+def _fake_installed(folder: Path, **changes) -> Path:
+    """A stand-in installed module (not loadable) with a record that it matches.
+
+    ``changes`` override the record's versions (``pinocchio=``, ``coal=``) or its
+    ``source_sha256``.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    module = folder / f"_batch{_native._SUFFIX}"
+    module.write_bytes(b"\x7fELF stand-in of an installed module" * 100)
+    versions = {**_native._running_versions()}
+    versions.update({k: v for k, v in changes.items() if k in versions})
+    _recipe.write_record(module, versions)
+    if "source_sha256" in changes:
+        record = _recipe.record_path(module)
+        content = json.loads(record.read_text())
+        content["source_sha256"] = changes["source_sha256"]
+        record.write_text(json.dumps(content))
+    return module
+
+
+def _use_installed(monkeypatch, module: Path, how: str = "1") -> list[str]:
+    """Point load() at ``module``; the first-use build is replaced by one that records why."""
+    reasons: list[str] = []
+
+    def first_use_build(reason: str = "") -> object:
+        reasons.append(reason)
+        return "built on first use"
+
+    monkeypatch.setattr(_native, "_CACHE", {})
+    monkeypatch.setattr(_native, "_INSTALLED", module)
+    monkeypatch.setattr(_native, "_build", first_use_build)
+    monkeypatch.setenv("OVF_PIN_NATIVE", how)
+    return reasons
+
+
+def test_recorded_versions_are_those_the_running_packages_report():
+    """The headers' versions, which a build records, are pinocchio/coal.__version__.
+
+    load() compares the record with the latter: were they to differ, every installed module
+    would be rebuilt on first use.
+    """
+    recipe = _native._running_recipe()
+    assert recipe.versions() == _native._running_versions()
+    assert recipe.versions()["pinocchio"] == pin.__version__
+
+
+def test_installed_module_is_loaded_without_a_build(monkeypatch, tmp_path):
+    """The installed module, matching its record and the libraries, is loaded as it is.
+
+    load() returns that very file and neither compiles nor writes the cache.
+    """
+    if not _native._INSTALLED.exists():
+        pytest.skip("ovf-pin was installed without the compiled batch (OVF_PIN_NATIVE=0)")
+    record = _recipe.read_record(_native._INSTALLED)
+    assert record is not None and _recipe.matches_record(_native._INSTALLED, record)
+    assert record["versions"] == _native._running_versions()
+    monkeypatch.setenv("OVF_PIN_CACHE", str(tmp_path / "cache"))
+    reasons = _use_installed(monkeypatch, _native._INSTALLED)
+    module = _native.load()
+    assert reasons == []
+    assert Path(module.__file__) == _native._INSTALLED
+    assert not (tmp_path / "cache").exists()
+
+
+@pytest.mark.parametrize(
+    ("changes", "why"),
+    [
+        ({"pinocchio": "0.0.1"}, r"built against pinocchio 0\.0\.1 and coal .*, this is pin"),
+        ({"coal": "0.0.2"}, r"coal 0\.0\.2, this is pinocchio .* and coal "),
+        ({"source_sha256": "0" * 64}, "batch.cpp changed since the install built it"),
+    ],
+    ids=["pinocchio", "coal", "source"],
+)
+def test_installed_module_for_other_versions_is_built_on_first_use(
+    monkeypatch, tmp_path, changes, why
+):
+    """An installed module built for other libraries or source is built again on first use.
+
+    A record naming other versions (pin upgraded since the install) or another batch.cpp: the
+    installed module is not loaded, the first-use build runs and is told why, under 1 and auto.
+    """
+    module = _fake_installed(tmp_path / "site", **changes)
+    for how in ("1", "auto"):
+        reasons = _use_installed(monkeypatch, module, how)
+        assert _native.load() == "built on first use"
+        assert len(reasons) == 1 and re.search(why, reasons[0]), reasons
+
+
+def test_missing_installed_module_is_built_on_first_use(monkeypatch, tmp_path):
+    """Installed with OVF_PIN_NATIVE=0: the first use builds it, saying the install did not."""
+    reasons = _use_installed(monkeypatch, tmp_path / f"_batch{_native._SUFFIX}")
+    assert _native.load() == "built on first use"
+    assert "installed without it (OVF_PIN_NATIVE=0 at install" in reasons[0]
+
+
+def test_damaged_installed_module_is_a_named_error_not_a_signal(monkeypatch, tmp_path):
+    """A damaged installed module is never loaded nor silently rebuilt.
+
+    Truncated (SIGBUS if mapped) or without its record: NativeBuildError naming the file and
+    saying to reinstall under 1; that warning and the Python loop under auto.
+    """
+    truncated = _fake_installed(tmp_path / "cut")
+    truncated.write_bytes(truncated.read_bytes()[:100])
+    unrecorded = _fake_installed(tmp_path / "bare")
+    _recipe.record_path(unrecorded).unlink()
+    for module, what in [(truncated, "not the file its record"), (unrecorded, "no readable")]:
+        reasons = _use_installed(monkeypatch, module, "1")
+        with pytest.raises(_native.NativeBuildError, match=what) as caught:
+            _native.load()
+        assert str(module) in str(caught.value) and "reinstall ovf-pin" in str(caught.value)
+        reasons = _use_installed(monkeypatch, module, "auto")
+        with pytest.warns(RuntimeWarning, match=what):
+            assert _native.load() is None
+        assert reasons == []
+
+
+def test_first_use_build_says_why_and_records_its_module(monkeypatch, tmp_path, capsys):
+    """The first-use build, end to end but for the compiler, says why in one line.
+
+    The module and its record land in the cache; a second load takes them from there without
+    compiling or printing.
+    """
+    module = _fake_installed(tmp_path / "site", pinocchio="0.0.1")
+    monkeypatch.setattr(_native, "_CACHE", {})
+    monkeypatch.setattr(_native, "_INSTALLED", module)
+    monkeypatch.setenv("OVF_PIN_NATIVE", "1")
+    monkeypatch.setenv("OVF_PIN_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CXX", sys.executable)  # on PATH; never run (subprocess.run is faked)
+    compiled: list[Path] = []
+
+    def fake_compiler(cmd, **kw):
+        out = Path(cmd[cmd.index("-o") + 1])
+        out.write_bytes(b"compiled module")
+        compiled.append(out)
+        return subprocess.CompletedProcess(cmd, 0, "", "")
+
+    monkeypatch.setattr(_native.subprocess, "run", fake_compiler)
+    monkeypatch.setattr(_native, "_load_file", lambda target, remedy: target)
+    target = _native.load()
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "compiling the native lock-step batch" in err
+    assert "built against pinocchio 0.0.1" in err
+    assert target.parent.parent == tmp_path / "cache" and len(compiled) == 1
+    record = _recipe.read_record(target)
+    assert record is not None and _recipe.matches_record(target, record)
+    assert record["versions"] == _native._running_versions()
+    monkeypatch.setattr(_native, "_CACHE", {})
+    assert _native.load() == target and len(compiled) == 1  # from the cache
+    assert capsys.readouterr().err == ""
 
 
 def test_apf_lock_step_without_the_batch_gives_the_same_plans(monkeypatch):

@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ovf_pin import _native, load_scenario
+from ovf_pin import _compile_time, _native, load_scenario
 from ovf_pin._native import _recipe
 from ovf_pin.geometry import reset_warm_start
 from ovf_pin.planners import make_planner
@@ -339,7 +339,9 @@ def test_first_use_build_says_why_and_records_its_module(monkeypatch, tmp_path, 
 
     monkeypatch.setattr(_native.subprocess, "run", fake_compiler)
     monkeypatch.setattr(_native, "_load_file", lambda target, remedy: target)
+    compiling = _compile_time.total()
     target = _native.load()
+    assert _compile_time.total() > compiling  # counted as compilation, not planning
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "compiling the native lock-step batch" in err
     assert "built against pinocchio 0.0.1" in err

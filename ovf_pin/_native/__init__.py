@@ -29,7 +29,8 @@ stderr saying why: the same recipe, with the compiler of the machine (``$CXX``, 
 ``g++``), against the running wheels, into a cache folder (``$OVF_PIN_CACHE``, else
 ``$XDG_CACHE_HOME/ovf_pin``, else ``~/.cache/ovf_pin``) keyed by the source, the compiler
 command and the versions; later processes load it from there. A cached module gets the same
-record, and one that does not match it is compiled again. This fallback is kept under
+record, and one that does not match it is compiled again. Its time counts as compilation
+(:mod:`ovf_pin._compile_time`), not planning. This fallback is kept under
 ``OVF_PIN_NATIVE=1`` as well: it still gives the compiled batch, for the libraries that run.
 
 Environment ``OVF_PIN_NATIVE``:
@@ -52,10 +53,12 @@ import shutil
 import subprocess
 import sys
 import sysconfig
+import time
 import warnings
 from pathlib import Path
 from types import ModuleType
 
+from ovf_pin import _compile_time
 from ovf_pin._native import _recipe
 from ovf_pin.errors import OvfPinError
 
@@ -228,6 +231,7 @@ def _build(reason: str = "") -> ModuleType:
         import fcntl
     except ImportError as exc:  # not a POSIX system
         raise NativeBuildError("the native batch is built on POSIX systems only") from exc
+    start = time.perf_counter()
     try:
         folder.mkdir(parents=True, exist_ok=True)
         with open(folder / "lock", "w") as lock:
@@ -238,6 +242,8 @@ def _build(reason: str = "") -> ModuleType:
         raise NativeBuildError(
             f"the compiled batch's cache cannot be used ({exc}); {remedy}"
         ) from exc
+    finally:
+        _compile_time.add(time.perf_counter() - start)  # compiling, or waiting for it [s]
     return _load_file(target, remedy)
 
 

@@ -252,7 +252,7 @@ def _compile(
 ) -> None:
     """Compile into ``target`` and write its record, each atomically (temporary + rename)."""
     tmp = folder / f"_batch.{os.getpid()}.tmp{_SUFFIX}"
-    why = f": {reason}" if reason else ""
+    why = f"; {reason}" if reason else ""
     print(f"ovf_pin: compiling the native lock-step batch (once, ~1 min{why}) ...",
           file=sys.stderr, flush=True)  # fmt: skip
     _recipe.record_path(target).unlink(missing_ok=True)

@@ -293,7 +293,7 @@ def test_missing_installed_module_is_built_on_first_use(monkeypatch, tmp_path):
     """Installed with OVF_PIN_NATIVE=0: the first use builds it, saying the install did not."""
     reasons = _use_installed(monkeypatch, tmp_path / f"_batch{_native._SUFFIX}")
     assert _native.load() == "built on first use"
-    assert "installed without it (OVF_PIN_NATIVE=0 at install" in reasons[0]
+    assert "installed without it: OVF_PIN_NATIVE=0 at install" in reasons[0]
 
 
 def test_damaged_installed_module_is_a_named_error_not_a_signal(monkeypatch, tmp_path):

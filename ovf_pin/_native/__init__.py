@@ -165,8 +165,8 @@ def _installed_refusal(path: Path) -> str:
     """
     if not path.exists():
         return (
-            "ovf-pin was installed without it (OVF_PIN_NATIVE=0 at install, or a source tree "
-            "that pip did not build)"
+            "ovf-pin was installed without it: OVF_PIN_NATIVE=0 at install, or a source tree "
+            "that pip did not build"
         )
     record = _recipe.read_record(path)
     if record is None:

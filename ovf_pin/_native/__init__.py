@@ -55,6 +55,7 @@ import sys
 import sysconfig
 import time
 import warnings
+from collections.abc import Mapping
 from pathlib import Path
 from types import ModuleType
 
@@ -185,7 +186,7 @@ def _installed_refusal(path: Path) -> str:
     running = _running_versions()
     if built != running:
 
-        def say(v: dict[str, str | None]) -> str:
+        def say(v: Mapping[str, str | None]) -> str:
             return f"pinocchio {v['pinocchio']} and coal {v['coal']}"
 
         return f"the installed one was built against {say(built)}, this is {say(running)}"

@@ -65,11 +65,13 @@ def test_the_budget_bounds_the_rrt_stage(z1_scene):
     auto = make_planner("auto", scenario, budget=30.0, vertices=10**6)
     stage = auto._stage("rrt", 0.3)
     assert stage.options.time_limit == 0.3 and stage.options.vertices == 10**6
+    assert auto._stage("ompl_control", 0.4).options.time_limit == 0.4
     assert auto._stage("rrt", None).options.time_limit == 0.0
     ovf_alone = make_planner("ovf", scenario).plan()
     result = make_planner("auto", scenario, budget=1e-9, vertices=10**6).plan()
-    assert [entry["method"] for entry in result.extras["portfolio"]] == ["ovf", "apf", "rrt"]
-    assert [entry["status"] for entry in result.extras["portfolio"]][1:] == ["not_run"] * 2
+    methods = ["ovf", "apf", "rrt", "ompl_control"]
+    assert [entry["method"] for entry in result.extras["portfolio"]] == methods
+    assert [entry["status"] for entry in result.extras["portfolio"]][1:] == ["not_run"] * 3
     assert not result.success
     assert "no method succeeded (ovf: " in result.message
     assert ovf_alone.status.value in result.message
@@ -124,3 +126,19 @@ def test_compilation_does_not_spend_the_budget(z1_scene, monkeypatch):
     stages = [t["status"] for t in result.extras["portfolio"]]
     assert stages[0] != "success" and "not_run" not in stages
     assert result.compile_time_s >= 1000.0
+
+
+def test_the_sampling_stages_share_the_time_left(z1_scene):
+    """Budget 2 s, OVF and APF failing: the RRT gets at most half the time left, OMPL the rest."""
+    pytest.importorskip("ompl")
+    result = make_planner("auto", load_scenario(z1_scene), budget=2.0, seed=0).plan()
+    stages = {t["method"]: t for t in result.extras["portfolio"]}
+    assert stages["ovf"]["status"] != "success" and stages["apf"]["status"] != "success"
+    spent = stages["ovf"]["time_s"] + stages["apf"]["time_s"]
+    rrt = stages["rrt"]
+    if rrt["status"] == "not_run":  # a machine so loaded that OVF and APF took it all
+        return
+    assert 0.0 < rrt["time_limit_s"] <= (2.0 - spent) / 2.0 + 1e-9
+    ompl = stages.get("ompl_control")
+    if ompl is not None and ompl["status"] != "not_run":
+        assert 0.0 < ompl["time_limit_s"] <= 2.0 - spent - rrt["time_s"] + 1e-9

@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 from oracles import links_clear, momentum_drift
 
-from ovf_pin.errors import PlanningInputError
+from ovf_pin.errors import MissingDependencyError, PlanningInputError
 from ovf_pin.planners import Status, make_planner
 from ovf_pin.planners._ompl import import_ompl
 from ovf_pin.scenario import load_scenario
@@ -27,10 +27,15 @@ def _ompl():
 def test_missing_ompl_says_how_to_install(monkeypatch):
     """Without OMPL, building an OMPL planner raises with the install command."""
     monkeypatch.setitem(sys.modules, "ompl", None)
-    with pytest.raises(PlanningInputError, match=r"ovf-pin\[ompl\]"):
+    with pytest.raises(MissingDependencyError, match=r"ovf-pin\[ompl\]"):
         import_ompl()
-    with pytest.raises(PlanningInputError, match=r"ovf-pin\[ompl\]"):
+    with pytest.raises(MissingDependencyError, match=r"ovf-pin\[ompl\]"):
         make_planner("ompl_control", load_scenario("case1"))
+    auto = make_planner("auto", load_scenario("case1"), methods=("ompl_control", "ovf"))
+    result = auto.plan()  # the OMPL stage is skipped, saying why; OVF plans
+    assert result.success and result.extras["planned_by"] == "ovf"
+    skipped = result.extras["portfolio"][0]
+    assert skipped["status"] == "not_run" and "ovf-pin[ompl]" in skipped["message"]
 
 
 @pytest.fixture(scope="module")

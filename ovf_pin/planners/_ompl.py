@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ovf_pin.errors import PlanningInputError
+from ovf_pin.errors import MissingDependencyError, PlanningInputError
 
 __all__ = ["import_ompl", "joint_sampling_bounds", "seed_ompl", "state_values"]
 
@@ -25,12 +25,12 @@ def import_ompl() -> tuple[ModuleType, ModuleType, ModuleType, ModuleType]:
     """OMPL's ``base``, ``geometric``, ``control`` and ``util`` modules.
 
     Raises:
-        PlanningInputError: OMPL's Python bindings are not installed.
+        MissingDependencyError: OMPL's Python bindings are not installed.
     """
     try:
         from ompl import base, control, geometric, util
     except ImportError as exc:
-        raise PlanningInputError(
+        raise MissingDependencyError(
             f"the OMPL planners need OMPL's Python bindings: {INSTALL} ({exc})"
         ) from None
     return base, geometric, control, util

@@ -3,14 +3,19 @@
 A user wants a plan when one exists, whichever method finds it. ``auto`` runs OVF over its γ
 sets first (tens of milliseconds when it succeeds), then APF, then, in the time left, a
 goal-biased RRT (a tree grown toward the target, certified edge by edge on the real
-geometry). It returns the first success, with ``extras["planned_by"]`` naming the method
-that produced it; a failure says what each method reached (``extras["portfolio"]``: status,
-message, final distance, time) and carries the trajectory that ended closest to the target.
+geometry) and OMPL's control RRT with the same zero-momentum propagation (with the
+``[ompl]`` extra; on the real-arm suite it solves scenes the RRT does not): the two sampling
+stages share the time left, half each. It returns the first success, with
+``extras["planned_by"]`` naming the method that produced it; a failure says what each method
+reached (``extras["portfolio"]``: status, message, final distance, time) and carries the
+trajectory that ended closest to the target.
 
 Each method reads its own options from the scenario (``[planner.ovf]``, ``[planner.rrt]``);
 ``auto``'s options choose the budget, the order, and the RRT stage's size and seed. With a
 budget the RRT tree depends on the machine's speed (it stops growing when the time is up);
-``budget = 0`` removes the time limit and makes the portfolio deterministic.
+``budget = 0`` removes the time limit: the RRT grows to its vertex cap (deterministic) and
+the OMPL stage runs for its own ``time_limit`` (OMPL's search is deterministic only when it
+succeeds before that).
 """
 
 from __future__ import annotations
@@ -22,14 +27,16 @@ from typing import Any
 import numpy as np
 
 from ovf_pin._compile_time import Stopwatch
-from ovf_pin.errors import PlanningInputError
+from ovf_pin.errors import MissingDependencyError, PlanningInputError
 from ovf_pin.planners.base import Planner, PlannerOptions, PlanResult
 
 __all__ = ["AutoOptions", "AutoPlanner"]
 
 #: Methods the portfolio may run, in their default order: OVF, APF (milliseconds; on the
-#: real-arm suite it solves scenes OVF does not), then the goal-biased RRT.
-PORTFOLIO = ("ovf", "apf", "rrt")
+#: real-arm suite it solves scenes OVF does not), the goal-biased RRT, OMPL's control RRT.
+PORTFOLIO = ("ovf", "apf", "rrt", "ompl_control")
+#: The stages that run until a time limit: they share the time left.
+TIMED = ("rrt", "ompl_control")
 #: The RRT stage's defaults where the scenario sets none.
 RRT_DEFAULTS = {"vertices": 20_000, "goal_bias": 0.1}
 
@@ -42,10 +49,12 @@ class AutoOptions(PlannerOptions):
         budget: Wall time [s] for all methods together (compilation of kernels not counted);
             0: no limit (deterministic). A method started within the budget finishes its
             current attempt (OVF its γ set); the RRT stops growing when the budget is spent.
-        methods: The methods, in order (a subset of ``"ovf"``, ``"apf"``, ``"rrt"``).
+        methods: The methods, in order (a subset of ``"ovf"``, ``"apf"``, ``"rrt"``,
+            ``"ompl_control"``; the last is skipped, as not run, without the ``[ompl]``
+            extra).
         vertices: The RRT stage's vertex cap (0: the scenario's ``[planner.rrt]`` value, else
             20 000).
-        seed: The RRT stage's seed (``None``: the scenario's, else 0).
+        seed: The RRT and OMPL stages' seed (``None``: the scenario's, else 0).
         t_f: Time of motion the returned path is retimed to for output [s].
     """
 
@@ -87,9 +96,14 @@ class AutoPlanner(Planner):
         from ovf_pin.planners import make_planner
 
         sc = self.scenario
+        o = self.options
+        if method == "ompl_control":
+            more: dict[str, Any] = {} if o.seed is None else {"seed": int(o.seed)}
+            if time_left is not None:
+                more["time_limit"] = max(time_left, 1e-3)
+            return make_planner(method, sc, **more)
         if method != "rrt":
             return make_planner(method, sc)
-        o = self.options
         own = sc.options_for("rrt")
         overrides: dict[str, Any] = {k: v for k, v in RRT_DEFAULTS.items() if k not in own}
         if o.vertices:
@@ -105,12 +119,18 @@ class AutoPlanner(Planner):
         watch = Stopwatch()  # the budget counts planning, not the compilation of kernels
         tried: list[dict[str, Any]] = []
         results: list[tuple[float, PlanResult, Planner]] = []  # (final distance [m], ...)
-        for method in o.methods:
+        for k, method in enumerate(o.methods):
             left = o.budget - watch.work_s if o.budget > 0 else None
             if left is not None and left <= 0.0 and results:  # the first method always runs
                 tried.append({"method": method, "status": "not_run", "message": "no time left"})
                 continue
-            stage = self._stage(method, left)
+            if left is not None and method in TIMED:  # share the time with the later ones
+                left /= sum(m in TIMED for m in o.methods[k:])
+            try:
+                stage = self._stage(method, left)
+            except MissingDependencyError as exc:
+                tried.append({"method": method, "status": "not_run", "message": str(exc)})
+                continue
             result = stage.plan(target)
             spent = result.planning_time_s
             error = (
@@ -125,6 +145,7 @@ class AutoPlanner(Planner):
                     "message": result.message,
                     "final_distance_m": error,
                     "time_s": spent,
+                    **({} if left is None or method not in TIMED else {"time_limit_s": left}),
                 }
             )
             results.append((np.inf if error is None else error, result, stage))

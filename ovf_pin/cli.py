@@ -28,9 +28,10 @@ import numpy as np
 from ovf_pin import __version__, _jit_cache, _native, cli_extra
 from ovf_pin._limits import check_option_sizes
 from ovf_pin.errors import OvfPinError
-from ovf_pin.planners import available_planners, make_planner
+from ovf_pin.planners import available_planners, check_scenario_options, make_planner
 from ovf_pin.planners.base import PlanResult
-from ovf_pin.scenario import load_scenario
+from ovf_pin.scenario import Scenario
+from ovf_pin.scenario import load_scenario as _load_file
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -38,6 +39,13 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 __all__ = ["build_parser", "main"]
+
+
+def load_scenario(name: str) -> Scenario:
+    """The scenario file or bundled name, its ``[planner.*]`` tables checked before any work."""
+    scenario = _load_file(name)
+    check_scenario_options(scenario)
+    return scenario
 
 
 def _parse_override(text: str) -> tuple[str, Any]:

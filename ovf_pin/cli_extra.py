@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 from ovf_pin.errors import OvfPinError
 from ovf_pin.planners import make_planner
 from ovf_pin.planners.base import Planner, PlanResult
-from ovf_pin.scenario import Scenario, load_scenario
+from ovf_pin.scenario import Scenario
 
 if TYPE_CHECKING:  # toppra imports matplotlib: load ovf_pin.retime only when it is used
     from ovf_pin.retime import RetimeResult
@@ -268,7 +268,7 @@ def verify_lines(doc: dict[str, Any] | None, plan_status: str = "success") -> li
 
 def cmd_verify(args: argparse.Namespace) -> int:
     """``ovf-pin verify``: plan, retime, Monte-Carlo; exit 0 if the plan succeeded."""
-    from ovf_pin.cli import _parse_override, _target
+    from ovf_pin.cli import _parse_override, _target, load_scenario
 
     _check_plot(args.plot)
     _check_mc_arguments(args)

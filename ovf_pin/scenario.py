@@ -36,6 +36,10 @@ A scenario file (TOML) looks like::
 Angles are radians unless the key ends in ``_deg``. A spatial (free_flyer) scenario gives
 ``base_pose = [x, y, z, qx, qy, qz, qw]`` (or ``base_position`` + ``base_rpy``/``base_rpy_deg``)
 and obstacles with ``center`` (3), ``size`` (3) and an optional ``rpy``/``rpy_deg``.
+
+The file is data: ``[planner.*]`` tables are read as tables of overrides here, and checked
+against the planners' options when a planner is made
+(:func:`~ovf_pin.planners.registry.make_planner`, in the file's and key's name).
 """
 
 from __future__ import annotations
@@ -166,7 +170,8 @@ class Scenario:
         description: Free text.
         default_target: Target P_T (dim,) [m] used when none is given, or ``None``.
         grid: Target grid for effectiveness maps, or ``None``.
-        planner_options: Per-planner option overrides, e.g. ``{"ovf": {"k_step": 3000}}``.
+        planner_options: Per-planner option overrides, e.g. ``{"ovf": {"k_step": 3000}}``;
+            checked against the planners' options when a planner is made.
         path: The file it was loaded from, if any.
     """
 
@@ -216,8 +221,7 @@ class Scenario:
         pairs = checker.colliding_pairs(q)
         if pairs:
             names = ", ".join(
-                f"link {k} with obstacle {i} ({checker.obstacles[i].name or i})"
-                for k, i in pairs
+                f"link {k} with obstacle {i} ({checker.obstacles[i].name or i})" for k, i in pairs
             )
             raise ScenarioError(
                 f"initial state is in collision with the enlarged obstacles: {names}; move "
@@ -494,8 +498,9 @@ def _resolve(reader: _Reader, key: str, relative: str) -> Path:
         return path.resolve()
     except (OSError, RuntimeError) as exc:  # RuntimeError: a symlink loop (Python < 3.13)
         raise reader.fail(
-            key, f"cannot resolve {path} ({exc}); a symbolic link points (in a loop) to itself: "
-            "point it at the real file"
+            key,
+            f"cannot resolve {path} ({exc}); a symbolic link points (in a loop) to itself: "
+            "point it at the real file",
         ) from None
 
 
@@ -589,9 +594,7 @@ def _load_satellite(reader: _Reader, doc: Mapping[str, Any], dim: int = 3) -> An
         reader, sat.get("appendages", []), "satellite.appendages", dim, "appendage "
     )
     try:
-        return Satellite(
-            mass, tuple(size), None if inertia is None else tuple(inertia), appendages
-        )
+        return Satellite(mass, tuple(size), None if inertia is None else tuple(inertia), appendages)
     except OvfPinError as exc:
         raise reader.fail("satellite", str(exc)) from None
 
@@ -694,9 +697,7 @@ def _load_initial(reader: _Reader, doc: Mapping[str, Any], robot: FreeFloatingRo
         else {"base_pose", "base_position", "base_rpy", "base_rpy_deg"}
     )
     reader.check_keys(tab, allowed, w)
-    joints = reader.angle_vector(
-        tab, "joints", robot.n_joints, w, required=True, orientation=False
-    )
+    joints = reader.angle_vector(tab, "joints", robot.n_joints, w, required=True, orientation=False)
     if planar:
         if "base_pose_deg" in tab:
             raise reader.fail(
@@ -728,9 +729,7 @@ def _load_obstacles(
     return _load_boxes(reader, doc.get("obstacles", []), "obstacles", robot.dim, "Γ")
 
 
-def _load_boxes(
-    reader: _Reader, raw: Any, where: str, dim: int, prefix: str
-) -> tuple[Box, ...]:
+def _load_boxes(reader: _Reader, raw: Any, where: str, dim: int, prefix: str) -> tuple[Box, ...]:
     """An array of box tables ``[[where]]``: planar (dim 2) or spatial (dim 3).
 
     Unnamed boxes are called ``prefix`` + their number (from 1).
@@ -798,6 +797,7 @@ def _load_grid(reader: _Reader, doc: Mapping[str, Any], dim: int) -> TargetGrid 
 
 
 def _load_planner_options(reader: _Reader, doc: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
+    """The ``[planner.<name>]`` tables (their names and options are checked by make_planner)."""
     if "planner" not in doc:
         return {}
     tab = reader.table(doc, "planner")
@@ -806,16 +806,6 @@ def _load_planner_options(reader: _Reader, doc: Mapping[str, Any]) -> dict[str, 
         if not isinstance(opts, dict):
             raise reader.fail(f"planner.{name}", "must be a table of option overrides")
         out[name] = dict(opts)
-    # Validate names and option keys against the registry when planners are available.
-    try:
-        from ovf_pin.planners import validate_options
-    except ImportError:  # pragma: no cover - planners are part of the package
-        return out
-    for name, opts in out.items():
-        try:
-            validate_options(name, opts)
-        except OvfPinError as exc:
-            raise reader.fail(f"planner.{name}", str(exc)) from None
     return out
 
 
@@ -828,7 +818,8 @@ def load_scenario(path: str | Path) -> Scenario:
     Raises:
         ScenarioError: Naming the file and the key: unknown keys, wrong vector lengths,
             non-positive sizes, a missing URDF or frame, an initial state in collision or
-            outside joint limits.
+            outside joint limits. (Planner options of ``[planner.*]`` are checked, in the same
+            way, by :func:`~ovf_pin.planners.registry.make_planner`.)
     """
     file = resolve_scenario_path(path)
     try:

@@ -55,7 +55,7 @@ from ovf_pin._atomic import atomic_path, write_text_atomic
 from ovf_pin._limits import check_option_sizes
 from ovf_pin.backends import LocalBackend, solve_target
 from ovf_pin.errors import MissingDependencyError, OvfPinError
-from ovf_pin.planners import Status, get_planner, make_planner
+from ovf_pin.planners import Status, check_scenario_options, get_planner, make_planner
 from ovf_pin.scenario import Scenario, TargetGrid, scenario_bundle, urdf_mesh_files
 
 try:  # POSIX; elsewhere a study folder is not locked
@@ -488,7 +488,8 @@ def run_map(
 
     Raises:
         OvfPinError: A grid-less scenario, a study directory that holds another study, or
-            existing results without ``resume``.
+            existing results without ``resume``; a ``[planner.*]`` table of the scenario with
+            an unknown planner or option (ScenarioError naming the file and key).
     """
     start = time.perf_counter()
     grid = grid or scenario.grid
@@ -498,6 +499,7 @@ def run_map(
         )
     _check_size(grid)
     overrides = dict(overrides or {})
+    check_scenario_options(scenario)  # the file's [planner.*] tables, in its name
     options = (
         get_planner(method)
         .Options.from_mapping(scenario.options_for(method), **overrides)

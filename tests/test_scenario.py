@@ -283,19 +283,7 @@ BROKEN = [
     ("grid_empty.toml", "y = [-0.4, 0.5]", "y = [0.5, 0.5]", "grid.y"),
     ("grid_n0.toml", "n = 64", "n = 0", "grid.n"),
     ("grid_nneg.toml", "n = 64", "n = -3", "grid.n"),
-    (
-        "planner_option.toml",
-        "n = 64",
-        "n = 64\n\n[planner.ovf]\nnosuch = 1",
-        "planner.ovf",
-    ),
-    (
-        "planner_type.toml",
-        "n = 64",
-        'n = 64\n\n[planner.ovf]\nk_step = "many"',
-        "planner.ovf",
-    ),
-    ("planner_name.toml", "n = 64", "n = 64\n\n[planner.xyz]\nk_step = 5", "planner.xyz"),
+    ("planner_table.toml", "n = 64", "n = 64\n\n[planner]\novf = 3", "planner.ovf"),
     (
         "target3.toml",
         "default = [1.0, -0.25]",
@@ -319,11 +307,37 @@ def test_broken_file_names_file_and_key(tmp_path, name, old, new, key):
         assert "depth" in message
     if name == "collision.toml":
         assert "collision" in message and "on_arm" in message
-    if name == "planner_option.toml":
-        assert "nosuch" in message
-    if name == "planner_name.toml":
-        assert "xyz" in message and "ovf" in message  # lists the available planners
+    if name == "planner_table.toml":
+        assert "table of option overrides" in message
     assert last.split("[")[0] in message
+
+
+# (file name, the [planner.*] table added, expected key, words of the message)
+BROKEN_PLANNER_TABLES = [
+    ("planner_option.toml", "[planner.ovf]\nnosuch = 1", "planner.ovf", ["nosuch"]),
+    ("planner_type.toml", '[planner.ovf]\nk_step = "many"', "planner.ovf", ["k_step"]),
+    ("planner_name.toml", "[planner.xyz]\nk_step = 5", "planner.xyz", ["xyz", "ovf", "rrt"]),
+    ("planner_rrt.toml", '[planner.rrt]\nvertices = "x"', "planner.rrt", ["vertices"]),
+]
+
+
+@pytest.mark.parametrize(
+    ("name", "table", "key", "words"),
+    BROKEN_PLANNER_TABLES,
+    ids=[b[0].removesuffix(".toml") for b in BROKEN_PLANNER_TABLES],
+)
+def test_broken_planner_table_names_file_and_key_when_a_planner_is_made(
+    tmp_path, name, table, key, words
+):
+    """A bad [planner.*] table loads; making any planner raises ScenarioError naming file, key."""
+    path = write_variant(tmp_path, name, "n = 64", f"n = 64\n\n{table}")
+    sc = load_scenario(path)
+    for method in ("ovf", "apf"):
+        with pytest.raises(ScenarioError) as info:
+            make_planner(method, sc)
+        message = str(info.value)
+        assert path.name in message and f"'{key}'" in message and info.value.key == key
+        assert all(w in message for w in words)
 
 
 def test_invalid_toml_syntax(tmp_path):

@@ -1,53 +1,58 @@
-"""Planners by name: a registry so that maps and the CLI stay planner-agnostic.
+"""The planners: OVF, APF, RRT and auto, their options and results, by name.
 
-Adding a planner is one module with a :class:`~ovf_pin.planners.base.Planner` subclass and one
-line in :data:`REGISTRY`.
+The registry (:mod:`ovf_pin.planners.registry`) keeps maps and the CLI planner-agnostic. The
+planner classes and result types below are imported from their modules when first used, so
+importing this package (for ``available_planners()``) does not import numba.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Any
+import importlib
+from typing import TYPE_CHECKING, Any
 
-from ovf_pin.errors import UnknownPlannerError
-from ovf_pin.planners.apf import APFOptions, APFPlanner
-from ovf_pin.planners.auto import AutoOptions, AutoPlanner
-from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
-from ovf_pin.planners.ovf import OVFOptions, OVFPlanner
-from ovf_pin.planners.rrt import RRTOptions, RRTPlanner, RRTTree
+from ovf_pin.planners.registry import (
+    REGISTRY,
+    available_planners,
+    check_scenario_options,
+    get_planner,
+    make_planner,
+    validate_options,
+)
 
-#: Planner classes by registry name.
-REGISTRY: dict[str, type[Planner]] = {
-    OVFPlanner.name: OVFPlanner,
-    APFPlanner.name: APFPlanner,
-    RRTPlanner.name: RRTPlanner,
-    AutoPlanner.name: AutoPlanner,
+if TYPE_CHECKING:
+    from ovf_pin.planners.apf import APFOptions, APFPlanner
+    from ovf_pin.planners.auto import AutoOptions, AutoPlanner
+    from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
+    from ovf_pin.planners.ovf import OVFOptions, OVFPlanner
+    from ovf_pin.planners.rrt import RRTOptions, RRTPlanner, RRTTree
+
+#: Public name -> the module that defines it, imported on first access.
+_LAZY = {
+    "APFOptions": "ovf_pin.planners.apf",
+    "APFPlanner": "ovf_pin.planners.apf",
+    "AutoOptions": "ovf_pin.planners.auto",
+    "AutoPlanner": "ovf_pin.planners.auto",
+    "Attempt": "ovf_pin.planners.base",
+    "Planner": "ovf_pin.planners.base",
+    "PlannerOptions": "ovf_pin.planners.base",
+    "PlanResult": "ovf_pin.planners.base",
+    "Status": "ovf_pin.planners.base",
+    "OVFOptions": "ovf_pin.planners.ovf",
+    "OVFPlanner": "ovf_pin.planners.ovf",
+    "RRTOptions": "ovf_pin.planners.rrt",
+    "RRTPlanner": "ovf_pin.planners.rrt",
+    "RRTTree": "ovf_pin.planners.rrt",
 }
 
 
-def available_planners() -> list[str]:
-    """Names of the registered planners."""
-    return sorted(REGISTRY)
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def get_planner(name: str) -> type[Planner]:
-    """The planner class registered as ``name``."""
-    try:
-        return REGISTRY[name]
-    except KeyError:
-        raise UnknownPlannerError(
-            f"no planner named {name!r}; available: {', '.join(available_planners())}"
-        ) from None
-
-
-def make_planner(name: str, scenario: Any, **overrides: Any) -> Planner:
-    """Build the planner ``name`` for a scenario, with option overrides."""
-    return get_planner(name)(scenario, **overrides)
-
-
-def validate_options(name: str, options: Mapping[str, Any]) -> None:
-    """Raise if ``options`` are not valid overrides for planner ``name``."""
-    get_planner(name).Options.from_mapping(options)
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})
 
 
 __all__ = [
@@ -67,6 +72,7 @@ __all__ = [
     "RRTTree",
     "Status",
     "available_planners",
+    "check_scenario_options",
     "get_planner",
     "make_planner",
     "validate_options",

@@ -24,6 +24,7 @@ import numpy as np
 
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners.base import Planner, PlannerOptions, PlanResult
+from ovf_pin.planners.registry import make_planner
 
 __all__ = ["AutoOptions", "AutoPlanner"]
 
@@ -84,8 +85,6 @@ class AutoPlanner(Planner):
         self.producer: Planner | None = None
 
     def _stage(self, method: str, time_left: float | None) -> Planner:
-        from ovf_pin.planners import make_planner
-
         sc = self.scenario
         if method != "rrt":
             return make_planner(method, sc)

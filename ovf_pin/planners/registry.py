@@ -1,0 +1,104 @@
+"""Planners by name: the registry that maps, the CLI and the scenario files look planners up in.
+
+A planner's module is imported when the planner is first looked up, not when the registry is:
+the names (``available_planners()``, the CLI's ``--method`` choices) cost no numba import.
+Adding a planner is one module with a :class:`~ovf_pin.planners.base.Planner` subclass and one
+line in :data:`PLANNER_PATHS`.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Iterator, Mapping
+from typing import TYPE_CHECKING, Any
+
+from ovf_pin.errors import OvfPinError, ScenarioError, UnknownPlannerError
+
+if TYPE_CHECKING:
+    from ovf_pin.planners.base import Planner
+
+__all__ = [
+    "PLANNER_PATHS",
+    "REGISTRY",
+    "available_planners",
+    "check_scenario_options",
+    "get_planner",
+    "make_planner",
+    "validate_options",
+]
+
+#: Registry name -> ``"module:class"`` of the planner.
+PLANNER_PATHS: dict[str, str] = {
+    "ovf": "ovf_pin.planners.ovf:OVFPlanner",
+    "apf": "ovf_pin.planners.apf:APFPlanner",
+    "rrt": "ovf_pin.planners.rrt:RRTPlanner",
+    "auto": "ovf_pin.planners.auto:AutoPlanner",
+}
+
+
+class _Registry(Mapping[str, "type[Planner]"]):
+    """Planner classes by registry name, each imported from its module on first lookup."""
+
+    def __init__(self, paths: Mapping[str, str]):
+        self._paths = paths
+
+    def __getitem__(self, name: str) -> type[Planner]:
+        module, _, attr = self._paths[name].partition(":")
+        return getattr(importlib.import_module(module), attr)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._paths)
+
+    def __len__(self) -> int:
+        return len(self._paths)
+
+
+#: Planner classes by registry name (read-only; a lookup imports the planner's module).
+REGISTRY: Mapping[str, type[Planner]] = _Registry(PLANNER_PATHS)
+
+
+def available_planners() -> list[str]:
+    """Names of the registered planners."""
+    return sorted(PLANNER_PATHS)
+
+
+def get_planner(name: str) -> type[Planner]:
+    """The planner class registered as ``name``."""
+    try:
+        return REGISTRY[name]
+    except KeyError:
+        raise UnknownPlannerError(
+            f"no planner named {name!r}; available: {', '.join(available_planners())}"
+        ) from None
+
+
+def validate_options(name: str, options: Mapping[str, Any]) -> None:
+    """Raise if ``options`` are not valid overrides for planner ``name``."""
+    get_planner(name).Options.from_mapping(options)
+
+
+def check_scenario_options(scenario: Any) -> None:
+    """Check a scenario's ``[planner.*]`` tables: known planner names and valid options.
+
+    Raises:
+        ScenarioError: Naming the scenario's file and the key ``planner.<name>``: an unknown
+            planner (the message lists the available ones) or an option it does not have or of
+            the wrong type.
+    """
+    for name, options in getattr(scenario, "planner_options", {}).items():
+        try:
+            validate_options(name, options)
+        except OvfPinError as exc:
+            raise ScenarioError(str(exc), path=scenario.path, key=f"planner.{name}") from None
+
+
+def make_planner(name: str, scenario: Any, **overrides: Any) -> Planner:
+    """Build the planner ``name`` for a scenario, with option overrides.
+
+    The scenario's ``[planner.*]`` tables are checked before the planner is built
+    (:func:`check_scenario_options`), so an error in the file names the file and the key,
+    whichever planner is made.
+    """
+    planner = get_planner(name)
+    check_scenario_options(scenario)
+    return planner(scenario, **overrides)

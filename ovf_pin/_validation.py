@@ -85,3 +85,20 @@ def as_nonnegative(
     if not np.isfinite(x) or x < 0.0:
         raise error(f"{name} must be a non-negative number, got {_short(value)}")
     return x
+
+
+def as_number(
+    value: Any, name: str, *, zero: bool = False, error: type[OvfPinError] = ConfigurationError
+) -> float:
+    """Return ``value`` as a finite float > 0 (``zero``: >= 0), or raise ``error`` naming it.
+
+    true/false are refused: they are not quantities.
+    """
+    kind = "a number >= 0" if zero else "a positive number"
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise error(f"{name} must be {kind}, got {value!r}") from None
+    if isinstance(value, bool) or not np.isfinite(x) or x < 0.0 or (x == 0.0 and not zero):
+        raise error(f"{name} must be {kind}, got {value!r}")
+    return x

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from enum import Enum
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -33,7 +32,10 @@ from scipy.linalg.lapack import dgesv as _dgesv
 from ovf_pin._validation import as_vector
 from ovf_pin.errors import ConfigurationError, ModelError
 from ovf_pin.model_check import check_model, check_srdf_file, check_urdf_file
+from ovf_pin.model_kinds import BaseType, CollisionMode
+from ovf_pin.mounted_model import build_mounted_model
 from ovf_pin.obstacles import Box
+from ovf_pin.satellite import Satellite
 
 __all__ = [
     "BaseType",
@@ -74,43 +76,6 @@ def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if info != 0:
         raise ConfigurationError(f"singular matrix in a small solve (LAPACK info {info})")
     return x
-
-
-class BaseType(str, Enum):
-    """The floating joint that carries the satellite."""
-
-    PLANAR = "planar"  #: x, y, yaw in the world XY plane (nq 4, nv 3)
-    FREE_FLYER = "free_flyer"  #: full 3D pose (nq 7 with quaternion, nv 6)
-
-    @classmethod
-    def parse(cls, value: BaseType | str) -> BaseType:
-        """Return the base type named by ``value`` ("planar" or "free_flyer")."""
-        if isinstance(value, BaseType):
-            return value
-        try:
-            return cls(str(value).lower().replace("-", "_"))
-        except ValueError:
-            names = ", ".join(repr(b.value) for b in cls)
-            raise ModelError(f"unknown base type {value!r}; use one of {names}") from None
-
-
-class CollisionMode(str, Enum):
-    """What stands for the links in distance queries."""
-
-    SEGMENTS = "segments"  #: zero-radius segments between joint origins (the paper's)
-    CAPSULES = "capsules"  #: capsules of a given radius around those segments
-    URDF = "urdf"  #: the URDF's collision geometry (meshes and primitives)
-
-    @classmethod
-    def parse(cls, value: CollisionMode | str) -> CollisionMode:
-        """Return the mode named by ``value``."""
-        if isinstance(value, CollisionMode):
-            return value
-        try:
-            return cls(str(value).lower())
-        except ValueError:
-            names = ", ".join(repr(b.value) for b in cls)
-            raise ModelError(f"unknown collision mode {value!r}; use one of {names}") from None
 
 
 def load_urdf_models(
@@ -359,7 +324,7 @@ class FreeFloatingRobot:
         *,
         collision_model: pin.GeometryModel | None = None,
         visual_model: pin.GeometryModel | None = None,
-        satellite: Any = None,
+        satellite: Satellite | None = None,
         source: str | Path | None = None,
         collision: str = "segments",
         capsule_radius: float = 0.0,
@@ -379,7 +344,7 @@ class FreeFloatingRobot:
             ee_frame: End-effector frame, attached to the last joint.
             collision_model: Collision geometry of the links (needed for ``collision="urdf"``).
             visual_model: Visual geometry (meshes) for the viewer.
-            satellite: The :class:`~ovf_pin.mounting.Satellite` body, if it was mounted.
+            satellite: The :class:`~ovf_pin.satellite.Satellite` body, if it was mounted.
             source: The file the model comes from (for messages and trajectory files).
             collision: ``"segments"`` (the paper's), ``"capsules"`` or ``"urdf"``.
             capsule_radius: Radius [m] of the link capsules for ``collision="capsules"``.
@@ -424,14 +389,28 @@ class FreeFloatingRobot:
         return robot
 
     @classmethod
-    def mounted(cls, arm: Any, satellite: Any, **kwargs: Any) -> FreeFloatingRobot:
+    def mounted(cls, arm: Any, satellite: Satellite, **kwargs: Any) -> FreeFloatingRobot:
         """Mount an arm (a URDF path, a known robot name or a pinocchio.Model) on a satellite.
 
         See :func:`ovf_pin.mounting.mount_arm` for the arguments.
         """
-        from ovf_pin.mounting import mount_arm
-
-        return mount_arm(arm, satellite, **kwargs)
+        parts = build_mounted_model(arm, satellite, **kwargs)
+        robot = cls.from_model(
+            parts.model,
+            parts.ee_frame,
+            collision_model=parts.collision_model,
+            visual_model=parts.visual_model,
+            satellite=parts.satellite,
+            source=parts.source,
+            collision=parts.collision,
+            capsule_radius=parts.capsule_radius,
+            srdf_path=parts.srdf_path,
+            unbounded_joints=parts.unbounded_joints,
+            description=parts.description,
+            package_dirs=parts.package_dirs,
+        )
+        robot._visual_factory = parts.visual_loader
+        return robot
 
     def _setup(
         self,
@@ -442,7 +421,7 @@ class FreeFloatingRobot:
         source: Path | None,
         collision_model: pin.GeometryModel | None,
         visual_model: pin.GeometryModel | None,
-        satellite: Any,
+        satellite: Satellite | None,
         collision: CollisionMode,
         capsule_radius: float,
         package_dirs: list[str] | None = None,
@@ -460,7 +439,7 @@ class FreeFloatingRobot:
         self.collision_model: pin.GeometryModel | None = collision_model
         self._visual_model = visual_model
         self._visual_factory: Any = None
-        self.satellite = satellite
+        self.satellite: Satellite | None = satellite
         self.collision_mode = collision
         self.capsule_radius = float(capsule_radius)
         if not np.isfinite(self.capsule_radius) or self.capsule_radius < 0.0:

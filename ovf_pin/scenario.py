@@ -60,9 +60,12 @@ from ovf_pin._overlap import boxes_overlap
 from ovf_pin._validation import as_nonnegative
 from ovf_pin.errors import ModelError, OvfPinError, ScenarioError
 from ovf_pin.geometry import CollisionChecker
+from ovf_pin.known_arms import KNOWN_ARMS
 from ovf_pin.meshes import MeshReference, mesh_references
 from ovf_pin.model import BaseType, FreeFloatingRobot, State
+from ovf_pin.mounting import mount_arm
 from ovf_pin.obstacles import Box
+from ovf_pin.satellite import Satellite
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -571,8 +574,6 @@ def _package_dirs(reader: _Reader, tab: Mapping[str, Any]) -> list[str]:
 
 
 def _load_satellite(reader: _Reader, doc: Mapping[str, Any], dim: int = 3) -> Any:
-    from ovf_pin.mounting import Satellite
-
     if "satellite" not in doc:
         raise reader.fail(
             "satellite",
@@ -602,8 +603,6 @@ def _load_satellite(reader: _Reader, doc: Mapping[str, Any], dim: int = 3) -> An
 def _load_mounted(
     reader: _Reader, doc: Mapping[str, Any], tab: Mapping[str, Any]
 ) -> FreeFloatingRobot:
-    from ovf_pin.mounting import KNOWN_ARMS, mount_arm
-
     if "urdf" in tab:
         raise reader.fail(
             "robot.urdf",

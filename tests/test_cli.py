@@ -413,7 +413,7 @@ def test_a_failure_prints_no_gamma_none(capsys):
 )
 def test_scenario_name_slug(name, slug):
     """A scenario name becomes a folder slug without separators, parents or control bytes."""
-    from ovf_pin.cli import name_slug
+    from ovf_pin.cli.map import name_slug
 
     assert name_slug(name) == slug
 

@@ -1177,7 +1177,7 @@ def test_starts_no_plan_can_leave_are_refused_at_load(tmp_path):
 
 def test_timing_line_without_limits_says_so():
     """No limits: the timing line says there is no time-optimal motion, not "nan s"."""
-    from ovf_pin.cli_extra import timing_lines
+    from ovf_pin.cli.retiming import timing_lines
     from ovf_pin.retime import JointLimits, retime
 
     sc = load_scenario("case1")

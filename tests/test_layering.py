@@ -138,7 +138,6 @@ def test_no_import_cycle():
     assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
 
 
-@pytest.mark.xfail(strict=True, reason="cli<->cli_extra, model<->mounting, scenario->planners")
 def test_lazy_imports_close_only_the_listed_cycles():
     """Counting imports inside functions, only the edges of LAZY_CYCLE_EDGES close a cycle."""
     graph = import_graph(ROOT, "ovf_pin", lazy=True)

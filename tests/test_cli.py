@@ -432,3 +432,24 @@ def test_map_folder_stays_under_maps(capsys, tmp_path, monkeypatch):
     assert code == 0
     assert (tmp_path / "run" / "maps" / "escape_x_ovf_1" / "summary.json").is_file()
     assert not (tmp_path / "escape").exists()
+
+
+def test_help_imports_no_numba():
+    """Building the parser and every ``--help`` load none of numba, matplotlib, meshcat, Ray.
+
+    The same check sees numba once a planner module is imported, so it can fail.
+    """
+    code = (
+        "import contextlib, io, sys\n"
+        "from ovf_pin.cli import build_parser, main\n"
+        "build_parser()\n"
+        "for argv in ([], ['plan'], ['verify'], ['map'], ['show'], ['figures']):\n"
+        "    with contextlib.suppress(SystemExit), contextlib.redirect_stdout(io.StringIO()):\n"
+        "        main([*argv, '--help'])\n"
+        "heavy = ('numba', 'matplotlib', 'meshcat', 'ray', 'toppra')\n"
+        "print(','.join(m for m in heavy if m in sys.modules))\n"
+        "import ovf_pin.planners.ovf\n"
+        "print('numba' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.splitlines() == ["", "True"]

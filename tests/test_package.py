@@ -10,7 +10,10 @@ import pytest
 
 PACKAGES = [
     "ovf_pin",
+    "ovf_pin.cli",
+    "ovf_pin.mounting",
     "ovf_pin.planners",
+    "ovf_pin.planners.registry",
     "ovf_pin.model",
     "ovf_pin.geometry",
     "ovf_pin.obstacles",
@@ -55,3 +58,20 @@ def test_version_and_console_script():
     )
     assert out.returncode == 0
     assert ovf_pin.__version__ in out.stdout
+
+
+def test_every_package_is_packaged():
+    """pyproject's explicit [tool.setuptools] packages list names every package folder."""
+    from pathlib import Path
+
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover
+        import tomli as tomllib
+
+    root = Path(__file__).resolve().parents[1]
+    setuptools = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]
+    listed = set(setuptools["packages"])
+    inits = (root / "ovf_pin").rglob("__init__.py")
+    found = {".".join(init.parent.relative_to(root).parts) for init in inits}
+    assert found <= listed, f"add to [tool.setuptools] packages: {sorted(found - listed)}"

@@ -12,7 +12,7 @@ from ovf_pin.planners import registry
 from ovf_pin.planners.base import Planner
 
 
-@pytest.mark.parametrize("name", sorted(registry.PLANNER_PATHS))
+@pytest.mark.parametrize("name", registry.available_planners())
 def test_each_registered_path_is_that_planner(name):
     """Every registry line names a Planner subclass registered under its own ``name``."""
     cls = registry.get_planner(name)
@@ -31,10 +31,23 @@ def test_names_without_planner_imports():
         "print(names, loaded, 'numba' in sys.modules)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "['apf', 'auto', 'ovf', 'rrt'] [] False"
+    assert out.stdout.strip() == "['apf', 'auto', 'ompl_control', 'ovf', 'rrt'] [] False"
 
 
 def test_unknown_planner_lists_the_names():
     """An unknown name raises UnknownPlannerError listing the registered ones."""
-    with pytest.raises(UnknownPlannerError, match="available: apf, auto, ovf, rrt"):
+    with pytest.raises(UnknownPlannerError, match="available: apf, auto, ompl_control, ovf, rrt"):
         registry.get_planner("xyz")
+
+
+def test_a_class_registers_as_it_is(monkeypatch):
+    """``REGISTRY[name] = cls`` registers a planner class; the names and lookups see it."""
+    ovf = registry.get_planner("ovf")
+
+    class Mine(ovf):
+        name = "mine"
+
+    monkeypatch.setitem(registry.REGISTRY, "mine", Mine)
+    assert registry.get_planner("mine") is Mine and "mine" in registry.available_planners()
+    monkeypatch.undo()
+    assert "mine" not in registry.available_planners()

@@ -1,4 +1,4 @@
-"""The planners: OVF, APF, RRT and auto, their options and results, by name.
+"""The planners: OVF, APF, RRT, auto and OMPL's control planners, their options and results.
 
 The registry (:mod:`ovf_pin.planners.registry`) keeps maps and the CLI planner-agnostic. The
 planner classes and result types below are imported from their modules when first used, so
@@ -23,6 +23,7 @@ if TYPE_CHECKING:
     from ovf_pin.planners.apf import APFOptions, APFPlanner
     from ovf_pin.planners.auto import AutoOptions, AutoPlanner
     from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
+    from ovf_pin.planners.ompl_control import OMPLControlOptions, OMPLControlPlanner
     from ovf_pin.planners.ovf import OVFOptions, OVFPlanner
     from ovf_pin.planners.rrt import RRTOptions, RRTPlanner, RRTTree
 
@@ -37,6 +38,8 @@ _LAZY = {
     "PlannerOptions": "ovf_pin.planners.base",
     "PlanResult": "ovf_pin.planners.base",
     "Status": "ovf_pin.planners.base",
+    "OMPLControlOptions": "ovf_pin.planners.ompl_control",
+    "OMPLControlPlanner": "ovf_pin.planners.ompl_control",
     "OVFOptions": "ovf_pin.planners.ovf",
     "OVFPlanner": "ovf_pin.planners.ovf",
     "RRTOptions": "ovf_pin.planners.rrt",
@@ -62,6 +65,8 @@ __all__ = [
     "Attempt",
     "AutoOptions",
     "AutoPlanner",
+    "OMPLControlOptions",
+    "OMPLControlPlanner",
     "OVFOptions",
     "OVFPlanner",
     "PlanResult",

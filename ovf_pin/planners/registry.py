@@ -3,13 +3,13 @@
 A planner's module is imported when the planner is first looked up, not when the registry is:
 the names (``available_planners()``, the CLI's ``--method`` choices) cost no numba import.
 Adding a planner is one module with a :class:`~ovf_pin.planners.base.Planner` subclass and one
-line in :data:`PLANNER_PATHS`.
+line in :data:`REGISTRY`.
 """
 
 from __future__ import annotations
 
 import importlib
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, MutableMapping
 from typing import TYPE_CHECKING, Any
 
 from ovf_pin.errors import OvfPinError, ScenarioError, UnknownPlannerError
@@ -18,7 +18,6 @@ if TYPE_CHECKING:
     from ovf_pin.planners.base import Planner
 
 __all__ = [
-    "PLANNER_PATHS",
     "REGISTRY",
     "available_planners",
     "check_scenario_options",
@@ -27,39 +26,51 @@ __all__ = [
     "validate_options",
 ]
 
-#: Registry name -> ``"module:class"`` of the planner.
-PLANNER_PATHS: dict[str, str] = {
-    "ovf": "ovf_pin.planners.ovf:OVFPlanner",
-    "apf": "ovf_pin.planners.apf:APFPlanner",
-    "rrt": "ovf_pin.planners.rrt:RRTPlanner",
-    "auto": "ovf_pin.planners.auto:AutoPlanner",
-}
 
+class _Registry(MutableMapping[str, "type[Planner]"]):
+    """Planner classes by registry name; a ``"module:class"`` entry is imported when looked up."""
 
-class _Registry(Mapping[str, "type[Planner]"]):
-    """Planner classes by registry name, each imported from its module on first lookup."""
-
-    def __init__(self, paths: Mapping[str, str]):
-        self._paths = paths
+    def __init__(self, entries: Mapping[str, str | type[Planner]]):
+        self._entries: dict[str, str | type[Planner]] = dict(entries)
 
     def __getitem__(self, name: str) -> type[Planner]:
-        module, _, attr = self._paths[name].partition(":")
-        return getattr(importlib.import_module(module), attr)
+        entry = self._entries[name]
+        if isinstance(entry, str):
+            module, _, attr = entry.partition(":")
+            entry = getattr(importlib.import_module(module), attr)
+            self._entries[name] = entry
+        return entry
+
+    def __setitem__(self, name: str, planner: type[Planner]) -> None:
+        self._entries[name] = planner
+
+    def __delitem__(self, name: str) -> None:
+        del self._entries[name]
 
     def __iter__(self) -> Iterator[str]:
-        return iter(self._paths)
+        return iter(self._entries)
 
     def __len__(self) -> int:
-        return len(self._paths)
+        return len(self._entries)
 
 
-#: Planner classes by registry name (read-only; a lookup imports the planner's module).
-REGISTRY: Mapping[str, type[Planner]] = _Registry(PLANNER_PATHS)
+#: Planner classes by registry name. A built-in entry is ``"module:class"``, imported on first
+#: lookup; a class may be registered as it is (``REGISTRY["mine"] = MyPlanner``).
+REGISTRY: MutableMapping[str, type[Planner]] = _Registry(
+    {
+        "ovf": "ovf_pin.planners.ovf:OVFPlanner",
+        "apf": "ovf_pin.planners.apf:APFPlanner",
+        "rrt": "ovf_pin.planners.rrt:RRTPlanner",
+        "auto": "ovf_pin.planners.auto:AutoPlanner",
+        # needs the [ompl] extra when built
+        "ompl_control": "ovf_pin.planners.ompl_control:OMPLControlPlanner",
+    }
+)
 
 
 def available_planners() -> list[str]:
     """Names of the registered planners."""
-    return sorted(PLANNER_PATHS)
+    return sorted(REGISTRY)
 
 
 def get_planner(name: str) -> type[Planner]:

@@ -573,7 +573,7 @@ def _package_dirs(reader: _Reader, tab: Mapping[str, Any]) -> list[str]:
     return [str(_resolve(reader, "robot.package_dirs", d)) for d in dirs]
 
 
-def _load_satellite(reader: _Reader, doc: Mapping[str, Any], dim: int = 3) -> Any:
+def _load_satellite(reader: _Reader, doc: Mapping[str, Any], dim: int = 3) -> Satellite:
     if "satellite" not in doc:
         raise reader.fail(
             "satellite",

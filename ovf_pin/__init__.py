@@ -14,7 +14,11 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from ovf_pin.errors import (
+from ovf_pin import _jit_cache
+
+_jit_cache.ensure_fresh()  # numba's cache entries must come from these sources (_jit_cache)
+
+from ovf_pin.errors import (  # noqa: E402
     ConfigurationError,
     GeometryError,
     MissingDependencyError,

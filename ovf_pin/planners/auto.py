@@ -29,6 +29,7 @@ import numpy as np
 from ovf_pin._compile_time import Stopwatch
 from ovf_pin.errors import MissingDependencyError, PlanningInputError
 from ovf_pin.planners.base import Planner, PlannerOptions, PlanResult
+from ovf_pin.planners.registry import make_planner
 
 __all__ = ["AutoOptions", "AutoPlanner"]
 
@@ -93,8 +94,6 @@ class AutoPlanner(Planner):
         self.producer: Planner | None = None
 
     def _stage(self, method: str, time_left: float | None) -> Planner:
-        from ovf_pin.planners import make_planner
-
         sc = self.scenario
         o = self.options
         if method == "ompl_control":

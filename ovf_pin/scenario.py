@@ -24,6 +24,10 @@ A scenario file (TOML) looks like::
 
     [target]
     default = [1.0, -0.25]               # [m]
+    # orientation_deg = 30.0             # a pose target: the hand's angle (planar) [deg],
+    #                                    # or orientation_rpy_deg = [r, p, y] /
+    #                                    # orientation_quat = [x, y, z, w] in 3D
+    # position_tolerance = 0.002         # [m]; orientation_tolerance_deg = 2.0
 
     [grid]                               # the effectiveness-map targets Π_T
     x = [0.7, 1.6]                       # [m]
@@ -45,9 +49,11 @@ against the planners' options when a planner is made
 from __future__ import annotations
 
 import base64
+import copy
 import json
+import math
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -172,6 +178,12 @@ class Scenario:
         name: Short name.
         description: Free text.
         default_target: Target P_T (dim,) [m] used when none is given, or ``None``.
+        target_orientation: Orientation of the end-effector frame at the target, world frame
+            [rad] ([angle] planar, [roll, pitch, yaw] spatial), or ``None`` (a point target);
+            the field planners take it as their ``target_orientation``.
+        position_tolerance: The target's position tolerance [m] (the field planners' ε, the
+            RRT's ``tolerance``), or ``None`` for the planners' own.
+        orientation_tolerance: The target's orientation tolerance [rad], or ``None``.
         grid: Target grid for effectiveness maps, or ``None``.
         planner_options: Per-planner option overrides, e.g. ``{"ovf": {"k_step": 3000}}``;
             checked against the planners' options when a planner is made.
@@ -185,6 +197,9 @@ class Scenario:
     name: str = "scenario"
     description: str = ""
     default_target: np.ndarray | None = None
+    target_orientation: tuple[float, ...] | None = None
+    position_tolerance: float | None = None
+    orientation_tolerance: float | None = None
     grid: TargetGrid | None = None
     planner_options: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     path: Path | None = None
@@ -353,6 +368,33 @@ class Scenario:
     def options_for(self, planner: str) -> dict[str, Any]:
         """The option overrides this scenario gives for ``planner`` (may be empty)."""
         return dict(self.planner_options.get(planner, {}))
+
+    def with_target(
+        self,
+        orientation: Sequence[float] | None = None,
+        orientation_tolerance: float | None = None,
+        position_tolerance: float | None = None,
+    ) -> Scenario:
+        """This scenario with a pose target: the given fields replaced, the rest shared.
+
+        Args:
+            orientation: [angle] (planar) or [roll, pitch, yaw] [rad], world frame.
+            orientation_tolerance: [rad].
+            position_tolerance: [m].
+
+        Raises:
+            ScenarioError: Angles of the wrong count or not finite, a tolerance <= 0.
+        """
+        out = copy.copy(self)  # the checker is shared: the geometry does not change
+        if orientation is not None:
+            object.__setattr__(out, "target_orientation", _orientation(self.robot.dim, orientation))
+        for name, value in (
+            ("orientation_tolerance", orientation_tolerance),
+            ("position_tolerance", position_tolerance),
+        ):
+            if value is not None:
+                object.__setattr__(out, name, _tolerance(name, value))
+        return out
 
 
 # ---------------------------------------------------------------------- file loading
@@ -851,11 +893,13 @@ def _scenario_from_text(text: str, file: Path, urdf_override: Path | None = None
         if safe_zone < 0.0:
             raise reader.fail("safe_zone", f"must be >= 0 [m], got {safe_zone}")
     target = None
+    pose: dict[str, Any] = {}
     if "target" in doc:
         tab = reader.table(doc, "target")
-        reader.check_keys(tab, {"default"}, "target")
+        reader.check_keys(tab, _TARGET_KEYS[robot.dim], "target")
         if "default" in tab:
             target = reader.vector(tab, "default", robot.dim, "target")
+        pose = _load_pose(reader, tab, robot.dim)
     grid = _load_grid(reader, doc, robot.dim)
     options = _load_planner_options(reader, doc)
     name = doc.get("name", file.stem)
@@ -873,7 +917,89 @@ def _scenario_from_text(text: str, file: Path, urdf_override: Path | None = None
         grid=grid,
         planner_options=options,
         path=file,
+        **pose,
     )
+
+
+#: Keys of ``[target]``: the point, the orientation (as the robot's dimension allows), the
+#: tolerances.
+_TARGET_KEYS = {
+    2: {"default", "orientation", "orientation_deg", "position_tolerance",
+        "orientation_tolerance", "orientation_tolerance_deg"},
+    3: {"default", "orientation_rpy", "orientation_rpy_deg", "orientation_quat",
+        "position_tolerance", "orientation_tolerance", "orientation_tolerance_deg"},
+}  # fmt: skip
+
+
+def _orientation(dim: int, angles: Sequence[float]) -> tuple[float, ...]:
+    """[angle] (planar) or [roll, pitch, yaw] [rad] as floats, checked."""
+    try:
+        values = tuple(float(a) for a in angles)
+    except (TypeError, ValueError):
+        raise ScenarioError(f"target orientation must be angles [rad], got {angles!r}") from None
+    want = 1 if dim == 2 else 3
+    if len(values) != want or not all(math.isfinite(a) for a in values):
+        what = "one angle about z" if dim == 2 else "roll, pitch and yaw"
+        raise ScenarioError(
+            f"target orientation must be {what} (finite) for this {dim}D robot, got {values}"
+        )
+    return values
+
+
+def _tolerance(name: str, value: Any) -> float:
+    """A positive finite tolerance."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0.0:
+        raise ScenarioError(f"target {name} must be a positive number, got {value!r}")
+    if not math.isfinite(value):
+        raise ScenarioError(f"target {name} must be finite, got {value!r}")
+    return float(value)
+
+
+def _load_pose(reader: Any, tab: Mapping[str, Any], dim: int) -> dict[str, Any]:
+    """The ``[target]`` orientation and tolerances, as :class:`Scenario` fields (SI, rad)."""
+    from ovf_pin.orientation import rotation_from_quaternion
+
+    given = [k for k in ("orientation", "orientation_deg", "orientation_rpy",
+                         "orientation_rpy_deg", "orientation_quat") if k in tab]  # fmt: skip
+    if len(given) > 1:
+        raise reader.fail("target", f"give one of {given}, not several")
+    out: dict[str, Any] = {}
+    key = given[0] if given else None
+    if key in ("orientation", "orientation_deg"):
+        angle = reader.number(tab, key, "target")
+        out["target_orientation"] = (math.radians(angle) if key.endswith("_deg") else angle,)
+    elif key in ("orientation_rpy", "orientation_rpy_deg"):
+        rpy = reader.vector(tab, key, 3, "target")
+        if key.endswith("_deg"):
+            rpy = np.radians(rpy)
+        elif np.abs(rpy).max() > 2.0 * math.pi:
+            raise reader.fail("target.orientation_rpy", "angles above 2π [rad]: did you mean "
+                              "orientation_rpy_deg?")  # fmt: skip
+        out["target_orientation"] = tuple(float(a) for a in rpy)
+    elif key == "orientation_quat":
+        quat = reader.vector(tab, key, 4, "target")
+        try:
+            rot = rotation_from_quaternion(quat)
+        except OvfPinError as exc:
+            raise reader.fail("target.orientation_quat", str(exc)) from None
+        out["target_orientation"] = tuple(float(a) for a in pin.rpy.matrixToRpy(rot))
+    try:
+        if "position_tolerance" in tab:
+            value = reader.number(tab, "position_tolerance", "target")
+            out["position_tolerance"] = _tolerance("position_tolerance", value)
+        for key in ("orientation_tolerance", "orientation_tolerance_deg"):
+            if key in tab:
+                value = reader.number(tab, key, "target")
+                out["orientation_tolerance"] = _tolerance(
+                    key, math.radians(value) if key.endswith("_deg") else value
+                )
+        if "target_orientation" in out:
+            out["target_orientation"] = _orientation(dim, out["target_orientation"])
+    except ScenarioError as exc:
+        if exc.path is not None:  # the reader's own error, with its file and key
+            raise
+        raise reader.fail("target", str(exc)) from None
+    return out
 
 
 def urdf_mesh_files(robot: FreeFloatingRobot) -> list[MeshReference]:

@@ -162,3 +162,83 @@ def test_stale_numba_entries_are_removed_when_the_sources_change(tmp_path):
     (pkg / "kernel.py").write_text("from numba import njit\n# changed\n")
     assert _jit_cache.ensure_fresh(pkg) == 2
     assert not any(p.exists() for p in entry)
+
+
+def _pose_scene(tmp_path, name, lines):
+    """The bundled scene with lines added to its [target] table."""
+    text = (ROOT / "scenarios" / f"{name}.toml").read_text()
+    text = text.replace('"../urdf/', f'"{(ROOT / "urdf").as_posix()}/')  # the copy is elsewhere
+    text = text.replace("[target]\n", "[target]\n" + "".join(f"{line}\n" for line in lines), 1)
+    path = tmp_path / f"{name}_pose.toml"
+    path.write_text(text)
+    return path
+
+
+def test_a_pose_target_from_the_file_is_planned_and_the_written_file_replays(tmp_path, capsys):
+    """[target] orientation_rpy_deg: ovf-pin plan (auto) writes a file the oracle accepts."""
+    import json
+
+    from ovf_pin.cli import main
+    from ovf_pin.trajectory import Trajectory
+
+    scenario = load_scenario("ur5_satellite")
+    rpy = _rotated_target(scenario, 30.0)
+    rpy_deg = [math.degrees(a) for a in rpy]
+    path = _pose_scene(
+        tmp_path,
+        "ur5_satellite",
+        [f"orientation_rpy_deg = {rpy_deg}", "orientation_tolerance_deg = 1.5"],
+    )
+    loaded = load_scenario(path)
+    np.testing.assert_allclose(loaded.target_orientation, rpy, atol=1e-12)
+    assert loaded.orientation_tolerance == pytest.approx(math.radians(1.5))
+    out = tmp_path / "pose.csv"
+    assert main(["plan", str(path), "--json", "--out", str(out)]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["planned_by"] == "ovf" and doc["orientation_error_deg"] < 1.5
+    stages = {t["method"]: t["status"] for t in doc["portfolio"]}
+    assert set(stages) == {"ovf"}  # OVF succeeded first
+    written = Trajectory.read(out)
+    report = ro.replay(path, written, loaded.default_target, max_motion=0.005)
+    assert report.penetrations == () and report.ee_error <= 2e-3, report.summary()
+    turned = math.degrees(np.linalg.norm(pin.log3(ro.rpy_matrix(rpy) @ report.ee_rotation.T)))
+    assert turned <= 2.0
+
+
+def test_the_cli_flag_gives_the_orientation_in_degrees(capsys):
+    """--target-rpy-deg: the same pose as the file's, from the command line."""
+    import json
+
+    from ovf_pin.cli import main
+
+    scenario = load_scenario("ur5_satellite")
+    rpy_deg = [math.degrees(a) for a in _rotated_target(scenario, 20.0)]
+    args = ["plan", "ur5_satellite", "--method", "ovf", "--json", "--target-rpy-deg"]
+    assert main([*args, *map(str, rpy_deg)]) == 0
+    assert json.loads(capsys.readouterr().out)["orientation_error_deg"] < 2.0
+    assert main(["plan", "ur5_satellite", "--target-rpy-deg", "10"]) == 2
+    assert "roll, pitch and yaw" in capsys.readouterr().err
+
+
+def test_bad_target_tables_name_the_key(tmp_path):
+    """Radians above 2π, two orientations, a zero tolerance, a planar rpy, a point planner."""
+    from ovf_pin.errors import ScenarioError
+
+    cases = [
+        ("ur5_satellite", ["orientation_rpy = [0.0, 90.0, 0.0]"], "orientation_rpy_deg"),
+        ("ur5_satellite", ["orientation_rpy = [0, 0, 0]", "orientation_quat = [0, 0, 0, 1]"],
+         "not several"),
+        ("ur5_satellite", ["orientation_quat = [0, 0, 0, 0]"], "no direction"),
+        ("ur5_satellite", ["position_tolerance = 0.0"], "positive"),
+        ("case1", ["orientation_rpy_deg = [0, 0, 0]"], "orientation_rpy_deg"),
+    ]  # fmt: skip
+    for name, lines, match in cases:
+        with pytest.raises(ScenarioError, match=match):
+            load_scenario(_pose_scene(tmp_path, name, lines))
+    posed = load_scenario(_pose_scene(tmp_path, "case1", ["orientation_deg = 10"]))
+    assert posed.target_orientation == pytest.approx((math.radians(10.0),))
+    with pytest.raises(PlanningInputError, match="plans to points"):
+        make_planner("rrt", posed)
+    tolerant = load_scenario(_pose_scene(tmp_path, "case1", ["position_tolerance = 0.004"]))
+    assert make_planner("ovf", tolerant).options.epsilon == 0.004
+    assert make_planner("rrt", tolerant).options.tolerance == 0.004

@@ -78,6 +78,14 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         metavar="X",
         help="target P_T [m], world frame (X Y, or X Y Z); default: the scenario's",
     )
+    plan.add_argument(
+        "--target-rpy-deg",
+        nargs="+",
+        type=float,
+        metavar="DEG",
+        help="a pose target: the end-effector frame's orientation at the target, world frame "
+        "[deg]: roll pitch yaw (3D) or one angle (planar); default: the scenario's [target]",
+    )
     plan.add_argument("--json", action="store_true", help="print one JSON object")
     plan.add_argument("--vertices", type=int, help="RRT: number of tree vertices")
     plan.add_argument("--seed", type=int, help="RRT: seed of the joint-space sampler")
@@ -157,6 +165,8 @@ def plan_summary(
             f"  gamma        none succeeded ({tried} γ set(s) tried; the closest run had "
             f"{s['closest_gamma']})"
         )
+    if s.get("orientation_error_deg") is not None:
+        lines.append(f"  orientation  {s['orientation_error_deg']:.3f} deg from the target's")
     lines += [
         f"  steps        {s['steps']}",
         "  clearance    "
@@ -234,6 +244,8 @@ def run(args: argparse.Namespace) -> int:
     check_out(args.out, (".csv", ".npz"))
     check_tf(args.tf)
     scenario = load_scenario(args.scenario)
+    if args.target_rpy_deg is not None:
+        scenario = scenario.with_target(orientation=[math.radians(a) for a in args.target_rpy_deg])
     if args.method is None:  # a mounted arm's scene: whichever method finds a plan
         args.method = "auto" if scenario.robot.satellite is not None else "ovf"
     overrides = planner_overrides(args)

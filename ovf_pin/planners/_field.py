@@ -333,6 +333,18 @@ class FieldPlanner(Planner):
             None if orientation is None else target_rotation(orientation, self.scenario.robot.dim)
         )
 
+    @classmethod
+    def _target_options(cls, scenario: Any) -> dict[str, Any]:
+        """The scenario's pose target and tolerances: ``target_orientation`` etc., ``epsilon``."""
+        out: dict[str, Any] = {}
+        if scenario.target_orientation is not None:
+            out["target_orientation"] = tuple(scenario.target_orientation)
+        if scenario.orientation_tolerance is not None:
+            out["orientation_tolerance"] = scenario.orientation_tolerance
+        if scenario.position_tolerance is not None:
+            out["epsilon"] = scenario.position_tolerance
+        return out
+
     def law_runs(self, target: np.ndarray) -> tuple[Sequence[tuple[int, ...]], np.ndarray]:
         """The runs a target takes, in order (their γ sets), and the axes â_i (m, 3).
 

@@ -93,6 +93,11 @@ class AutoPlanner(Planner):
         super().__init__(scenario, options, **overrides)
         self.producer: Planner | None = None
 
+    @classmethod
+    def _target_options(cls, scenario: Any) -> dict[str, Any]:
+        """None of auto's own: its stages read the scenario's target themselves."""
+        return {}
+
     def _stage(self, method: str, time_left: float | None) -> Planner:
         sc = self.scenario
         o = self.options
@@ -122,6 +127,11 @@ class AutoPlanner(Planner):
             left = o.budget - watch.work_s if o.budget > 0 else None
             if left is not None and left <= 0.0 and results:  # the first method always runs
                 tried.append({"method": method, "status": "not_run", "message": "no time left"})
+                continue
+            if method in TIMED and self.scenario.target_orientation is not None:
+                tried.append(
+                    {"method": method, "status": "not_run", "message": "plans to points only"}
+                )
                 continue
             if left is not None and method in TIMED:  # share the time with the later ones
                 left /= sum(m in TIMED for m in o.methods[k:])

@@ -309,7 +309,9 @@ class Planner(ABC):
             raise PlanningInputError(f"expected a Scenario, got {type(scenario).__name__}")
         self.scenario = scenario
         if options is None:
-            options = self.Options.from_mapping(scenario.options_for(self.name), **overrides)
+            options = self.Options.from_mapping(
+                {**self._target_options(scenario), **scenario.options_for(self.name)}, **overrides
+            )
         elif not isinstance(options, self.Options):
             raise PlanningInputError(
                 f"{type(self).__name__} takes {self.Options.__name__}, got {type(options).__name__}"
@@ -317,6 +319,20 @@ class Planner(ABC):
         elif overrides:
             options = options.replace(**overrides)
         self.options = options
+
+    @classmethod
+    def _target_options(cls, scenario: Scenario) -> dict[str, Any]:
+        """Options the scenario's ``[target]`` gives (its tolerances, its orientation).
+
+        Below the scenario's ``[planner.*]`` table and the caller's overrides. A planner
+        that plans to points refuses a target orientation here.
+        """
+        if scenario.target_orientation is not None:
+            raise PlanningInputError(
+                f"planner {cls.name!r} plans to points; the scenario's target has an "
+                "orientation: plan it with ovf, apf or auto"
+            )
+        return {}
 
     def check_target(self, target: Any) -> np.ndarray:
         """Return the target as a (dim,) array or raise :class:`PlanningInputError`."""

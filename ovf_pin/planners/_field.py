@@ -333,16 +333,17 @@ class FieldPlanner(Planner):
             None if orientation is None else target_rotation(orientation, self.scenario.robot.dim)
         )
 
+    tolerance_option = "epsilon"
+    plans_poses = True
+
     @classmethod
     def _target_options(cls, scenario: Any) -> dict[str, Any]:
         """The scenario's pose target and tolerances: ``target_orientation`` etc., ``epsilon``."""
-        out: dict[str, Any] = {}
+        out = super()._target_options(scenario)
         if scenario.target_orientation is not None:
             out["target_orientation"] = tuple(scenario.target_orientation)
         if scenario.orientation_tolerance is not None:
             out["orientation_tolerance"] = scenario.orientation_tolerance
-        if scenario.position_tolerance is not None:
-            out["epsilon"] = scenario.position_tolerance
         return out
 
     def law_runs(self, target: np.ndarray) -> tuple[Sequence[tuple[int, ...]], np.ndarray]:

@@ -88,15 +88,11 @@ class AutoPlanner(Planner):
 
     name = "auto"
     Options = AutoOptions
+    plans_poses = True  # its field stages plan the pose; its point-only stages are skipped
 
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
         super().__init__(scenario, options, **overrides)
         self.producer: Planner | None = None
-
-    @classmethod
-    def _target_options(cls, scenario: Any) -> dict[str, Any]:
-        """None of auto's own: its stages read the scenario's target themselves."""
-        return {}
 
     def _stage(self, method: str, time_left: float | None) -> Planner:
         sc = self.scenario

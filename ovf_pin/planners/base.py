@@ -303,6 +303,10 @@ class Planner(ABC):
     #: Whether one tree, grown once, answers every target of a map (the paper's RRT): a
     #: map then grows it first, stores it beside the results and reuses it on resume.
     shares_a_tree: ClassVar[bool] = False
+    #: The option that takes the scenario target's position tolerance, if any.
+    tolerance_option: ClassVar[str | None] = None
+    #: Whether the planner reaches a target orientation (a pose target).
+    plans_poses: ClassVar[bool] = False
 
     def __init__(self, scenario: Scenario, options: PlannerOptions | None = None, **overrides: Any):
         if not isinstance(scenario, Scenario):
@@ -324,15 +328,18 @@ class Planner(ABC):
     def _target_options(cls, scenario: Scenario) -> dict[str, Any]:
         """Options the scenario's ``[target]`` gives (its tolerances, its orientation).
 
-        Below the scenario's ``[planner.*]`` table and the caller's overrides. A planner
-        that plans to points refuses a target orientation here.
+        Below the scenario's ``[planner.*]`` table and the caller's overrides: the position
+        tolerance goes to :attr:`tolerance_option`. A planner without :attr:`plans_poses`
+        refuses a target orientation here.
         """
-        if scenario.target_orientation is not None:
+        if scenario.target_orientation is not None and not cls.plans_poses:
             raise PlanningInputError(
                 f"planner {cls.name!r} plans to points; the scenario's target has an "
                 "orientation: plan it with ovf, apf or auto"
             )
-        return {}
+        if cls.tolerance_option is None or scenario.position_tolerance is None:
+            return {}
+        return {cls.tolerance_option: scenario.position_tolerance}
 
     def check_target(self, target: Any) -> np.ndarray:
         """Return the target as a (dim,) array or raise :class:`PlanningInputError`."""

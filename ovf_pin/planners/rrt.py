@@ -624,14 +624,7 @@ class RRTPlanner(Planner):
     name = "rrt"
     Options = RRTOptions
     shares_a_tree = True
-
-    @classmethod
-    def _target_options(cls, scenario: Any) -> dict[str, Any]:
-        """The scenario's position tolerance as ``tolerance``; an orientation is refused."""
-        out = super()._target_options(scenario)
-        if scenario.position_tolerance is not None:
-            out["tolerance"] = scenario.position_tolerance
-        return out
+    tolerance_option = "tolerance"
 
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
         super().__init__(scenario, options, **overrides)

@@ -174,21 +174,25 @@ def _pose_scene(tmp_path, name, lines):
     return path
 
 
-def test_a_pose_target_from_the_file_is_planned_and_the_written_file_replays(tmp_path, capsys):
-    """[target] orientation_rpy_deg: ovf-pin plan (auto) writes a file the oracle accepts."""
+@pytest.mark.parametrize(("name", "angle"), [("ur5_satellite", 30.0), ("panda_satellite", 45.0)])
+def test_a_pose_target_from_the_file_is_planned_and_the_written_file_replays(
+    tmp_path, capsys, name, angle
+):
+    """[target] orientation_rpy_deg: ovf-pin plan (auto) writes a file the oracle accepts.
+
+    (The Panda's 15° and 30° turns about x plan, but their rest-to-rest retiming fails:
+    TOPP-RA finds no law within the limits on the first piece; docs/pose_targets.md.)
+    """
     import json
 
     from ovf_pin.cli import main
     from ovf_pin.trajectory import Trajectory
 
-    scenario = load_scenario("ur5_satellite")
-    rpy = _rotated_target(scenario, 30.0)
+    scenario = load_scenario(name)
+    rpy = _rotated_target(scenario, angle)
     rpy_deg = [math.degrees(a) for a in rpy]
-    path = _pose_scene(
-        tmp_path,
-        "ur5_satellite",
-        [f"orientation_rpy_deg = {rpy_deg}", "orientation_tolerance_deg = 1.5"],
-    )
+    lines = [f"orientation_rpy_deg = {rpy_deg}", "orientation_tolerance_deg = 1.5"]
+    path = _pose_scene(tmp_path, name, lines)
     loaded = load_scenario(path)
     np.testing.assert_allclose(loaded.target_orientation, rpy, atol=1e-12)
     assert loaded.orientation_tolerance == pytest.approx(math.radians(1.5))

@@ -36,6 +36,9 @@ def plan_timing(
 ) -> tuple[RetimeResult | None, dict[str, Any] | None]:
     """The rest-to-rest retiming of a plan (RRT: shortcut first), or (None, None).
 
+    A planner whose paths can be shortened (``Planner.shortcuts_paths``) has them shortcut
+    before the retiming.
+
     Time of motion: the planner's ``t_f`` option (``--tf``), or time-optimal with
     ``--time-optimal``. Returns the retiming and the shortcut summary (RRT) or ``None``.
     """
@@ -45,7 +48,7 @@ def plan_timing(
         return None, None
     traj, shortcut_info = result.trajectory, None
     producer = getattr(planner, "producer", None) or planner  # auto: the method that planned
-    if producer.name == "rrt":
+    if producer.shortcuts_paths:
         from ovf_pin.planners.shortcut import shortcut
 
         short = shortcut(producer, traj, result.target)

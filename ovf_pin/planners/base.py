@@ -303,6 +303,9 @@ class Planner(ABC):
     #: Whether one tree, grown once, answers every target of a map (the paper's RRT): a
     #: map then grows it first, stores it beside the results and reuses it on resume.
     shares_a_tree: ClassVar[bool] = False
+    #: Whether its paths are joint-space polylines that ``planners.shortcut`` can shorten
+    #: with the planner's edge certificate before retiming (the RRT's).
+    shortcuts_paths: ClassVar[bool] = False
     #: The option that takes the scenario target's position tolerance, if any.
     tolerance_option: ClassVar[str | None] = None
     #: Whether the planner reaches a target orientation (a pose target).

@@ -624,6 +624,7 @@ class RRTPlanner(Planner):
     name = "rrt"
     Options = RRTOptions
     shares_a_tree = True
+    shortcuts_paths = True
     tolerance_option = "tolerance"
 
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):

@@ -71,7 +71,8 @@ class Stopwatch:
 
     def __init__(self) -> None:
         self._compiled = total()
-        self._start = time.perf_counter()
+        #: ``time.perf_counter()`` at creation [s].
+        self.start = time.perf_counter()
 
     @property
     def compile_s(self) -> float:
@@ -81,5 +82,5 @@ class Stopwatch:
     @property
     def work_s(self) -> float:
         """Wall time since creation less its compilation time [s]."""
-        elapsed = time.perf_counter() - self._start
+        elapsed = time.perf_counter() - self.start
         return max(elapsed - self.compile_s, 0.0)

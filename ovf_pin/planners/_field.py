@@ -319,6 +319,8 @@ class FieldPlanner(Planner):
     law: ClassVar[FieldLaw]
     law_centres: ClassVar[bool] = False
     _par: np.ndarray = np.zeros(0)
+    tolerance_option = "epsilon"
+    plans_poses = True
 
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
         super().__init__(scenario, options, **overrides)
@@ -332,9 +334,6 @@ class FieldPlanner(Planner):
         self.target_rotation = (
             None if orientation is None else target_rotation(orientation, self.scenario.robot.dim)
         )
-
-    tolerance_option = "epsilon"
-    plans_poses = True
 
     @classmethod
     def _target_options(cls, scenario: Any) -> dict[str, Any]:

@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
@@ -146,8 +145,7 @@ class LockstepField:
         self.planner = planner
         self._slots = slots
         self._compiled = compiled
-        checker_ = planner.scenario.checker
-        self._certify = bool(planner.options.certify_steps) and checker_.n_obstacles > 0
+        self._certify = planner._certifies()
         self._cert: list[tuple[float, Any] | None] = []
         sc = planner.scenario
         kernel = planner._kernel
@@ -235,7 +233,6 @@ class LockstepField:
         self.rec_dist = z((slots, k1))
         self.pg_all = z((slots, len(self._flat), 3))
         self.ee_rot = z((slots, 3, 3))
-        self.orient = z((slots, 4))
         self.min_clear = np.full(slots, math.inf)
         self.code = z(slots, dtype=np.int64)
         self.aux = z(slots)
@@ -299,7 +296,6 @@ class LockstepField:
             self.ee_rot,
             self._r_local,
             self._r_target,
-            self.orient,
         )  # fmt: skip: the arguments of _step_slots after law and act, in its order
         self._batch = None
         self._cert = [None] * slots
@@ -361,11 +357,10 @@ class LockstepField:
         todo: list[_Target] = []
         results: list[PlanResult | None] = [None] * len(points)
         for index, p_t in enumerate(points):
-            start = time.perf_counter()
             watch = Stopwatch()
             pre = planner._precheck(p_t)
             if pre is not None:
-                results[index] = planner._prechecked(p_t, pre, start)
+                results[index] = planner._prechecked(p_t, pre, watch.start)
                 continue
             entry = self._target(index, p_t)
             entry.time_s = watch.work_s
@@ -679,6 +674,10 @@ class LockstepField:
         o = self.planner.options
         j = int(self.j[s])
         extras: dict[str, Any] = {}
+        angle = None  # a pose target: the orientation error at the last state [deg]
+        if self._posed:
+            r_ee = self._robot.ee_rotation(self.rec_q[s, j])
+            angle = math.degrees(orientation_error(r_ee, self._r_target, np.empty(3)))
         if code == _HIT:
             hit = int(self.aux[s])
             cols = int(self._pair_columns[self.best[s, hit]])
@@ -692,10 +691,8 @@ class LockstepField:
         elif code == _SUCCESS:
             dist = float(self.aux[s])
             status = Status.SUCCESS
-            message = f"reached the target within {dist:.2e} m in {j} steps"
-            if self._posed:
-                angle = math.degrees(float(self.orient[s, 3]))
-                message = f"reached the target within {dist:.2e} m and {angle:.3f}° in {j} steps"
+            turn = "" if angle is None else f" and {angle:.3f}°"
+            message = f"reached the target within {dist:.2e} m{turn} in {j} steps"
             if self._rest is not None:
                 message += f", at rest (|θ̇| <= {self._rest:g} rad/s)"
         elif code == _MAX:
@@ -722,10 +719,8 @@ class LockstepField:
         else:  # -1: the new state was not accepted
             status, message = Status.DIVERGED, diverged_message(o.max_rate, j)
         n_rec = j + 1
-        if self._posed:  # the orientation error at the last recorded state [deg]
-            r_ee = self._robot.ee_rotation(self.rec_q[s, j])
-            angle = orientation_error(r_ee, self._r_target, np.empty(3))
-            extras["orientation_error_deg"] = math.degrees(angle)
+        if angle is not None:
+            extras["orientation_error_deg"] = angle
         substeps = int(self.substeps[s])
         if substeps > 1:
             extras["substeps"] = substeps

@@ -136,7 +136,6 @@ def _step_slots(
     ee_rot: np.ndarray,
     r_local: np.ndarray,
     r_target: np.ndarray,
-    orient: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
     """Record the state, apply the stopping rules and evaluate the field's torques, per slot.
 
@@ -151,7 +150,7 @@ def _step_slots(
     message needs. A pose target (ipar[5] = 1): ee_rot (slots, 3, 3) the end effector's
     joint rotation, r_local (3, 3) the frame's in that joint, r_target (3, 3) R_T; success
     also needs the orientation error below fpar[4] [rad], the law's rates get the orientation
-    task (gain fpar[5], rate cap fpar[6]), and orient[s] = (e_R, θ).
+    task (gain fpar[5], rate cap fpar[6]).
     """
     nbq, nb, k_step, ee_columns, m = ipar[0], ipar[1], ipar[2], ipar[3], ipar[4]
     eps, g_u, dt, rest = fpar[0], fpar[1], fpar[2], fpar[3]
@@ -200,11 +199,7 @@ def _step_slots(
         aux[s] = dist
         aligned = True
         if posed:
-            angle = orientation_error(ee_rot[s] @ r_local, r_target, e_r)
-            for r in range(3):
-                orient[s, r] = e_r[r]
-            orient[s, 3] = angle
-            aligned = angle < fpar[4]
+            aligned = orientation_error(ee_rot[s] @ r_local, r_target, e_r) < fpar[4]
         if dist < eps and aligned:
             at_rest = True
             if rest >= 0.0:  # FieldOptions.rest_rate: success also needs small joint rates
@@ -408,7 +403,7 @@ def _advance(
     (j, q, v, ee, target, dist_all, best, p1, p_d, pair_columns, pair_link, ends, contact,
      jac, inertia, gammas, axes, lower, upper, centers, rotations, halves, ipar, fpar, par,
      rec_t, rec_q, rec_v, rec_ee, min_clear, code, aux, rates, tau, pg_all,
-     rec_dist, ee_rot, r_local, r_target, orient) = step_args  # fmt: skip
+     rec_dist, ee_rot, r_local, r_target) = step_args  # fmt: skip
     nb = ipar[1]
     go = np.empty(act.shape[0], dtype=np.int64)
     one = np.empty(1, dtype=np.int64)
@@ -424,7 +419,7 @@ def _advance(
             law, act, j, q, v, ee, target, dist_all, best, p1, p_d, pair_columns, pair_link, ends,
             contact, jac, inertia, gammas, axes, lower, upper, centers, rotations, halves,
             ipar, fpar, par, rec_t, rec_q, rec_v, rec_ee, min_clear, code, aux, rates, tau,
-            pg_all, rec_dist, ee_rot, r_local, r_target, orient,
+            pg_all, rec_dist, ee_rot, r_local, r_target,
         )  # fmt: skip
         n_go = 0
         for s in act:

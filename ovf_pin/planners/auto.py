@@ -29,7 +29,7 @@ import numpy as np
 from ovf_pin._compile_time import Stopwatch
 from ovf_pin.errors import MissingDependencyError, PlanningInputError
 from ovf_pin.planners.base import Planner, PlannerOptions, PlanResult
-from ovf_pin.planners.registry import make_planner
+from ovf_pin.planners.registry import get_planner, make_planner
 
 __all__ = ["AutoOptions", "AutoPlanner"]
 
@@ -124,7 +124,7 @@ class AutoPlanner(Planner):
             if left is not None and left <= 0.0 and results:  # the first method always runs
                 tried.append({"method": method, "status": "not_run", "message": "no time left"})
                 continue
-            if method in TIMED and self.scenario.target_orientation is not None:
+            if self.scenario.target_orientation is not None and not get_planner(method).plans_poses:
                 tried.append(
                     {"method": method, "status": "not_run", "message": "plans to points only"}
                 )

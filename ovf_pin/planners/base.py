@@ -370,11 +370,10 @@ class Planner(ABC):
         """
         p_t = self.check_target(target)
         with self._exclusive():
-            start = time.perf_counter()
             watch = Stopwatch()
             pre = self._precheck(p_t)
             if pre is not None:
-                return self._prechecked(p_t, pre, start)
+                return self._prechecked(p_t, pre, watch.start)
             result = self._plan(p_t)
             return dataclasses.replace(
                 result, planning_time_s=watch.work_s, compile_time_s=watch.compile_s

@@ -647,8 +647,8 @@ def _ovf_rates(
 def _damping_cap(ratio: float) -> float:  # pragma: no cover - compiled
     """The smooth end game's cap on K T_d w for g_u t_RK / λ_min(H*) = ratio.
 
-    The arithmetic of ``cap`` in :meth:`OVFPlanner._field` (libm's pow, as Python's
-    float ** int).
+    The arithmetic of ``cap`` in the tests' reference field (``tests/field_reference.py``;
+    libm's pow, as Python's float ** int).
     """
     n_sub = 1 if ratio <= STIFF_RATIO else math.ceil(ratio)
     a = math.pow(1.0 - ratio / n_sub, float(n_sub))

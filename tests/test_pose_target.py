@@ -200,6 +200,7 @@ def test_a_pose_target_from_the_file_is_planned_and_the_written_file_replays(
     assert main(["plan", str(path), "--json", "--out", str(out)]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["planned_by"] == "ovf" and doc["orientation_error_deg"] < 1.5
+    assert doc["planner_path"]["orientation_error_deg"] < 1.5
     stages = {t["method"]: t["status"] for t in doc["portfolio"]}
     assert set(stages) == {"ovf"}  # OVF succeeded first
     written = Trajectory.read(out)
@@ -207,6 +208,8 @@ def test_a_pose_target_from_the_file_is_planned_and_the_written_file_replays(
     assert report.penetrations == () and report.ee_error <= 2e-3, report.summary()
     turned = math.degrees(np.linalg.norm(pin.log3(ro.rpy_matrix(rpy) @ report.ee_rotation.T)))
     assert turned <= 2.0
+    # --json describes the file: the oracle's angle, its base re-integrated (< 1e-4 rad off)
+    assert doc["orientation_error_deg"] == pytest.approx(turned, abs=0.01)
 
 
 def test_the_cli_flag_gives_the_orientation_in_degrees(capsys):

@@ -53,6 +53,7 @@ TRAJECTORY_FIGURES = (
     "min_clearance_m",
     "attitude_final_deg",
     "attitude_max_deg",
+    "orientation_error_deg",  # a pose target only
 )
 
 
@@ -201,13 +202,17 @@ def _json_ready(value: Any) -> Any:
     return value
 
 
-def written_figures(scenario: Scenario, trajectory: Any, target: Any) -> dict[str, Any]:
+def written_figures(
+    scenario: Scenario, trajectory: Any, target: Any, rotation: np.ndarray | None = None
+) -> dict[str, Any]:
     """The figures of a written trajectory, recomputed from its rows.
 
     Args:
         scenario: The scenario planned (its checker measures the clearance).
         trajectory: The :class:`~ovf_pin.trajectory.Trajectory` written (``--out``).
         target: P_T (dim,) [m], world frame.
+        rotation: R_T (3, 3) of a pose target, world frame: the figures then include
+            ``orientation_error_deg`` of the last row [deg].
 
     Returns:
         ``final_ee``, ``final_error_m`` (|P_ee(last row) - P_T| [m]), ``final_joints``,
@@ -220,6 +225,12 @@ def written_figures(scenario: Scenario, trajectory: Any, target: Any) -> dict[st
     ee = robot.ee_position(trajectory.q[-1])
     checker = scenario.checker
     clearance = min((checker.min_clearance(q) for q in trajectory.q), default=math.inf)
+    pose: dict[str, float] = {}
+    if rotation is not None:
+        from ovf_pin.orientation import orientation_error
+
+        error = orientation_error(robot.ee_rotation(trajectory.q[-1]), rotation, np.empty(3))
+        pose["orientation_error_deg"] = math.degrees(error)
     return {
         "final_ee": [float(x) for x in ee],
         "final_error_m": float(np.linalg.norm(ee - np.asarray(target, dtype=float))),
@@ -229,6 +240,7 @@ def written_figures(scenario: Scenario, trajectory: Any, target: Any) -> dict[st
         **trajectory.attitude_figures(),
         "trajectory_rows": len(trajectory),
         "trajectory_duration_s": float(trajectory.duration),
+        **pose,
     }
 
 
@@ -263,11 +275,13 @@ def run(args: argparse.Namespace) -> int:
         verification = plan_verification(args, scenario, planner, result, timing)
     figures = None
     if written is not None:
-        figures = written_figures(scenario, timing.trajectory, result.target)
+        producer = getattr(planner, "producer", None) or planner  # auto: who planned
+        rotation = getattr(producer, "target_rotation", None)
+        figures = written_figures(scenario, timing.trajectory, result.target, rotation)
     if args.json:
         out = result.summary()
         if figures is not None:  # the file's figures; the planner's path's under their key
-            out["planner_path"] = {k: out[k] for k in TRAJECTORY_FIGURES}
+            out["planner_path"] = {k: out[k] for k in TRAJECTORY_FIGURES if k in out}
             out.update(figures)
         out["scenario"] = scenario.name
         out["trajectory_file"] = None if written is None else str(written)

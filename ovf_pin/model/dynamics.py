@@ -99,7 +99,8 @@ class DynamicsMixin:
         are thereby mapped consistently, which keeps the base pose fourth-order accurate.
 
         Returns:
-            (q_next (nq,), v_next (nv,)).
+            (q_next (nq,), v_next (nv,)); NaN where the stages are not finite (the motion
+            diverged).
 
         Raises:
             ConfigurationError: ``q``, ``v`` or ``u`` of the wrong length or not finite, or
@@ -110,31 +111,9 @@ class DynamicsMixin:
         u = _vec(u, self.n_joints, "joint torques u", finite=False)
         if not (isinstance(dt, (int, float, np.floating)) and 0.0 < dt < float("inf")):
             raise ConfigurationError(f"time step dt must be a positive finite time [s], got {dt!r}")
-        model, data = self.model, self._data
-        nb = self.nb
-        tau = np.concatenate((self._zero_base, u))
-        integ, aba = pin.integrate, pin.aba
+        from ovf_pin.model._dynamics_kernel import rk4_step  # numba, loaded on first use
 
-        def dexpinv(omega: np.ndarray, vel: np.ndarray) -> np.ndarray:
-            # Jr is the identity on the joints: only the base block is corrected.
-            return np.concatenate((self._dexpinv(q, omega, vel[:nb]), vel[nb:]))
-
-        # pin.aba returns a new array (not a view of data.ddq), so no copies are needed.
-        h = dt
-        hh = 0.5 * h
-        a1 = aba(model, data, q, v, tau)
-        o2 = hh * v
-        v2 = v + hh * a1
-        a2 = aba(model, data, integ(model, q, o2), v2, tau)
-        k2 = dexpinv(o2, v2)
-        o3 = hh * k2
-        v3 = v + hh * a2
-        a3 = aba(model, data, integ(model, q, o3), v3, tau)
-        k3 = dexpinv(o3, v3)
-        o4 = h * k3
-        v4 = v + h * a3
-        a4 = aba(model, data, integ(model, q, o4), v4, tau)
-        k4 = dexpinv(o4, v4)
-        q_next = integ(model, q, (h / 6.0) * (v + 2.0 * (k2 + k3) + k4))
-        v_next = v + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
-        return q_next, v_next
+        try:
+            return rk4_step(self, q, v, u, float(dt))
+        except np.linalg.LinAlgError:  # a stage that is not finite: the motion diverged
+            return np.full(self.nq, np.nan), np.full(self.nv, np.nan)

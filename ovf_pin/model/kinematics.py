@@ -9,7 +9,7 @@ import pinocchio as pin
 
 from ovf_pin._validation import as_vector
 from ovf_pin.errors import ConfigurationError
-from ovf_pin.model._numeric import _ARG1, _solve, _vec
+from ovf_pin.model._numeric import _solve, _vec
 from ovf_pin.model.states import LinkPoint
 
 if TYPE_CHECKING:
@@ -188,15 +188,6 @@ class KinematicsMixin:
         nb = self.nb
         return -_solve(M[:nb, :nb], M[:nb, nb:])
 
-    def _dexpinv(self, q: np.ndarray, omega: np.ndarray, vel_base: np.ndarray) -> np.ndarray:
-        """Jr(Omega)^-1 applied to a base velocity (nb,): the RKMK correction.
-
-        The derivative of ``pin.difference`` would avoid the solve but loses ~1e-11 near
-        Omega = 0 through log6; ``pin.dIntegrate`` stays exact there.
-        """
-        nb = self.nb
-        return _solve(pin.dIntegrate(self.model, q, omega, _ARG1)[:nb, :nb], vel_base)
-
     def propagate(
         self,
         q: np.ndarray,
@@ -207,7 +198,8 @@ class KinematicsMixin:
 
         The base follows the zero-momentum relation v_b = G(θ) θ̇ (eq. 15); its pose depends on
         the joint path, not on its timing. One RKMK4 step over the segment (parameter s in
-        [0, 1], θ̇ = Δθ): split long segments for accuracy (the error is O(|Δθ|^5)).
+        [0, 1], θ̇ = Δθ; :func:`~ovf_pin.model.propagation.propagate_segment`): split long
+        segments for accuracy (the error is O(|Δθ|^5)).
 
         Args:
             q: Start configuration (nq,).
@@ -216,25 +208,18 @@ class KinematicsMixin:
 
         Returns:
             (q at the end (nq,), G at the end joints (nb, n)).
+
+        Raises:
+            ConfigurationError: A singular base inertia or RKMK Jacobian on the way.
         """
-        nb, nbq = self.nb, self.nbq
-        theta_a = q[nbq:]
-        delta = joints_to - theta_a
-        g_a = self.reaction(theta_a) if reaction_from is None else reaction_from
-        g_m = self.reaction(theta_a + 0.5 * delta)
-        g_b = self.reaction(joints_to)
-        k1 = g_a @ delta
-        xi_m = g_m @ delta
-        omega = np.zeros(self.nv)
-        omega[:nb] = 0.5 * k1
-        k2 = self._dexpinv(q, omega, xi_m)
-        omega[:nb] = 0.5 * k2
-        k3 = self._dexpinv(q, omega, xi_m)
-        omega[:nb] = k3
-        k4 = self._dexpinv(q, omega, g_b @ delta)
-        step = np.empty(self.nv)
-        step[:nb] = (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
-        step[nb:] = delta
-        q_b = pin.integrate(self.model, q, step)
-        q_b[nbq:] = joints_to  # exact joint end point, no round-off drift along a path
-        return q_b, g_b
+        from ovf_pin.model.propagation import propagate_segment  # numba, loaded on first use
+
+        joints_to = np.asarray(joints_to, dtype=float)
+        g_a = self.reaction(q[self.nbq :]) if reaction_from is None else reaction_from
+        try:
+            return propagate_segment(self.model, self._data, self._scratch_q, q, joints_to, g_a)
+        except ZeroDivisionError:
+            raise ConfigurationError(
+                f"singular base inertia or RKMK Jacobian between joints "
+                f"{q[self.nbq :].tolist()} and {joints_to.tolist()}"
+            ) from None

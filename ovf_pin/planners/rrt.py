@@ -58,6 +58,7 @@ from ovf_pin._compile_time import Stopwatch
 from ovf_pin._native import phases
 from ovf_pin.errors import PlanningInputError, TrajectoryError
 from ovf_pin.model import CollisionMode
+from ovf_pin.model.propagation import propagate_segment
 from ovf_pin.planners import _rrt_kernel
 from ovf_pin.planners.base import Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.trajectory import Trajectory
@@ -455,23 +456,16 @@ class _EdgeKernel:
         Returns:
             (q, G, clearance, link end points) at the end.
         """
-        nbq, model = self.nbq, self.model
-        theta_a = q[nbq:]
-        delta = joints_to - theta_a
-        scratch, data = self._scratch_q, self._crba_data
-        scratch[nbq:] = theta_a + 0.5 * delta
-        mass_mid = pin.crba(model, data, scratch)
-        scratch[nbq:] = joints_to
-        mass_end = pin.crba(model, data, scratch)
+        theta_a = q[self.nbq :]
         try:
-            step, g_b = _rrt_kernel.rkmk_step(g, mass_mid, mass_end, delta, _rrt_kernel._BERNOULLI)
+            q_b, g_b = propagate_segment(
+                self.model, self._crba_data, self._scratch_q, q, joints_to, g
+            )
         except ZeroDivisionError:
             raise PlanningInputError(
                 f"singular base inertia or RKMK Jacobian between joints {theta_a.tolist()} and "
                 f"{joints_to.tolist()}; check the URDF's satellite <inertial>"
             ) from None
-        q_b = pin.integrate(model, q, step)
-        q_b[nbq:] = joints_to  # exact joint end point, no round-off drift along a path
         clear_b, pts_b = self.clearance_and_points(q_b)
         if clear_b <= 0.0:
             return None

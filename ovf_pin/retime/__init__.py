@@ -29,8 +29,9 @@ Geometric paths:
       (:mod:`ovf_pin.planners.shortcut`) to have few corners.
 
 The output trajectory samples the time law at the TOPP-RA grid points; its base poses are
-re-propagated along the output joint path at zero momentum by RKMK4 sub-steps (the same scheme
-as :meth:`~ovf_pin.model.FreeFloatingRobot.propagate`, on curved pieces too), not interpolated.
+re-propagated along the output joint path at zero momentum by RKMK4 sub-steps
+(:func:`~ovf_pin.model.propagation.propagate_along`: the step of
+:meth:`~ovf_pin.model.FreeFloatingRobot.propagate`, on curved pieces too), not interpolated.
 
 Modes: time-optimal (``t_f=None``), or a given time of motion t_f: the slowest uniform scaling
 of the time-optimal law that ends at t_f (time by k = t_f / T*, rates by 1/k, torques by 1/k^2
@@ -43,11 +44,12 @@ larger ones.
 
 from __future__ import annotations
 
+from ovf_pin.model.propagation import propagate_along
 from ovf_pin.retime.dynamics import ReducedDynamics
 from ovf_pin.retime.limits import JointLimits, RetimeOptions
 from ovf_pin.retime.paths import joint_path_kind
 from ovf_pin.retime.result import RetimeResult, RetimeStatus
-from ovf_pin.retime.retiming import propagate_along, retime
+from ovf_pin.retime.retiming import retime
 from ovf_pin.retime.time_law import TimeLaw
 
 __all__ = [

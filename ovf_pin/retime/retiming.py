@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import logging
 import math
-from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from ovf_pin.errors import TrajectoryError
 from ovf_pin.model import FreeFloatingRobot
+from ovf_pin.model.propagation import propagate_along
 from ovf_pin.retime.dynamics import ReducedDynamics
 from ovf_pin.retime.limits import JointLimits, RetimeOptions
 from ovf_pin.retime.paths import PathKind, _paths_and_grids, joint_path_kind
@@ -24,9 +23,8 @@ from ovf_pin.retime.toppra_adapter import (
 )
 from ovf_pin.trajectory import Trajectory
 
-__all__ = ["propagate_along", "retime"]
+__all__ = ["retime"]
 
-_ARG1 = pin.ArgumentPosition.ARG1
 #: Path speed used to shape the law when nothing is limited and only t_f is given [rad/s].
 _UNIT_RATE = 1.0
 
@@ -34,73 +32,6 @@ _UNIT_RATE = 1.0
 #: velocity limit (when efforts are limited): its seidel solver fails from about 1e6 rad/s on
 #: (a URDF velocity of 1e6 or 0 gave limits_infeasible), and no joint moves at 1e5 rad/s.
 _MAX_RATE_BOUND = 1.0e5
-
-
-def propagate_along(
-    robot: FreeFloatingRobot,
-    q_start: np.ndarray,
-    path: Any,
-    s: np.ndarray,
-    max_substep: float = 0.01,
-    reaction: Any = None,
-) -> np.ndarray:
-    """Move the joints along θ(s) through the parameters ``s`` at zero momentum.
-
-    The base follows dq_b/ds = ξ(s) = G(θ(s)) θ'(s) (eq. 15, base-frame twist), integrated by
-    RKMK4 steps in s (configuration q_b exp(Ω), Ω' = dexp^-1(Ω) ξ), as
-    :meth:`FreeFloatingRobot.propagate` does on one straight segment. Each interval of ``s``
-    is split so that no sub-step moves the joints more than ``max_substep`` [rad].
-
-    Args:
-        robot: The robot.
-        q_start: Configuration (nq,) at s[0] (its joints are replaced by θ(s[0])).
-        path: Callable ``path(s, order)``, vectorised: θ(s) (order 0), θ'(s) (order 1).
-        s: Increasing path parameters (K+1,).
-        max_substep: Largest joint-space length of one RKMK4 step [rad].
-        reaction: Callable θ -> G (nb, n); ``robot.reaction`` by default.
-
-    Returns:
-        Configurations (K+1, nq) at the parameters ``s``.
-    """
-    model, nb, nbq = robot.model, robot.nb, robot.nbq
-    g_of = robot.reaction if reaction is None else reaction
-    s = np.asarray(s, dtype=float)
-    th = path(s, 0)
-    lengths = np.linalg.norm(np.diff(th, axis=0), axis=1)
-    subs = np.maximum(1, np.ceil(lengths / max_substep).astype(int))
-    # All sub-step boundaries and midpoints at once: one vectorised path evaluation.
-    nodes = [s[:1]]
-    for k, m in enumerate(subs):
-        nodes.append(s[k] + (s[k + 1] - s[k]) * np.arange(1, 2 * m + 1) / (2 * m))
-    nodes = np.concatenate(nodes)
-    th_n, d1_n = path(nodes, 0), path(nodes, 1)
-    xi = np.array([g_of(a) @ b for a, b in zip(th_n, d1_n, strict=True)])  # (2M+1, nb)
-    omega = np.zeros(model.nv)
-    step = np.zeros(model.nv)
-
-    def dexpinv(q0: np.ndarray, omega_b: np.ndarray, vel: np.ndarray) -> np.ndarray:
-        omega[:nb] = omega_b
-        return np.linalg.solve(pin.dIntegrate(model, q0, omega, _ARG1)[:nb, :nb], vel)
-
-    out = np.empty((len(s), robot.nq))
-    q = np.array(q_start, dtype=float)
-    q[nbq:] = th[0]
-    out[0] = q
-    j = 0  # index of the current sub-step start in nodes
-    for k, m in enumerate(subs):
-        h = (s[k + 1] - s[k]) / m
-        for _ in range(m):
-            k1, xm, xb = xi[j], xi[j + 1], xi[j + 2]
-            k2 = dexpinv(q, 0.5 * h * k1, xm)
-            k3 = dexpinv(q, 0.5 * h * k2, xm)
-            k4 = dexpinv(q, h * k3, xb)
-            step[:nb] = h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
-            q = pin.integrate(model, q, step)
-            j += 2
-            q[nbq:] = th_n[j]
-        q[nbq:] = th[k + 1]  # the grid point itself, no round-off drift
-        out[k + 1] = q
-    return out
 
 
 def retime(

@@ -6,7 +6,7 @@ small dense operations: G at the middle and end of the step, the stages k1..k4 a
 Jacobians Jr(Ω) of the base's exponential map, solved against base twists. Done with numpy
 and Pinocchio calls one by one, their Python overhead was most of the cost of a step; here
 they are one compiled call (:func:`rkmk_step` on a straight joint segment,
-:func:`rkmk_increment_into` on any path), for :mod:`ovf_pin.model.propagation` and the RRT's
+:func:`rkmk_increment` on any path), for :mod:`ovf_pin.model.propagation` and the RRT's
 compiled edges (:mod:`ovf_pin.planners._rrt_kernel`). Jr(Ω) is summed from its series
 Σ_k (-ad_Ω)^k / (k+1)! (an entire function: it converges for every Ω, and is summed until the
 terms fall below 1e-18 of the first), instead of Pinocchio's closed form, which agrees with it
@@ -21,7 +21,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["dexpinv", "right_jacobian", "rkmk_increment_into", "rkmk_step"]
+__all__ = ["dexpinv", "right_jacobian", "rkmk_increment", "rkmk_step"]
 
 _MAX_TERMS = 60
 
@@ -175,15 +175,10 @@ def dexpinv(omega: np.ndarray, vel: np.ndarray, coeffs: np.ndarray) -> np.ndarra
 
 
 @numba.njit(cache=True)
-def rkmk_increment_into(
-    k1: np.ndarray,
-    xi_m: np.ndarray,
-    xi_b: np.ndarray,
-    h: float,
-    coeffs: np.ndarray,
-    out: np.ndarray,
-) -> None:
-    """out (nb,) = the base increment of one zero-momentum RKMK4 step of length h in s.
+def rkmk_increment(
+    k1: np.ndarray, xi_m: np.ndarray, xi_b: np.ndarray, h: float, coeffs: np.ndarray
+) -> np.ndarray:
+    """The base increment (nb,) of one zero-momentum RKMK4 step of length h in s.
 
     With ξ(s) = G(θ(s)) θ'(s) the base twist per unit of the path parameter s, the stages are
     k1 = ξ(s_a), k2 = Jr(h k1 / 2)^-1 ξ(s_m), k3 = Jr(h k2 / 2)^-1 ξ(s_m),
@@ -196,7 +191,6 @@ def rkmk_increment_into(
         xi_b: ξ (nb,) at its end.
         h: Length of the step in s (1 for a straight segment with θ' = Δθ).
         coeffs: :data:`_BERNOULLI`.
-        out: (nb,) the increment, written.
     """
     nb = k1.shape[0]
     minus_ad = np.empty((nb, nb))
@@ -216,8 +210,10 @@ def rkmk_increment_into(
     for i in range(nb):
         omega[i] = h * k3[i]
     _dexpinv_into(omega, xi_b, coeffs, minus_ad, term, tmp, k4)
+    out = np.empty(nb)
     for i in range(nb):
         out[i] = h * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0
+    return out
 
 
 @numba.njit(cache=True)
@@ -257,6 +253,6 @@ def rkmk_step(
     _matvec_into(g_m, delta, xi_m)
     _matvec_into(g_b, delta, xi_b)
     step = np.empty(nb + n)
-    rkmk_increment_into(k1, xi_m, xi_b, 1.0, coeffs, step[:nb])
+    step[:nb] = rkmk_increment(k1, xi_m, xi_b, 1.0, coeffs)
     step[nb:] = delta
     return step, g_b

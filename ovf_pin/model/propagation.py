@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from ovf_pin.model._propagation_kernel import _BERNOULLI, rkmk_increment_into, rkmk_step
+from ovf_pin.model._propagation_kernel import _BERNOULLI, rkmk_increment, rkmk_step
 
 if TYPE_CHECKING:
     from ovf_pin.model.robot import FreeFloatingRobot
@@ -110,7 +110,6 @@ def propagate_along(
     th_n, d1_n = path(nodes, 0), path(nodes, 1)
     xi = np.array([g_of(a) @ b for a, b in zip(th_n, d1_n, strict=True)])  # (2M+1, nb)
     step = np.zeros(model.nv)
-    increment = np.empty(nb)
     out = np.empty((len(s), robot.nq))
     q = np.array(q_start, dtype=float)
     q[nbq:] = th[0]
@@ -119,8 +118,7 @@ def propagate_along(
     for k, m in enumerate(subs):
         h = float((s[k + 1] - s[k]) / m)
         for _ in range(m):
-            rkmk_increment_into(xi[j], xi[j + 1], xi[j + 2], h, _BERNOULLI, increment)
-            step[:nb] = increment
+            step[:nb] = rkmk_increment(xi[j], xi[j + 1], xi[j + 2], h, _BERNOULLI)
             q = pin.integrate(model, q, step)
             j += 2
             q[nbq:] = th_n[j]

@@ -200,26 +200,16 @@ EDGE_DONE, EDGE_REJECTED, EDGE_CALL_FAILED = 0, 1, 2
 
 @numba.njit(cache=True)
 def _substep_end(
-    fns: np.ndarray,
-    calls: int,
-    q: np.ndarray,
-    g: np.ndarray,
-    joints_to: np.ndarray,
-    nbq: int,
-    coeffs: np.ndarray,
-    rotations: np.ndarray,
-    translations: np.ndarray,
-    axes: np.ndarray,
-    kinds: np.ndarray,
-    ee_local: np.ndarray,
-    dim: int,
+    fns: np.ndarray, calls: int, q: np.ndarray, g: np.ndarray, joints_to: np.ndarray, arm: tuple
 ) -> tuple[int, np.ndarray, np.ndarray, float, np.ndarray]:  # pragma: no cover - compiled
     """The end (q, G, clearance, link end points) of one zero-momentum sub-step q -> joints_to.
 
     ``_EdgeKernel.substep`` before its certificate: CRBA at the middle and end joints,
     :func:`rkmk_step`, ``integrate`` (joint part set to joints_to exactly), the distance pass
     and :func:`link_points`. The first entry is 0, or EDGE_CALL_FAILED if a C++ call failed.
+    ``arm``: as :func:`grow_edge`.
     """
+    nbq, rotations, translations, axes, kinds, ee_local, dim = arm
     nv = q.shape[0] - nbq + g.shape[0]
     theta_a = q[nbq:]
     delta = joints_to - theta_a
@@ -232,7 +222,7 @@ def _substep_end(
         return EDGE_CALL_FAILED, q, g, 0.0, np.empty((0, dim))
     if call_buffers(fns[RRT_CRBA], calls, joints_to, joints_to, mass_end) != 0:
         return EDGE_CALL_FAILED, q, g, 0.0, np.empty((0, dim))
-    step, g_b = rkmk_step(g, mass_mid, mass_end, delta, coeffs)
+    step, g_b = rkmk_step(g, mass_mid, mass_end, delta, _BERNOULLI)
     if call_buffers(fns[RRT_INTEGRATE], calls, q, step, q_b) != 0:
         return EDGE_CALL_FAILED, q, g, 0.0, np.empty((0, dim))
     q_b[nbq:] = joints_to  # exact joint end point, as the Python sub-step
@@ -255,14 +245,7 @@ def grow_edge(
     resolution: float,
     max_bisections: int,
     margin: float,
-    nbq: int,
-    coeffs: np.ndarray,
-    rotations: np.ndarray,
-    translations: np.ndarray,
-    axes: np.ndarray,
-    kinds: np.ndarray,
-    ee_local: np.ndarray,
-    dim: int,
+    arm: tuple,
 ) -> tuple[int, np.ndarray, np.ndarray, float, np.ndarray]:  # pragma: no cover - compiled
     """Propagate and certify the edge q_from -> joints_to: ``rrt._grow_edge`` compiled.
 
@@ -284,19 +267,17 @@ def grow_edge(
         resolution: Largest sub-step length [rad].
         max_bisections: How often a sub-step may be halved.
         margin: The certificate's margin (``_ARC_MARGIN``).
-        nbq: Base configuration size (4 planar, 7 free flyer).
-        coeffs: :data:`_BERNOULLI`.
-        rotations: Arm joint placements' rotations (n, 3, 3), as :func:`chain_of` gives.
-        translations: Their translations (n, 3) [m].
-        axes: The joints' axes (n, 3).
-        kinds: 0 revolute, 1 prismatic (n,).
-        ee_local: The end-effector point in the last joint's frame (3,) [m].
-        dim: 2 (planar) or 3.
+        arm: The arguments of :func:`link_points` after ``q``: (nbq, the base configuration
+            size, 4 planar or 7 free flyer; rotations (n, 3, 3), translations (n, 3) [m],
+            axes (n, 3) and kinds (n,) of the joints, as :func:`chain_of` gives them;
+            ee_local, the end-effector point in the last joint's frame (3,) [m]; dim, 2
+            planar or 3).
 
     Returns:
         (EDGE_DONE, q, G, clearance, points) at the end; EDGE_REJECTED or
         EDGE_CALL_FAILED (then read ``RrtCalls.last_error``) with the last certified state.
     """
+    nbq = arm[0]
     n_sub = max(1, math.ceil(length / resolution))
     theta0 = q_from[nbq:].copy()
     n = theta0.shape[0]
@@ -311,10 +292,7 @@ def grow_edge(
             target = targets[top].copy()
             depth = depths[top]
             top -= 1
-            code, q_b, g_b, clear_b, pts_b = _substep_end(
-                fns, calls, q, g, target, nbq, coeffs, rotations, translations, axes, kinds,
-                ee_local, dim,
-            )  # fmt: skip
+            code, q_b, g_b, clear_b, pts_b = _substep_end(fns, calls, q, g, target, arm)
             if code != 0:
                 return code, q, g, clear, pts
             if clear_b <= 0.0:
@@ -351,14 +329,7 @@ def grow_block(
     clears: np.ndarray,
     points: np.ndarray,
     growth: np.ndarray,
-    nbq: int,
-    coeffs: np.ndarray,
-    rotations: np.ndarray,
-    translations: np.ndarray,
-    axes: np.ndarray,
-    kinds: np.ndarray,
-    ee_local: np.ndarray,
-    dim: int,
+    arm: tuple,
 ) -> int:  # pragma: no cover - compiled
     """The plain tree's growth loop of ``RRTPlanner.build`` over one block of samples, compiled.
 
@@ -390,14 +361,7 @@ def grow_block(
         clears: Clearances (capacity,) [m].
         points: Link end points (capacity, n+1, dim) [m], world frame.
         growth: step [rad], resolution [rad], max bisections, certificate margin.
-        nbq: As :func:`grow_edge`.
-        coeffs: As :func:`grow_edge`.
-        rotations: As :func:`grow_edge`.
-        translations: As :func:`grow_edge`.
-        axes: As :func:`grow_edge`.
-        kinds: As :func:`grow_edge`.
-        ee_local: As :func:`grow_edge`.
-        dim: As :func:`grow_edge`.
+        arm: As :func:`grow_edge`.
 
     Returns:
         0, or EDGE_CALL_FAILED if a C++ call failed (read ``RrtCalls.last_error``).
@@ -406,6 +370,7 @@ def grow_block(
     indexed, has_kd = state[4], state[5]
     cap, max_samples, rebuild_every, report_every = limits[0], limits[1], limits[2], limits[3]
     step, resolution, depth, margin = growth[0], growth[1], int(growth[2]), growth[3]
+    nbq = arm[0]
     code = 0
     while count < cap and samples < max_samples and j < block.shape[0]:
         samples += 1
@@ -428,8 +393,7 @@ def grow_block(
             length = step
         code, q_new, g_new, clear_new, pts_new = grow_edge(
             fns, calls, q[best_i], reactions[best_i], clears[best_i], points[best_i],
-            theta_i + delta, length, resolution, depth, margin, nbq, coeffs, rotations,
-            translations, axes, kinds, ee_local, dim,
+            theta_i + delta, length, resolution, depth, margin, arm,
         )  # fmt: skip
         if code == EDGE_CALL_FAILED:
             break

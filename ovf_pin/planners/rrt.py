@@ -421,8 +421,7 @@ class _EdgeKernel:
         code, q, g, clear, pts = _rrt_kernel.grow_edge(
             self._fns, calls.address, q_from, np.ascontiguousarray(g_from), float(clear_from),
             pts_from, joints_to, float(length), float(resolution), int(max_bisections),
-            _ARC_MARGIN, self.nbq, _rrt_kernel._BERNOULLI, *self._chain, self._ee_local,
-            self.dim,
+            _ARC_MARGIN, (self.nbq, *self._chain, self._ee_local, self.dim),
         )  # fmt: skip
         if code == _rrt_kernel.EDGE_DONE:
             return q, g, clear, pts
@@ -833,8 +832,8 @@ class RRTPlanner(Planner):
             code = _rrt_kernel.grow_block(
                 kernel._fns, kernel._calls.address, block, kd_index, kd_d2, state, limits,
                 grown.joints, grown.q, grown.parent, grown.ee, grown.cost, grown.reactions,
-                grown.clears, grown.points, growth, kernel.nbq, _rrt_kernel._BERNOULLI,
-                *kernel._chain, kernel._ee_local, kernel.dim,
+                grown.clears, grown.points, growth,
+                (kernel.nbq, *kernel._chain, kernel._ee_local, kernel.dim),
             )  # fmt: skip
             if code != 0:
                 raise RuntimeError(f"the native RRT sub-step failed: {kernel._calls.last_error}")

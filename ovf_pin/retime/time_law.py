@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -20,6 +21,12 @@ class _Piece:
     sd: np.ndarray  # (K+1,) path velocities
     sdd: np.ndarray  # (K,) path accelerations, constant over each interval
     t: np.ndarray  # (K+1,) absolute times [s]
+
+    def at(self, i: Any, t: Any) -> tuple[Any, Any, Any]:
+        """s, ṡ and s̈ at times t [s] inside the intervals i (s̈ is constant over each)."""
+        tau = t - self.t[i]
+        u = self.sdd[i]
+        return self.s[i] + self.sd[i] * tau + 0.5 * u * tau * tau, self.sd[i] + u * tau, u
 
     def scaled(self, k: float, t0: float) -> _Piece:
         """The law slowed down uniformly by k >= 1, starting at t0."""
@@ -75,10 +82,7 @@ class TimeLaw:
                 continue
             t_in = times[inside]
             i = np.clip(np.searchsorted(piece.t, t_in, side="right") - 1, 0, len(piece.sdd) - 1)
-            tau = t_in - piece.t[i]
-            u = piece.sdd[i]
-            s_in = piece.s[i] + piece.sd[i] * tau + 0.5 * u * tau * tau
-            sd = piece.sd[i] + u * tau
+            s_in, sd, u = piece.at(i, t_in)
             d1 = piece.path(s_in, 1)
             th[inside] = piece.path(s_in, 0)
             rate[inside] = d1 * sd[:, None]
@@ -88,10 +92,7 @@ class TimeLaw:
 
 def _sample_in(piece: _Piece, i: int, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """θ, θ̇, θ̈ at time t inside interval i of one piece."""
-    tau = t - piece.t[i]
-    u = piece.sdd[i]
-    s = piece.s[i] + piece.sd[i] * tau + 0.5 * u * tau * tau
-    sd = piece.sd[i] + u * tau
+    s, sd, u = piece.at(i, t)
     p = piece.path
     d1 = p(s, 1)
     return p(s, 0), d1 * sd, p(s, 2) * sd * sd + d1 * u

@@ -71,10 +71,7 @@ def _interval_peaks(
 ) -> tuple[np.ndarray, np.ndarray]:
     """|θ̇| and |τ| (K, n) at the midpoint in time of every grid interval of a piece."""
     tm = 0.5 * (piece.t[:-1] + piece.t[1:])
-    tau = tm - piece.t[:-1]
-    u = piece.sdd
-    s = piece.s[:-1] + piece.sd[:-1] * tau + 0.5 * u * tau * tau
-    sd = piece.sd[:-1] + u * tau
+    s, sd, u = piece.at(np.arange(len(piece.sdd)), tm)
     rates = piece.path(s, 1) * sd[:, None]
     a, b = coefficients.at(s)
     return np.abs(rates), np.abs(a * u[:, None] + b * (sd * sd)[:, None])

@@ -32,6 +32,7 @@ from numba import njit
 
 from ovf_pin.errors import ConfigurationError, PlanningInputError
 from ovf_pin.orientation import target_rotation
+from ovf_pin.planners._attitude import ATTITUDE_MODES, final_attitude_rotation
 from ovf_pin.planners._kernel import FieldKernel, rk4_step
 from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.planners.field_law import FieldLaw
@@ -112,6 +113,20 @@ class FieldOptions(PlannerOptions):
         orientation_tolerance: Largest orientation error of a success [rad] (2°).
         orientation_gain: ω_cmd = gain e_R [1/s].
         orientation_rate: Cap on |ω_cmd| [rad/s].
+        attitude: The satellite's attitude mode (:mod:`~ovf_pin.planners._attitude`):
+            ``"free"`` (the paper's law), ``"minimize"`` (the reaction null space turns the
+            satellite back to its initial attitude), ``"hold"`` (as ``"minimize"``, and a run
+            turning the satellite more than ``attitude_limit_deg`` stops as
+            ``attitude_limit``) or ``"target"`` (toward ``final_attitude_rpy_deg``; success
+            also needs it within ``attitude_tolerance_deg``).
+        attitude_limit_deg: ``"hold"``'s bound on the satellite's rotation from its initial
+            attitude [deg].
+        final_attitude_rpy_deg: ``"target"``'s final satellite attitude in the world frame
+            [deg]: [yaw] in the plane, [roll, pitch, yaw] in space (R = R_z R_y R_x).
+        attitude_tolerance_deg: ``"target"``'s largest final attitude error [deg].
+        attitude_gain: ω_cmd = gain e_b of the attitude task [1/s].
+        attitude_rate: Cap on |ω_cmd| [rad/s].
+        attitude_damping: Damping of the attitude task's least squares [(rad/rad)^2].
         engine: How the lock-step engine (:mod:`ovf_pin.planners._lockstep`) makes its
             Pinocchio and Coal calls. ``"auto"``: through the compiled batch
             (:mod:`ovf_pin._native`), or, where it is not available, through the Python
@@ -137,6 +152,13 @@ class FieldOptions(PlannerOptions):
     orientation_tolerance: float = math.radians(2.0)
     orientation_gain: float = 4.0
     orientation_rate: float = 2.0
+    attitude: str = "free"
+    attitude_limit_deg: float = 5.0
+    final_attitude_rpy_deg: tuple[float, ...] | None = None
+    attitude_tolerance_deg: float = 1.0
+    attitude_gain: float = 2.0
+    attitude_rate: float = 0.5
+    attitude_damping: float = 1.0e-4
     engine: str = "auto"
 
     def validate(self) -> None:
@@ -161,6 +183,19 @@ class FieldOptions(PlannerOptions):
                     f"{self.target_orientation!r}"
                 ) from None
             object.__setattr__(self, "target_orientation", angles)
+        if self.attitude not in ATTITUDE_MODES:
+            raise PlanningInputError(
+                f"option attitude must be one of {', '.join(ATTITUDE_MODES)}, got "
+                f"{self.attitude!r}"
+            )
+        self._positive(
+            "attitude_limit_deg", "attitude_tolerance_deg", "attitude_gain", "attitude_rate"
+        )
+        self._nonnegative("attitude_damping")
+        if self.final_attitude_rpy_deg is not None:
+            angles = self.final_attitude_rpy_deg
+            angles = (angles,) if isinstance(angles, (int, float)) else tuple(angles)
+            object.__setattr__(self, "final_attitude_rpy_deg", angles)
 
     def rest_tolerance(self) -> float | None:
         """The joint-rate bound of the success test [rad/s], or ``None`` (the paper's rule)."""
@@ -262,9 +297,18 @@ def substep_split(ratio: float) -> int:
 
 
 def advance(
-    robot: Any, q: np.ndarray, v: np.ndarray, rates: np.ndarray, g_u: float, dt: float, n_sub: int
+    robot: Any,
+    q: np.ndarray,
+    v: np.ndarray,
+    rates: np.ndarray,
+    g_u: float,
+    dt: float,
+    n_sub: int,
+    shape: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One t_RK of the torque law u = g_u (θ̇_des - θ̇) (eq. 33) in ``n_sub`` RK4 sub-steps.
+
+    With ``shape`` S (n, n), u = g_u S (θ̇_des - θ̇) (the attitude modes' shaped law).
 
     Returns:
         (q_next (nq,), v_next (nv,)); v_next is NaN when an RKMK solve was singular (the stage
@@ -272,11 +316,11 @@ def advance(
     """
     nb = robot.nb
     try:
-        if n_sub == 1:
+        if n_sub == 1 and shape is None:
             return rk4_step(robot, q, v, g_u * (rates - v[nb:]), dt)
         q_next, v_next = q, v
         for _ in range(n_sub):
-            u = g_u * (rates - v_next[nb:])
+            u = g_u * (rates - v_next[nb:]) if shape is None else g_u * shape @ (rates - v_next[nb:])
             q_next, v_next = rk4_step(robot, q_next, v_next, u, dt / n_sub)
         return q_next, v_next
     except (ConfigurationError, np.linalg.LinAlgError):
@@ -334,6 +378,17 @@ class FieldPlanner(Planner):
         self.target_rotation = (
             None if orientation is None else target_rotation(orientation, self.scenario.robot.dim)
         )
+        o, dim = self.options, self.scenario.robot.dim
+        #: R_att (3, 3): the satellite attitude the attitude task turns toward (world frame):
+        #: R_T of ``"target"``, else the initial attitude; None for ``"free"``.
+        self.attitude_reference = None
+        if o.attitude == "target":
+            self.attitude_reference = final_attitude_rotation(o.final_attitude_rpy_deg, dim)
+        elif o.attitude != "free":
+            self.attitude_reference = np.asarray(
+                self.scenario.robot.base_rotation(np.asarray(self.scenario.initial.q, float)),
+                dtype=float,
+            )
 
     @classmethod
     def _target_options(cls, scenario: Any) -> dict[str, Any]:

@@ -60,7 +60,9 @@ from ovf_pin.planners._field import (
     stiff_message,
     substeps_note,
 )
+from ovf_pin.planners._attitude import base_rotation_of, mode_code
 from ovf_pin.planners._lockstep_passes import (
+    _ATTITUDE,
     _CONTACT,
     _GO,
     _HIT,
@@ -175,7 +177,10 @@ class LockstepField:
         r_target = planner.target_rotation
         self._posed = r_target is not None
         self._ipar = np.array(
-            [robot.nbq, robot.nb, int(o.k_step), kernel.ee_columns, m, int(self._posed)],
+            [
+                robot.nbq, robot.nb, int(o.k_step), kernel.ee_columns, m, int(self._posed),
+                mode_code(o.attitude),
+            ],
             np.int64,
         )
         rest = o.rest_tolerance()
@@ -184,6 +189,8 @@ class LockstepField:
             [
                 o.epsilon, o.g_u, o.t_RK, -1.0 if rest is None else rest,
                 o.orientation_tolerance, o.orientation_gain, o.orientation_rate,
+                o.attitude_gain, o.attitude_rate, o.attitude_damping,
+                math.radians(o.attitude_limit_deg), math.radians(o.attitude_tolerance_deg),
             ],
             float,
         )  # fmt: skip
@@ -191,6 +198,8 @@ class LockstepField:
         self._r_target = np.ascontiguousarray(
             np.eye(3) if r_target is None else r_target, dtype=float
         )
+        r_att = planner.attitude_reference
+        self._r_att = np.ascontiguousarray(np.eye(3) if r_att is None else r_att, dtype=float)
         # APF's P_G per pair: the arm object's joint and its centre in that joint's frame.
         objects = [g for row in kernel._arm_objects for g in row]
         geoms = self._gmodel.geometryObjects
@@ -233,6 +242,7 @@ class LockstepField:
         self.rec_dist = z((slots, k1))
         self.pg_all = z((slots, len(self._flat), 3))
         self.ee_rot = z((slots, 3, 3))
+        self.shape = np.zeros((slots, n, n))
         self.min_clear = np.full(slots, math.inf)
         self.code = z(slots, dtype=np.int64)
         self.aux = z(slots)
@@ -296,6 +306,9 @@ class LockstepField:
             self.ee_rot,
             self._r_local,
             self._r_target,
+            self._r_att,
+            self.mass,
+            self.shape,
         )  # fmt: skip: the arguments of _step_slots after law and act, in its order
         self._batch = None
         self._cert = [None] * slots
@@ -589,7 +602,10 @@ class LockstepField:
         for s in sub:
             n_sub = math.ceil(self.aux[s])
             self.substeps[s] = max(self.substeps[s], n_sub)
-            q_next, v_next = advance(robot, q[s], self.v[s], self.rates[s], o.g_u, o.t_RK, n_sub)
+            shape = None if o.attitude == "free" else self.shape[s]
+            q_next, v_next = advance(
+                robot, q[s], self.v[s], self.rates[s], o.g_u, o.t_RK, n_sub, shape
+            )
             self.q_next[s], self.v_next[s] = q_next, v_next
             self.bad[s] = False
         _accept(sub, self.q_next, self.v_next, self.bad, o.max_rate**2, self.ok)
@@ -678,6 +694,12 @@ class LockstepField:
         if self._posed:
             r_ee = self._robot.ee_rotation(self.rec_q[s, j])
             angle = math.degrees(orientation_error(r_ee, self._r_target, np.empty(3)))
+        mode = o.attitude
+        attitude = None  # the satellite's angle from the attitude reference [deg]
+        if mode != "free":
+            r_b = np.empty((3, 3))
+            base_rotation_of(self.rec_q[s, j], robot.nbq, r_b)
+            attitude = math.degrees(orientation_error(r_b, self._r_att, np.empty(3)))
         if code == _HIT:
             hit = int(self.aux[s])
             cols = int(self._pair_columns[self.best[s, hit]])
@@ -695,12 +717,33 @@ class LockstepField:
             message = f"reached the target within {dist:.2e} m{turn} in {j} steps"
             if self._rest is not None:
                 message += f", at rest (|θ̇| <= {self._rest:g} rad/s)"
+            if mode == "target":
+                message += f", the satellite {attitude:.3f}° from its final attitude"
         elif code == _MAX:
             dist = float(self.aux[s])
             status = Status.MAX_STEPS
             message = f"{int(o.k_step)} steps without reaching the target ({dist:.4f} m away)"
-            if dist < o.epsilon:
+            if dist < o.epsilon and mode == "target" and attitude >= o.attitude_tolerance_deg:
+                message += (
+                    f"; within ε, but the satellite is {attitude:.3f}° from "
+                    f"final_attitude_rpy_deg (attitude_tolerance_deg = "
+                    f"{o.attitude_tolerance_deg:g}): an arm without spare joints cannot turn "
+                    "it along the field's path; try the shooting planner"
+                )
+            elif dist < o.epsilon and angle is not None and angle >= math.degrees(
+                o.orientation_tolerance
+            ):
+                message += f"; within ε, but the orientation is {angle:.3f}° off"
+            elif dist < o.epsilon:
                 message += f"; within ε, but joint rates above rest_rate = {self._rest:g} rad/s"
+        elif code == _ATTITUDE:
+            status = Status.ATTITUDE_LIMIT
+            dist = float(np.linalg.norm(self.rec_ee[s, j] - target))
+            message = (
+                f"the satellite turned {math.degrees(float(self.aux[s])):.3f}° from its initial "
+                f"attitude at step {j}, beyond attitude_limit_deg = {o.attitude_limit_deg:g}, "
+                f"{dist:.4f} m from the target"
+            )
         elif code == _UNCERTIFIED:
             status = Status.COLLISION
             message = (
@@ -721,6 +764,8 @@ class LockstepField:
         n_rec = j + 1
         if angle is not None:
             extras["orientation_error_deg"] = angle
+        if mode == "target":
+            extras["attitude_error_deg"] = attitude
         substeps = int(self.substeps[s])
         if substeps > 1:
             extras["substeps"] = substeps

@@ -19,6 +19,15 @@ from numba import njit
 
 from ovf_pin._native import phases
 from ovf_pin.orientation import orientation_error
+from ovf_pin.planners._attitude import (
+    FREE,
+    HOLD,
+    TARGET,
+    add_attitude_task,
+    base_rotation_of,
+    shaped_torque,
+    torque_shape,
+)
 from ovf_pin.planners._field import MAX_SUBSTEPS, STIFF_RATIO, _inside
 from ovf_pin.planners._kernel import (
     _frame_algebra,
@@ -36,8 +45,9 @@ from ovf_pin.planners.field_law import GO, LAW_STOP
 
 # Per-slot step codes of the compiled pass (what _step_slots decided for the slot); a field
 # law's own stop codes are LAW_STOP and above.
-_GO, _HIT, _CONTACT, _LIMIT, _SUCCESS, _MAX, _STIFF, _SUBSTEP, _UNCERTIFIED = range(9)
-assert _GO == GO and _UNCERTIFIED < LAW_STOP
+(_GO, _HIT, _CONTACT, _LIMIT, _SUCCESS, _MAX, _STIFF, _SUBSTEP, _UNCERTIFIED,
+ _ATTITUDE) = range(10)  # fmt: skip
+assert _GO == GO and _ATTITUDE < LAW_STOP
 
 
 # ---------------------------------------------------------------------- compiled passes
@@ -136,6 +146,9 @@ def _step_slots(
     ee_rot: np.ndarray,
     r_local: np.ndarray,
     r_target: np.ndarray,
+    r_att: np.ndarray,
+    mass: np.ndarray,
+    shape: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
     """Record the state, apply the stopping rules and evaluate the field's torques, per slot.
 
@@ -150,12 +163,23 @@ def _step_slots(
     message needs. A pose target (ipar[5] = 1): ee_rot (slots, 3, 3) the end effector's
     joint rotation, r_local (3, 3) the frame's in that joint, r_target (3, 3) R_T; success
     also needs the orientation error below fpar[4] [rad], the law's rates get the orientation
-    task (gain fpar[5], rate cap fpar[6]).
+    task (gain fpar[5], rate cap fpar[6]). The satellite attitude mode ipar[6]
+    (:mod:`~ovf_pin.planners._attitude`; 0: free): r_att (3, 3) the attitude the task turns
+    toward (gain fpar[7], rate cap fpar[8], damping fpar[9]); ``hold`` stops a slot whose
+    satellite is more than fpar[10] [rad] from r_att (code _ATTITUDE, aux the angle),
+    ``target`` also needs it within fpar[11] [rad] for success. An attitude mode shapes the
+    torque law by the zero-momentum joint inertia: u = g_u S (θ̇_cmd - θ̇) with
+    S = shape[s] = H* / λ_min(H*) (n, n) from mass (slots, nv, nv)
+    (:func:`~ovf_pin.planners._attitude.torque_shape`), so that the joint accelerations
+    point along the rate error and rates commanded in the reaction null space stay there.
     """
     nbq, nb, k_step, ee_columns, m = ipar[0], ipar[1], ipar[2], ipar[3], ipar[4]
     eps, g_u, dt, rest = fpar[0], fpar[1], fpar[2], fpar[3]
     posed = ipar[5] == 1
     e_r = np.zeros(3)
+    mode = ipar[6]
+    e_b = np.zeros(3)
+    r_b = np.empty((3, 3))
     dim = ee.shape[1]
     n = rates.shape[1]
     m_d = np.empty(m)
@@ -193,6 +217,15 @@ def _step_slots(
         if not _inside(q[s], nbq, lower, upper):
             code[s] = _LIMIT
             continue
+        settled = True  # the attitude (``target``)
+        if mode != FREE:
+            base_rotation_of(q[s], nbq, r_b)
+            turned = orientation_error(r_b, r_att, e_b)
+            if mode == HOLD and turned > fpar[10]:
+                code[s] = _ATTITUDE
+                aux[s] = turned
+                continue
+            settled = mode != TARGET or turned < fpar[11]
         for r in range(dim):
             error[r] = target[s, r] - ee[s, r]
         dist = norm(error)
@@ -200,7 +233,7 @@ def _step_slots(
         aligned = True
         if posed:
             aligned = orientation_error(ee_rot[s] @ r_local, r_target, e_r) < fpar[4]
-        if dist < eps and aligned:
+        if dist < eps and aligned and settled:
             at_rest = True
             if rest >= 0.0:  # FieldOptions.rest_rate: success also needs small joint rates
                 top = 0.0
@@ -225,17 +258,27 @@ def _step_slots(
             continue
         if posed:
             add_orientation_task(jac[s], ee[s], ee_columns, e_r, fpar[5], fpar[6], out)
+        if mode != FREE:
+            add_attitude_task(
+                jac[s], ee[s], ee_columns, posed, mode == HOLD, e_b, fpar[7], fpar[8], fpar[9],
+                out,
+            )  # fmt: skip
         for c in range(n):
             rates[s, c] = out[c]
         aux[s] = ratio
+        if mode != FREE:  # the shaped torque law's S, for the step or its sub-steps
+            torque_shape(mass[s], nb, inertia[s], shape[s])
         if ratio > STIFF_RATIO:
             code[s] = _STIFF if math.ceil(ratio) > MAX_SUBSTEPS else _SUBSTEP
             continue
         code[s] = _GO
         for c in range(nb):
             tau[s, c] = 0.0
-        for c in range(n):
-            tau[s, nb + c] = g_u * (out[c] - v[s, nb + c])
+        if mode == FREE:
+            for c in range(n):
+                tau[s, nb + c] = g_u * (out[c] - v[s, nb + c])
+        else:
+            shaped_torque(shape[s], g_u, out, v[s], nb, tau[s])
 
 
 @njit(cache=True)
@@ -403,7 +446,7 @@ def _advance(
     (j, q, v, ee, target, dist_all, best, p1, p_d, pair_columns, pair_link, ends, contact,
      jac, inertia, gammas, axes, lower, upper, centers, rotations, halves, ipar, fpar, par,
      rec_t, rec_q, rec_v, rec_ee, min_clear, code, aux, rates, tau, pg_all,
-     rec_dist, ee_rot, r_local, r_target) = step_args  # fmt: skip
+     rec_dist, ee_rot, r_local, r_target, r_att, mass, shape) = step_args  # fmt: skip
     nb = ipar[1]
     go = np.empty(act.shape[0], dtype=np.int64)
     one = np.empty(1, dtype=np.int64)
@@ -419,7 +462,7 @@ def _advance(
             law, act, j, q, v, ee, target, dist_all, best, p1, p_d, pair_columns, pair_link, ends,
             contact, jac, inertia, gammas, axes, lower, upper, centers, rotations, halves,
             ipar, fpar, par, rec_t, rec_q, rec_v, rec_ee, min_clear, code, aux, rates, tau,
-            pg_all, rec_dist, ee_rot, r_local, r_target,
+            pg_all, rec_dist, ee_rot, r_local, r_target, r_att, mass, shape,
         )  # fmt: skip
         n_go = 0
         for s in act:
@@ -436,8 +479,11 @@ def _advance(
                 for _ in range(n_sub):
                     for c in range(nb):
                         tau[s, c] = 0.0
-                    for c in range(n):
-                        tau[s, nb + c] = g_u * (rates[s, c] - v[s, nb + c])
+                    if ipar[6] == FREE:
+                        for c in range(n):
+                            tau[s, nb + c] = g_u * (rates[s, c] - v[s, nb + c])
+                    else:
+                        shaped_torque(shape[s], g_u, rates[s], v[s], nb, tau[s])
                     bad[s] = False
                     if _rk4_phases(fns, batch, one, nb, v, a, k2, k3, o, vs, jr, dq, v_next,
                                    bad, h) != 0:  # fmt: skip

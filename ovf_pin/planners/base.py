@@ -50,6 +50,7 @@ class Status(str, Enum):
     TARGET_IN_OBSTACLE = "target_in_obstacle"  #: the target lies in an enlarged obstacle
     UNREACHABLE = "unreachable"  #: the target is farther from the system CoM than the arm reaches
     NO_VERTEX = "no_vertex"  #: (RRT) no tree vertex's end effector lies within tolerance
+    ATTITUDE_LIMIT = "attitude_limit"  #: the satellite turned beyond the attitude bound
 
     def __str__(self) -> str:
         return self.value

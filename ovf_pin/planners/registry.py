@@ -62,6 +62,7 @@ REGISTRY: MutableMapping[str, type[Planner]] = _Registry(
         "apf": "ovf_pin.planners.apf:APFPlanner",
         "rrt": "ovf_pin.planners.rrt:RRTPlanner",
         "auto": "ovf_pin.planners.auto:AutoPlanner",
+        "shooting": "ovf_pin.planners.shooting:ShootingPlanner",
         # needs the [ompl] extra when built
         "ompl_control": "ovf_pin.planners.ompl_control:OMPLControlPlanner",
     }

@@ -353,7 +353,7 @@ def test_fuzz_mesh_hulls(points):
     import numpy as np
 
     from ovf_pin.errors import ModelError
-    from ovf_pin.geometry import _convex_hull
+    from ovf_pin.geometry.shapes import _convex_hull
 
     mesh = coal.BVHModelOBBRSS()
     mesh.beginModel(0, len(points))

@@ -133,7 +133,7 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 def test_no_import_cycle():
     """No cycle among ovf_pin's modules on module-level imports."""
     graph = import_graph(ROOT, "ovf_pin")
-    assert "ovf_pin.model" in graph["ovf_pin.geometry"]  # the graph sees real imports
+    assert "ovf_pin.model" in graph["ovf_pin.geometry.scene"]  # the graph sees real imports
     cycle = find_cycle(graph)
     assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
 

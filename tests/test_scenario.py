@@ -501,7 +501,8 @@ def test_ten_thousand_obstacles_go_in_one_compiled_step(tmp_path, monkeypatch):
     One-by-one ``addGeometryObject`` copies the pair map per object (3 000 took 32 s); the
     load time itself is measured in ``benchmarks/``, not here.
     """
-    from ovf_pin import _native, geometry
+    from ovf_pin import _native
+    from ovf_pin.geometry import scene
 
     native = _native.load()
     if native is None:  # the one-step append needs the compiled batch
@@ -523,19 +524,20 @@ def test_ten_thousand_obstacles_go_in_one_compiled_step(tmp_path, monkeypatch):
     assert appended == [10_000]
     assert len(sc.obstacles) == 10_000
     assert sc.checker.geometry_model.ngeoms == 10_000 + sc.robot.n_joints
-    assert geometry.BULK_OBJECTS <= 10_000
+    assert scene.BULK_OBJECTS <= 10_000
 
 
 def test_bulk_obstacles_give_the_same_checker(monkeypatch):
     """Adding 300 obstacles in one compiled step gives the checker one-by-one adds give."""
-    from ovf_pin import _native, geometry
+    from ovf_pin import _native
+    from ovf_pin.geometry import scene
     from ovf_pin.scenario import _scenario_from_text
 
     if _native.load() is None:
         pytest.skip("the compiled batch is not available")
     text = _many_boxes_text(300)
     bulk = _scenario_from_text(text, REPO / "scenarios" / "many.toml")
-    monkeypatch.setattr(geometry, "BULK_OBJECTS", 10**9)
+    monkeypatch.setattr(scene, "BULK_OBJECTS", 10**9)
     single = _scenario_from_text(text, REPO / "scenarios" / "many.toml")
     a, b = bulk.checker.geometry_model, single.checker.geometry_model
     assert a.ngeoms == b.ngeoms == 302

@@ -365,7 +365,7 @@ def test_apf_lock_step_without_the_batch_gives_the_same_plans(monkeypatch):
 # ---------------------------------------------------------------------- the RRT edge
 def _python_edges(kernel, edges):
     """The edges grown sub-step by sub-step from Python (the compiled calls switched off)."""
-    from ovf_pin.planners.rrt import _grow_edge
+    from ovf_pin.planners.rrt.edges import _grow_edge
 
     calls, kernel._calls = kernel._calls, None
     try:
@@ -381,7 +381,7 @@ def test_compiled_rrt_edges_equal_the_python_substeps(source):
     Random edges from random clear states, long enough to take several sub-steps (with a
     fine resolution), some of them rejected; every output is compared exactly.
     """
-    from ovf_pin.planners.rrt import _grow_edge
+    from ovf_pin.planners.rrt.edges import _grow_edge
 
     _native_or_skip()
     scenario = load_scenario(source)
@@ -421,10 +421,10 @@ def test_rrt_tree_does_not_depend_on_the_native_calls(monkeypatch, source):
     Python in the middle of sample blocks and starts again from re-queried KD answers;
     progress is reported at the same counts.
     """
-    from ovf_pin.planners import rrt
+    from ovf_pin.planners.rrt import nearest
 
     _native_or_skip()
-    monkeypatch.setattr(rrt, "_REBUILD_EVERY", 300)
+    monkeypatch.setattr(nearest, "_REBUILD_EVERY", 300)
     scenario = load_scenario(source)
     reports: dict[str, list[int]] = {"compiled": [], "python": []}
     fast = make_planner("rrt", scenario, vertices=2100, seed=2)

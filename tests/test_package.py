@@ -29,6 +29,10 @@ PACKAGES = [
     "ovf_pin.planners.ovf",
     "ovf_pin.planners.apf",
     "ovf_pin.planners.rrt",
+    "ovf_pin.planners.rrt.options",
+    "ovf_pin.planners.rrt.planner",
+    "ovf_pin.planners.rrt.polyline",
+    "ovf_pin.planners.rrt.tree",
 ]
 
 

@@ -493,7 +493,7 @@ private:
 };
 
 
-// The Pinocchio and Coal calls of one RRT sub-step (planners/rrt.py, _EdgeKernel.substep),
+// The Pinocchio and Coal calls of one RRT sub-step (planners/rrt/edges.py, _EdgeKernel.substep),
 // for the compiled edge growth of planners/_rrt_kernel.py, which calls them by address:
 // per sub-step crba at two joint vectors, integrate, and computeDistances with its forward
 // kinematics. They are the calls (and argument types) of the Python bindings that

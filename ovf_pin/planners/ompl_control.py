@@ -39,7 +39,8 @@ import numpy as np
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners._ompl import import_ompl, joint_sampling_bounds, seed_ompl, state_values
 from ovf_pin.planners.base import Planner, PlannerOptions, PlanResult, Status
-from ovf_pin.planners.rrt import _EdgeKernel, _grow_edge, polyline_trajectory
+from ovf_pin.planners.rrt.edges import _EdgeKernel, _grow_edge
+from ovf_pin.planners.rrt.polyline import polyline_trajectory
 from ovf_pin.trajectory import Trajectory
 
 __all__ = ["OMPLControlOptions", "OMPLControlPlanner"]

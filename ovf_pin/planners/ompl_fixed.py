@@ -32,7 +32,7 @@ import numpy as np
 from ovf_pin._compile_time import Stopwatch
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners._ompl import import_ompl, joint_sampling_bounds, seed_ompl, state_values
-from ovf_pin.planners.rrt import polyline_trajectory
+from ovf_pin.planners.rrt.polyline import polyline_trajectory
 from ovf_pin.scenario import Scenario
 from ovf_pin.trajectory import Trajectory
 

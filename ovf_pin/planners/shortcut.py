@@ -26,7 +26,7 @@ import numpy as np
 
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners.rrt import RRTPlanner
-from ovf_pin.planners.rrt import polyline_trajectory as _polyline
+from ovf_pin.planners.rrt.polyline import polyline_trajectory as _polyline
 from ovf_pin.trajectory import Trajectory
 
 __all__ = ["ShortcutOptions", "ShortcutResult", "polyline_trajectory", "shortcut"]
@@ -214,6 +214,6 @@ def polyline_trajectory(planner: RRTPlanner, qs: np.ndarray) -> Trajectory:
     """Vertices ``qs`` (N, nq) as a trajectory at 1 rad/s along the joint polyline.
 
     The convention of :meth:`RRTPlanner.path_trajectory`
-    (:func:`ovf_pin.planners.rrt.polyline_trajectory`).
+    (:func:`ovf_pin.planners.rrt.polyline.polyline_trajectory`).
     """
     return _polyline(planner.scenario.robot, qs)

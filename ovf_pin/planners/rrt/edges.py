@@ -1,0 +1,251 @@
+"""RRT edges: straight joint-space motions propagated at zero momentum and certified."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg.lapack import dgesv as _dgesv
+
+from ovf_pin import _native
+from ovf_pin._native import phases
+from ovf_pin.errors import PlanningInputError
+from ovf_pin.model import CollisionMode
+from ovf_pin.planners import _rrt_kernel
+
+#: Margin on the chord displacement for the arc travelled by a point in a short sub-step.
+_ARC_MARGIN = 1.05
+
+
+class _EdgeKernel:
+    """Zero-momentum propagation and certification of straight joint-space edges.
+
+    The arithmetic of :meth:`~ovf_pin.model.FreeFloatingRobot.propagate` (one RKMK4 step per
+    sub-step, G = -M_bb^-1 M_bm from CRBA) and of
+    :meth:`~ovf_pin.geometry.CollisionChecker.clearance_and_points` (one
+    ``pin.computeDistances`` pass and the link end points), with its own Pinocchio and Coal
+    data: per sub-step two ``pin.crba``, one ``pin.integrate`` and one
+    ``pin.computeDistances``; the small dense algebra between them (the solves, the RKMK
+    stages with the base's right Jacobian, the certificate, the forward kinematics of the link
+    end points) is compiled in :mod:`ovf_pin.planners._rrt_kernel`. The Coal distance results
+    are fetched once as wrappers (Pinocchio's containers hand out references, so they see
+    every later pass).
+
+    Args:
+        robot: The robot (planar or free-flyer base, any number of 1-DoF joints).
+        checker: Its collision checker; the geometry model and distance requests are copied.
+    """
+
+    def __init__(self, robot: Any, checker: Any):
+        model = robot.model
+        self.model = model
+        self.nb, self.nbq, self.nv, self.dim = robot.nb, robot.nbq, robot.nv, robot.dim
+        self._crba_data = model.createData()
+        self._scratch_q = pin.neutral(model)  # base pose of the CRBA calls (M ignores it)
+        self._gmodel = checker.geometry_model
+        self._fk_data = model.createData()
+        self._gdata = checker.geometry_data("all")  # the checker's request settings
+        self._results = list(self._gdata.distanceResults)
+        # Real geometry (capsules, meshes), or a satellite body that moves with the base: the
+        # checker's witnesses and per-pair motion bounds certify every point of every body.
+        # The paper's segments keep the compiled link-point certificate (the same float).
+        self._checker = checker
+        self._generic = checker.mode is not CollisionMode.SEGMENTS or robot.satellite is not None
+        self._joint_placements = [
+            self._fk_data.oMi[robot.joint_id(k)] for k in range(robot.n_joints)
+        ]
+        frame = model.frames[robot._ee_frame_id]
+        self._ee_placement = self._fk_data.oMi[frame.parentJoint]
+        self._ee_local = frame.placement.translation.copy()
+        self.n_points = robot.n_joints + 1
+        joint_ids = [robot.joint_id(k) for k in range(robot.n_joints)]
+        # Link end points by the compiled forward kinematics of the chain when the end
+        # effector hangs on the last joint and the base is planar (nq 4) or a free flyer
+        # (nq 7), as for every FreeFloatingRobot; else read them from Pinocchio's
+        # placements after the distance pass.
+        self._chain = None
+        if frame.parentJoint == joint_ids[-1] and robot.nbq in (4, 7):
+            try:
+                self._chain = _rrt_kernel.chain_of(model, joint_ids)
+            except ValueError:  # a joint type the compiled kinematics does not know
+                self._chain = None
+        # Whole edges in one compiled call (the paper's segments and the compiled link
+        # points), its Pinocchio/Coal calls through the native batch; else sub-step by
+        # sub-step from Python (the same numbers, slower).
+        self._calls = None
+        if not self._generic and self._chain is not None and (native := _native.load()):
+            self._calls = native.RrtCalls(
+                model, self._crba_data, self._fk_data, self._gmodel, self._gdata
+            )
+            self._fns = phases.rrt_addresses(native)
+
+    def reaction(self, joints: np.ndarray) -> np.ndarray:
+        """G (nb, n) = -M_bb^-1 M_bm at joint positions ``joints`` (n,)."""
+        q = self._scratch_q
+        q[self.nbq :] = joints
+        m = pin.crba(self.model, self._crba_data, q)
+        nb = self.nb
+        _, _, x, info = _dgesv(m[:nb, :nb], m[:nb, nb:])
+        if info != 0:
+            raise PlanningInputError(f"singular base inertia at joints {joints.tolist()}")
+        return -x
+
+    def clearance_and_points(self, q: np.ndarray) -> tuple[float, np.ndarray]:
+        """Smallest arm-obstacle distance [m] and the link end points (n+1, dim) at ``q``.
+
+        With real geometry: the smallest distance over every checked pair and the checker's
+        witnesses (:meth:`~ovf_pin.geometry.CollisionChecker.clearance_and_witness`; the last
+        row is the end effector).
+        """
+        if self._generic:
+            return self._checker.clearance_and_witness(q)
+        pin.computeDistances(self.model, self._fk_data, self._gmodel, self._gdata, q)
+        clearance = min([r.min_distance for r in self._results], default=math.inf)
+        dim = self.dim
+        if self._chain is not None:
+            pts = _rrt_kernel.link_points(q, self.nbq, *self._chain, self._ee_local, dim)
+            return float(clearance), pts
+        pts = np.empty((self.n_points, dim))
+        for k, placement in enumerate(self._joint_placements):
+            pts[k] = placement.translation[:dim]
+        pts[-1] = self._ee_placement.act(self._ee_local)[:dim]
+        return float(clearance), pts
+
+    def grow(
+        self,
+        q_from: np.ndarray,
+        g_from: np.ndarray,
+        clear_from: float,
+        pts_from: np.ndarray,
+        joints_to: np.ndarray,
+        length: float,
+        resolution: float,
+        max_bisections: int,
+    ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
+        """:func:`_grow_edge` in one compiled call (only when ``self._calls`` is set)."""
+        calls = self._calls
+        code, q, g, clear, pts = _rrt_kernel.grow_edge(
+            self._fns, calls.address, q_from, np.ascontiguousarray(g_from), float(clear_from),
+            pts_from, joints_to, float(length), float(resolution), int(max_bisections),
+            _ARC_MARGIN, self.nbq, _rrt_kernel._BERNOULLI, *self._chain, self._ee_local,
+            self.dim,
+        )  # fmt: skip
+        if code == _rrt_kernel.EDGE_DONE:
+            return q, g, clear, pts
+        if code == _rrt_kernel.EDGE_REJECTED:
+            return None
+        raise RuntimeError(f"the native RRT sub-step failed: {calls.last_error}")
+
+    def substep(
+        self,
+        q: np.ndarray,
+        g: np.ndarray,
+        clear_a: float,
+        pts_a: np.ndarray,
+        joints_to: np.ndarray,
+        depth: int,
+    ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
+        """Propagate q -> ``joints_to`` at zero momentum and certify it; None if rejected.
+
+        The end must be clear; the motion in between is certified when every link point
+        moves less than the clearances at both ends (see :mod:`ovf_pin.planners.rrt`), else the
+        sub-step is halved up to ``depth`` times.
+
+        Args:
+            q: Start configuration (nq,).
+            g: G (nb, n) at the start joints.
+            clear_a: Clearance at the start [m].
+            pts_a: Link end points (n+1, dim) at the start [m].
+            joints_to: Joint positions (n,) at the end.
+            depth: Bisections left.
+
+        Returns:
+            (q, G, clearance, link end points) at the end.
+        """
+        nbq, model = self.nbq, self.model
+        theta_a = q[nbq:]
+        delta = joints_to - theta_a
+        scratch, data = self._scratch_q, self._crba_data
+        scratch[nbq:] = theta_a + 0.5 * delta
+        mass_mid = pin.crba(model, data, scratch)
+        scratch[nbq:] = joints_to
+        mass_end = pin.crba(model, data, scratch)
+        try:
+            step, g_b = _rrt_kernel.rkmk_step(g, mass_mid, mass_end, delta, _rrt_kernel._BERNOULLI)
+        except ZeroDivisionError:
+            raise PlanningInputError(
+                f"singular base inertia or RKMK Jacobian between joints {theta_a.tolist()} and "
+                f"{joints_to.tolist()}; check the URDF's satellite <inertial>"
+            ) from None
+        q_b = pin.integrate(model, q, step)
+        q_b[nbq:] = joints_to  # exact joint end point, no round-off drift along a path
+        clear_b, pts_b = self.clearance_and_points(q_b)
+        if clear_b <= 0.0:
+            return None
+        if self._generic:
+            ok = self._checker.certifies(clear_a, pts_a, clear_b, pts_b, _ARC_MARGIN)
+        else:
+            ok = _rrt_kernel.certified(pts_a, pts_b, clear_a + clear_b, _ARC_MARGIN)
+        if ok:
+            return q_b, g_b, clear_b, pts_b
+        if depth <= 0:
+            return None
+        mid = 0.5 * (theta_a + joints_to)
+        first = self.substep(q, g, clear_a, pts_a, mid, depth - 1)
+        if first is None:
+            return None
+        return self.substep(*first, joints_to, depth - 1)
+
+
+def _grow_edge(
+    kernel: _EdgeKernel,
+    q_from: np.ndarray,
+    g_from: np.ndarray,
+    clear_from: float,
+    pts_from: np.ndarray,
+    joints_to: np.ndarray,
+    length: float,
+    resolution: float,
+    max_bisections: int,
+) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
+    """Propagate and certify the edge q_from -> joints_to in sub-steps; None if rejected.
+
+    Args:
+        kernel: The edge kernel of the scenario.
+        q_from: Start configuration (nq,).
+        g_from: Zero-momentum map G (nb, n) at the start.
+        clear_from: Clearance at the start [m].
+        pts_from: Link end points (n+1, dim) at the start [m], world frame.
+        joints_to: Joint positions (n,) at the end.
+        length: Joint-space length of the edge [rad].
+        resolution: Largest sub-step length [rad].
+        max_bisections: How often a sub-step may be halved.
+
+    Returns:
+        (q (nq,), G (nb, n), clearance [m], link end points (n+1, dim)) at the end.
+    """
+    if kernel._calls is not None:
+        try:
+            return kernel.grow(
+                q_from, g_from, clear_from, pts_from, joints_to, length, resolution,
+                max_bisections,
+            )  # fmt: skip
+        except ZeroDivisionError:
+            raise PlanningInputError(
+                f"singular base inertia or RKMK Jacobian on the edge from joints "
+                f"{q_from[kernel.nbq :].tolist()} to {np.asarray(joints_to).tolist()}; check "
+                "the URDF's satellite <inertial>"
+            ) from None
+    n_sub = max(1, math.ceil(length / resolution))
+    theta_a = q_from[kernel.nbq :]
+    q, g, clear, pts = q_from, g_from, clear_from, pts_from
+    substep = kernel.substep
+    for k in range(1, n_sub + 1):
+        target = theta_a + (joints_to - theta_a) * (k / n_sub)
+        out = substep(q, g, clear, pts, target, max_bisections)
+        if out is None:
+            return None
+        q, g, clear, pts = out
+    return q, g, clear, pts

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 
@@ -36,7 +37,7 @@ def replayed_yaw(urdf: Path, joints: np.ndarray, yaw0: float) -> np.ndarray:
         return float(-np.linalg.solve(m[:3, :3], m[:3, 3:] @ dtheta)[2])
 
     yaw = [yaw0]
-    for a, b in zip(joints[:-1], joints[1:], strict=True):
+    for a, b in itertools.pairwise(joints):
         d = b - a
         s = np.linspace(0.0, 1.0, 9)
         f = np.array([rate(a + si * d, d) for si in s])

@@ -109,9 +109,11 @@ def base_rotation_of(q: np.ndarray, nbq: int, out: np.ndarray) -> None:  # pragm
     x, y, z, w = q[3], q[4], q[5], q[6]
     r = math.sqrt(x * x + y * y + z * z + w * w)
     x, y, z, w = x / r, y / r, z / r, w / r
-    out[0, 0], out[0, 1], out[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
-    out[1, 0], out[1, 1], out[1, 2] = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
-    out[2, 0], out[2, 1], out[2, 2] = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
+    out[0, 0], out[0, 1] = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w)
+    out[0, 2], out[1, 0] = 2 * (x * z + y * w), 2 * (x * y + z * w)
+    out[1, 1], out[1, 2] = 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
+    out[2, 0], out[2, 1] = 2 * (x * z - y * w), 2 * (y * z + x * w)
+    out[2, 2] = 1 - 2 * (x * x + y * y)
 
 
 @njit(cache=True)

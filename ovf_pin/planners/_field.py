@@ -320,7 +320,8 @@ def advance(
             return rk4_step(robot, q, v, g_u * (rates - v[nb:]), dt)
         q_next, v_next = q, v
         for _ in range(n_sub):
-            u = g_u * (rates - v_next[nb:]) if shape is None else g_u * shape @ (rates - v_next[nb:])
+            error = rates - v_next[nb:]
+            u = g_u * error if shape is None else g_u * shape @ error
             q_next, v_next = rk4_step(robot, q_next, v_next, u, dt / n_sub)
         return q_next, v_next
     except (ConfigurationError, np.linalg.LinAlgError):

@@ -50,6 +50,7 @@ from ovf_pin._native import phases
 from ovf_pin.geometry import reset_warm_start
 from ovf_pin.model import _ARG1
 from ovf_pin.orientation import orientation_error
+from ovf_pin.planners._attitude import base_rotation_of, mode_code
 from ovf_pin.planners._field import (
     SWEEP_MARGIN,
     _Run,
@@ -60,7 +61,6 @@ from ovf_pin.planners._field import (
     stiff_message,
     substeps_note,
 )
-from ovf_pin.planners._attitude import base_rotation_of, mode_code
 from ovf_pin.planners._lockstep_passes import (
     _ATTITUDE,
     _CONTACT,

@@ -34,11 +34,11 @@ from typing import Any
 import numpy as np
 
 from ovf_pin.errors import PlanningInputError
+from ovf_pin.model import State
 from ovf_pin.orientation import orientation_error
 from ovf_pin.planners._attitude import final_attitude_rotation
 from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.planners.rrt import polyline_trajectory
-from ovf_pin.model import State
 
 __all__ = ["ShootingOptions", "ShootingPlanner"]
 
@@ -207,9 +207,11 @@ class ShootingPlanner(Planner):
         return out
 
     def _penalty(self, joints: np.ndarray, qs: np.ndarray) -> float:
-        """P = Σ over samples of the squared shortfalls [m^2, rad^2] of the path
-        (joints (S + 1, n), configurations (S + 1, nq)): clearance below ``clearance_margin``
-        and joints beyond their limits less 2 % of each range."""
+        """P = Σ over samples of the squared shortfalls of a path [m^2, rad^2].
+
+        The path: joints (S + 1, n), configurations (S + 1, nq). The shortfalls: clearance
+        below ``clearance_margin``, joints beyond their limits less 2 % of each range.
+        """
         robot, checker = self.scenario.robot, self.scenario.checker
         lo, hi = robot.lower_limits, robot.upper_limits
         margin = 0.02 * np.where(np.isfinite(hi - lo), hi - lo, 0.0)
@@ -267,9 +269,11 @@ class ShootingPlanner(Planner):
         return c, qs, float(np.linalg.norm(e))
 
     def _check(self, qs: np.ndarray) -> tuple[str | None, np.ndarray]:
-        """Why a path is refused (joint limits, contact, an uncertified segment), or None;
-        and the path with its segments split (the joints linearly, the base propagated)
-        until each is certified clear, at most 8 halvings."""
+        """Why a path is refused (joint limits, contact, an uncertified segment), or None.
+
+        Also returns the path with its segments split (the joints linearly, the base
+        propagated) until each is certified clear, at most 8 halvings.
+        """
         robot, checker = self.scenario.robot, self.scenario.checker
         nbq = robot.nbq
         for i, q in enumerate(qs):
@@ -322,8 +326,10 @@ class ShootingPlanner(Planner):
         return math.atan2(r[1, 0], r[0, 0])
 
     def _loop_for(self, want: float) -> np.ndarray | None:
-        """Clear joint circles (fewest first, then every plane and side) that turn the
-        satellite by ``want`` [rad] about z, found by bisection on the radius; or None."""
+        """Clear joint circles that turn the satellite by ``want`` [rad] about z, or None.
+
+        Fewest circles first, then every plane and side; the radius by bisection.
+        """
         robot, o = self.scenario.robot, self.options
         tol = 0.01 * math.radians(o.attitude_tolerance_deg)
         for k in range(1, o.loop_repeats + 1):

@@ -31,12 +31,14 @@ def test_names_without_planner_imports():
         "print(names, loaded, 'numba' in sys.modules)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "['apf', 'auto', 'ompl_control', 'ovf', 'rrt', 'shooting'] [] False"
+    names = "['apf', 'auto', 'ompl_control', 'ovf', 'rrt', 'shooting']"
+    assert out.stdout.strip() == f"{names} [] False"
 
 
 def test_unknown_planner_lists_the_names():
     """An unknown name raises UnknownPlannerError listing the registered ones."""
-    with pytest.raises(UnknownPlannerError, match="available: apf, auto, ompl_control, ovf, rrt, shooting"):
+    names = "apf, auto, ompl_control, ovf, rrt, shooting"
+    with pytest.raises(UnknownPlannerError, match=f"available: {names}"):
         registry.get_planner("xyz")
 
 

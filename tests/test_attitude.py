@@ -115,3 +115,17 @@ def test_bad_attitude_options_are_refused():
         make_planner("ovf", case1, attitude="target", final_attitude_rpy_deg=(1.0, 2.0))
     with pytest.raises(PlanningInputError, match="'target' or 'minimize'"):
         make_planner("shooting", case1, attitude="hold")
+
+
+def test_shooting_reaches_a_chosen_attitude_among_case1_obstacles():
+    """Case 1's P_T with ψ 6° above the free plan's 15.36°: joint circles mid-path, clear."""
+    sc = load_scenario("case1")
+    free_yaw = make_planner("ovf", sc).plan().trajectory.base_pose[-1, 2]
+    want = math.degrees(free_yaw) + 6.0
+    result = make_planner("shooting", sc, final_attitude_rpy_deg=(want,)).plan()
+    assert result.status is Status.SUCCESS, result.message
+    traj = result.trajectory
+    yaw = replayed_yaw(ROOT / "urdf" / "planar_2dof.urdf", traj.q[:, sc.robot.nbq :], 0.0)
+    assert abs(math.degrees(yaw[-1]) - want) < 1.0
+    assert np.linalg.norm(traj.ee[-1] - sc.default_target) < 0.002
+    assert min(sc.checker.all_clearance(q) for q in traj.q) > 0.0

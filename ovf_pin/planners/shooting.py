@@ -68,6 +68,8 @@ class ShootingOptions(PlannerOptions):
         loop_repeats: The most circles travelled.
         loop_iterations: Corrections of the circles' turn for the nominal path's error.
         loop_samples: Segments of one joint circle.
+        loop_at: Where along the nominal path the circles are tried, in turn (fractions of
+            its states, 0: at the start).
         spread: Standard deviation of the random starts' coefficients [rad].
         seed: Seed of the random starts.
     """
@@ -84,8 +86,9 @@ class ShootingOptions(PlannerOptions):
     clearance_margin: float = 0.005
     loop_radius: float = 0.8
     loop_repeats: int = 8
-    loop_iterations: int = 6
+    loop_iterations: int = 16
     loop_samples: int = 60
+    loop_at: tuple[float, ...] = (0.0, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
     spread: float = 0.3
     seed: int = 0
 
@@ -194,10 +197,13 @@ class ShootingPlanner(Planner):
         k = np.arange(1, c.shape[0] + 1)
         return base + np.sin(np.pi * np.outer(s, k)) @ c
 
-    def _propagate(self, joints: np.ndarray) -> np.ndarray:
-        """Configurations (S + 1, nq) along the joint path at zero momentum from the start."""
+    def _propagate(self, joints: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
+        """Configurations (S + 1, nq) along the joint path at zero momentum.
+
+        From ``start`` (nq,), whose joints are joints[0]; the initial state by default.
+        """
         robot = self.scenario.robot
-        q = np.asarray(self.scenario.initial.q, dtype=float).copy()
+        q = np.asarray(self.scenario.initial.q if start is None else start, dtype=float).copy()
         out = np.empty((joints.shape[0], robot.nq))
         out[0] = q
         g = None
@@ -302,22 +308,24 @@ class ShootingPlanner(Planner):
         return None, np.asarray(out)
 
     # ------------------------------------------------------------------ loops, then nominal
-    def _loops(self, axes: tuple[int, int], offset: float, radius: float, k: int) -> np.ndarray:
-        """Configurations (k L + 1, nq) of k joint circles from the initial joints back to them.
+    def _loops(
+        self, start: np.ndarray, axes: tuple[int, int], offset: float, radius: float, k: int
+    ) -> np.ndarray:
+        """Configurations (k L + 1, nq) of k joint circles from ``start`` (nq,) back to its joints.
 
         The circle of ``radius`` [rad] lies in the plane of joints ``axes`` = (i, j), its centre
         at θ_0 + ``offset`` radius e_i (offset ±1: on either side), travelled anticlockwise
         in (θ_i, θ_j) for radius > 0.
         """
         robot = self.scenario.robot
-        theta0 = np.asarray(self.scenario.initial.q, dtype=float)[robot.nbq :]
+        theta0 = start[robot.nbq :]
         n = self.options.loop_samples
         s = np.linspace(0.0, 2.0 * np.pi * k, n * k + 1)
         joints = np.tile(theta0, (s.size, 1))
         joints[:, axes[0]] += offset * abs(radius) * (1.0 - np.cos(s))
         joints[:, axes[1]] += offset * radius * np.sin(s)
         joints[::n] = theta0
-        return self._propagate(joints)
+        return self._propagate(joints, start)
 
     def _turn(self, qs: np.ndarray) -> float:
         """The satellite's rotation about z from the first to the last configuration [rad]."""
@@ -325,7 +333,7 @@ class ShootingPlanner(Planner):
         r = rot(qs[0]).T @ rot(qs[-1])
         return math.atan2(r[1, 0], r[0, 0])
 
-    def _loop_for(self, want: float) -> np.ndarray | None:
+    def _loop_for(self, start: np.ndarray, want: float) -> np.ndarray | None:
         """Clear joint circles that turn the satellite by ``want`` [rad] about z, or None.
 
         Fewest circles first, then every plane and side; the radius by bisection.
@@ -336,13 +344,15 @@ class ShootingPlanner(Planner):
             for axes in itertools.permutations(range(robot.n_joints), 2):
                 for offset in (1.0, -1.0):
                     for sign in (1.0, -1.0):
-                        full = self._turn(self._loops(axes, offset, sign * o.loop_radius, k))
+                        full = self._turn(
+                            self._loops(start, axes, offset, sign * o.loop_radius, k)
+                        )
                         if full * want <= 0.0 or abs(full) < abs(want):
                             continue
                         lo, hi = 0.0, o.loop_radius
                         for _ in range(50):
                             mid = 0.5 * (lo + hi)
-                            qs = self._loops(axes, offset, sign * mid, k)
+                            qs = self._loops(start, axes, offset, sign * mid, k)
                             turn = self._turn(qs)
                             if abs(turn - want) < tol:
                                 break
@@ -358,27 +368,34 @@ class ShootingPlanner(Planner):
         object.__setattr__(sc, "initial", State(loop[-1].copy(), np.zeros(sc.robot.nv)))
         return self._nominal_class(sc).plan(target)
 
-    def _loop_then_nominal(self, target: np.ndarray, error: float) -> np.ndarray | None:
-        """Plane: joint circles that turn the satellite, then the nominal planner's path.
+    def _loop_then_nominal(self, target: np.ndarray, nominal: np.ndarray) -> np.ndarray | None:
+        """Plane: the nominal path to a state, joint circles there, then a new nominal path.
 
-        The circles turn it by Δ, then the nominal path ends with an error e(Δ); Δ is
-        corrected by e until |e| is within a tenth of the tolerance (``loop_iterations``
-        corrections). ``error`` is the nominal path's final error from the initial state
-        [rad]. Returns the configurations, or None.
+        The circles are tried at the states ``loop_at`` (fractions of the nominal path's
+        samples, ``nominal`` (N, nq)) in turn. They turn the satellite by Δ; the nominal
+        planner's path from there ends with an error e(Δ), and Δ is solved for e(Δ) = 0
+        (:func:`_next_turn`, ``loop_iterations`` tries) until |e| is within a tenth of the
+        tolerance. Returns the configurations, or None.
         """
         o = self.options
-        want = error  # e = ψ_T - ψ: turn the satellite by e first
-        for _ in range(o.loop_iterations):
-            loop = self._loop_for(want)
-            if loop is None:
-                return None
-            result = self._after_loop(loop, target)
-            if result.status is not Status.SUCCESS or result.trajectory is None:
-                return None
-            e = float(self._error(result.trajectory.q[-1])[2])
-            if abs(e) < 0.1 * math.radians(o.attitude_tolerance_deg):
-                return np.concatenate([loop, result.trajectory.q[1:]])
-            want += e
+        error = float(self._error(nominal[-1])[2])  # e = ψ_T - ψ
+        for fraction in o.loop_at:
+            k = min(round(fraction * (len(nominal) - 1)), len(nominal) - 2)
+            head = nominal[: k + 1]
+            tried: list[tuple[float, float]] = []  # (Δ, e(Δ))
+            want = error
+            for _ in range(o.loop_iterations):
+                loop = self._loop_for(head[-1], want)
+                if loop is None:
+                    break
+                result = self._after_loop(loop, target)
+                if result.status is not Status.SUCCESS or result.trajectory is None:
+                    break
+                e = float(self._error(result.trajectory.q[-1])[2])
+                if abs(e) < 0.1 * math.radians(o.attitude_tolerance_deg):
+                    return np.concatenate([head[:-1], loop, result.trajectory.q[1:]])
+                tried.append((want, e))
+                want = _next_turn(tried)
         return None
 
     # ------------------------------------------------------------------ planning
@@ -393,8 +410,7 @@ class ShootingPlanner(Planner):
                 {"nominal": info},
             )  # fmt: skip
         if robot.dim == 2:
-            e0 = float(self._error(nominal.trajectory.q[-1])[2])
-            qs = self._loop_then_nominal(target, e0)
+            qs = self._loop_then_nominal(target, nominal.trajectory.q)
             if qs is not None:
                 err = float(np.linalg.norm(self._rows(self._error(qs[-1]))))
                 return self._success(target, qs, err, np.zeros((0,)), info, [], -1)
@@ -468,3 +484,27 @@ class ShootingPlanner(Planner):
         self, target: np.ndarray, status: Status, message: str, extras: dict[str, Any]
     ) -> PlanResult:
         return PlanResult(status, self.name, target, None, 0.0, 0, math.nan, message, extras)
+
+
+def _next_turn(tried: list[tuple[float, float]]) -> float:
+    """The next turn Δ [rad] to try for e(Δ) = 0, from the (Δ, e) pairs tried so far.
+
+    First Δ + e (the error added to the turn), then the secant through the last two pairs;
+    once two pairs bracket a root (e of opposite signs), the step stays in the tightest
+    bracket (its midpoint when the secant leaves it). e(Δ) may jump where the nominal planner
+    changes its route.
+    """
+    want, e = tried[-1]
+    if len(tried) == 1:
+        return want + e
+    (w0, e0), (w1, e1) = tried[-2], tried[-1]
+    guess = w1 - e1 * (w1 - w0) / (e1 - e0) if e1 != e0 else w1 + e1
+    below = [w for w, x in tried if x < 0.0]
+    above = [w for w, x in tried if x > 0.0]
+    if below and above:  # the bracket nearest the last try
+        lo = max((w for w in below), key=lambda w: -abs(w - w1))
+        hi = max((w for w in above), key=lambda w: -abs(w - w1))
+        a, b = min(lo, hi), max(lo, hi)
+        if not a < guess < b:
+            guess = 0.5 * (a + b)
+    return guess

@@ -268,16 +268,60 @@ def test_stiffness_guard_plans_the_three_link_arm_with_the_paper_gains():
     assert "substeps" not in paper.extras
 
 
-def test_private_rk4_equals_the_model_rk4_bit_for_bit(scenario):
-    """The kernel's leaner RK4 step gives exactly FreeFloatingRobot.rk4_step's numbers."""
+def _rkmk4_reference(robot: FreeFloatingRobot, q, v, u, dt):
+    """One RKMK4 step of the free-floating dynamics in plain numpy and Pinocchio calls.
+
+    Written from the method, independently of ``ovf_pin.model._dynamics_kernel``: stage
+    accelerations by ``pin.aba`` (zero base wrench), stage configurations q exp(Ω_s) by
+    ``pin.integrate``, and the tangent stages k_s = Jr(Ω_s)^-1 v_s with the full (nv, nv)
+    right Jacobian ``pin.dIntegrate(.., ARG1)`` solved by ``numpy.linalg.solve``.
+
+    Returns:
+        (q_next (nq,), v_next (nv,), the tangent step (nv,) of a Euclidean RK4 that takes
+        k_s = v_s, for the test to show that it differs).
+    """
+    model, data = robot.model, robot.model.createData()
+    tau = np.concatenate([np.zeros(robot.nv - robot.n_joints), u])
+
+    def accel(omega, vel):
+        return pin.aba(model, data, pin.integrate(model, q, omega), vel, tau)
+
+    def tangent(omega, vel):
+        jr = pin.dIntegrate(model, q, omega, pin.ArgumentPosition.ARG1)
+        return np.linalg.solve(jr, vel)
+
+    k1, a1 = v, pin.aba(model, data, q, v, tau)
+    o2, v2 = 0.5 * dt * k1, v + 0.5 * dt * a1
+    k2, a2 = tangent(o2, v2), accel(o2, v2)
+    o3, v3 = 0.5 * dt * k2, v + 0.5 * dt * a2
+    k3, a3 = tangent(o3, v3), accel(o3, v3)
+    o4, v4 = dt * k3, v + dt * a3
+    k4, a4 = tangent(o4, v4), accel(o4, v4)
+    dq = dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    v_next = v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    return pin.integrate(model, q, dq), v_next, dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
+
+
+def test_rk4_step_matches_a_plain_numpy_rkmk4(scenario):
+    """FreeFloatingRobot.rk4_step and the kernel's step equal a numpy RKMK4 within 1e-12.
+
+    The reference (:func:`_rkmk4_reference`) shares only Pinocchio's ``aba``, ``integrate``
+    and ``dIntegrate`` with the compiled step. It tells RKMK from a Euclidean RK4 on the
+    tangent stages (k_s = v_s, no Jr^-1): the satellite turns, so on every state the two
+    differ by more than 10x the tolerance (measured: 5e-11 to 3e-9 in q), which the test
+    checks too. Measured agreement: q bitwise, v to 2.2e-16 relative.
+    """
     robot = scenario.robot
     rng = np.random.default_rng(8)
     for q in _random_states(scenario, 10, seed=9):
         v = rng.normal(size=robot.nv)
         u = 10.0 * rng.normal(size=robot.n_joints)
-        ref = robot.rk4_step(q, v, u, 1e-3)
-        got = rk4_step(robot, q, v, u, 1e-3)
-        assert np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])
+        q_ref, v_ref, dq_euclid = _rkmk4_reference(robot, q, v, u, 1e-3)
+        q_euclid = pin.integrate(robot.model, q, dq_euclid)
+        assert np.max(np.abs(q_euclid - q_ref)) > 1e-11  # the reference tells them apart
+        for q_next, v_next in (robot.rk4_step(q, v, u, 1e-3), rk4_step(robot, q, v, u, 1e-3)):
+            np.testing.assert_allclose(q_next, q_ref, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(v_next, v_ref, rtol=1e-12, atol=1e-12)
 
 
 def test_geometry_contract_the_kernel_reads(scenario):

@@ -690,10 +690,13 @@ def test_use_tree_rejects_tree_of_other_obstacles(tmp_path):
 def test_tree_equals_the_reference_growth(name, vertices):
     """The compiled edge kernel grows the tree of the reference growth (tests/rrt_reference.py).
 
-    Same seed: the same samples, parents, joint positions and costs bitwise, base poses and
-    end effectors within 1e-12 (measured: 4e-16 in case 1 over 3 000 vertices, 4e-15 on the
-    free-flyer demo over 800: the compiled right-Jacobian series and LU solve round
-    differently from Pinocchio's closed form and LAPACK).
+    Same seed: the same samples and rejections, and parents, joint positions, costs and base
+    poses bitwise (both propagate the base with the one compiled RKMK step of
+    ``ovf_pin.model._propagation_kernel``). End effectors are bitwise in the plane; on the
+    free-flyer demo they are within 1e-15 m (measured: 2.2e-16 m, in 64 of 1 200
+    coordinates): the kernel's own forward kinematics of the link end points
+    (``_rrt_kernel.link_points``, Rodrigues) rounds differently from Pinocchio's placements,
+    which the reference reads.
     """
     from rrt_reference import grow_reference
 
@@ -706,8 +709,11 @@ def test_tree_equals_the_reference_growth(name, vertices):
     assert np.array_equal(ref["parent"], tree.parent)
     assert np.array_equal(ref["joints"], tree.joints)
     assert np.array_equal(ref["cost"], tree.cost)
-    assert np.max(np.abs(ref["q"] - tree.q)) < 1e-12
-    assert np.max(np.abs(ref["ee"] - tree.ee)) < 1e-12
+    assert np.array_equal(ref["q"], tree.q)
+    if sc.robot.dim == 2:
+        assert np.array_equal(ref["ee"], tree.ee)
+    else:
+        assert np.max(np.abs(ref["ee"] - tree.ee)) <= 1e-15
 
 
 @pytest.mark.parametrize("base", [pin.JointModelPlanar, pin.JointModelFreeFlyer])

@@ -31,7 +31,10 @@ Speed: the sub-step algebra (G at the middle and end, the RKMK4 stages with the 
 right Jacobian, the certificate, the link end points and the nearest-neighbour buffer) runs
 compiled (:mod:`ovf_pin.planners._rrt_kernel`, numba) around the Pinocchio CRBA, integrate and
 Coal distance calls; the tree is the one of the plain NumPy formulation kept in
-``tests/rrt_reference.py`` (same parents and joints, base poses within 1e-15). With the
+``tests/rrt_reference.py``: the same parents, joints, costs and base poses bit for bit (both
+propagate with the one compiled RKMK step of :mod:`ovf_pin.model._propagation_kernel`), the
+end effectors bit for bit in the plane and within 1e-15 m in 3D, where the kernel's own
+forward kinematics of the link end points rounds differently from Pinocchio's. With the
 compiled batch of :mod:`ovf_pin._native` (and the paper's segments), whole edges and the plain
 tree's whole growth loop run compiled too, those calls made by C++ (``RrtCalls``): the same
 tree bit for bit, about 3x faster; Python then only draws the sample blocks and rebuilds

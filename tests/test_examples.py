@@ -98,3 +98,21 @@ def test_readme_python_example_writes_a_rest_to_rest_file(tmp_path):
     robot = FreeFloatingRobot(root / "urdf" / "planar_2dof.urdf", base="planar")
     limits = JointLimits.from_robot(robot).velocity
     assert np.all(np.abs(rates) <= np.where(np.isfinite(limits), limits, np.inf) * (1 + 1e-9))
+
+
+def test_readme_setup_commands_are_what_ci_runs():
+    """The README's two set-up commands are, line for line, the commands `.ci/run` runs.
+
+    `.ci/run` installs as the README says and runs its test command; this keeps them in step.
+    """
+    import re
+
+    root = EXAMPLES.parent
+    readme = (root / "README.md").read_text(encoding="utf-8")
+    section = readme[readme.index("## Set-up") : readme.index("\n## ", readme.index("## Set-up"))]
+    block = re.search(r"```bash\n(.*?)```", section, re.S).group(1)
+    commands = [line.split("#")[0].strip() for line in block.splitlines() if line.strip()]
+    assert commands == ['pip install -e ".[all]" && ovf-pin plan', "pytest"]
+    ci = [line.strip() for line in (root / ".ci" / "run").read_text(encoding="utf-8").splitlines()]
+    for command in commands:
+        assert command in ci, f"{command!r} is not a line of .ci/run"

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+import replay_oracle as ro
 
 from ovf_pin import load_scenario, make_planner
 from ovf_pin.errors import PlanningInputError
@@ -129,3 +130,22 @@ def test_shooting_reaches_a_chosen_attitude_among_case1_obstacles():
     assert abs(math.degrees(yaw[-1]) - want) < 1.0
     assert np.linalg.norm(traj.ee[-1] - sc.default_target) < 0.002
     assert min(sc.checker.all_clearance(q) for q in traj.q) > 0.0
+
+
+@pytest.mark.slow
+def test_shooting_minimize_ends_the_panda_satellite_at_its_initial_attitude():
+    """The bundled Panda scene: the reshaped OVF path ends within 0.01° of the start attitude.
+
+    At most one fifth of the free plan's final 11.3°; the replay oracle (its own model, base
+    re-integrated, meshes against the real boxes) finds no penetration, the end effector
+    within 2 mm and the same base attitude. About a minute (several reshaping starts).
+    """
+    sc = load_scenario("panda_satellite")
+    free = make_planner("ovf", sc).plan()
+    result = make_planner("shooting", sc, attitude="minimize").plan()
+    assert result.status is Status.SUCCESS, result.message
+    final = result.attitude_figures()["attitude_final_deg"]
+    assert final < 0.01 and final <= free.attitude_figures()["attitude_final_deg"] / 5.0
+    report = ro.replay(sc.path, result.trajectory, sc.default_target, max_motion=0.005)
+    assert report.penetrations == () and report.ee_error <= 2e-3, report.summary()
+    assert report.base_rotation_error < math.radians(0.01)  # the oracle's base agrees

@@ -212,11 +212,15 @@ class ShootingPlanner(Planner):
             out[i] = q
         return out
 
-    def _penalty(self, joints: np.ndarray, qs: np.ndarray) -> float:
+    def _penalty(
+        self, joints: np.ndarray, qs: np.ndarray, near: np.ndarray | None = None
+    ) -> tuple[float, np.ndarray]:
         """P = Σ over samples of the squared shortfalls of a path [m^2, rad^2].
 
         The path: joints (S + 1, n), configurations (S + 1, nq). The shortfalls: clearance
-        below ``clearance_margin``, joints beyond their limits less 2 % of each range.
+        below ``clearance_margin`` (at the samples ``near`` only, if given), joints beyond
+        their limits less 2 % of each range. Also returns the samples whose clearance is
+        below 4 ``clearance_margin`` (those ``near`` that are, when it is given).
         """
         robot, checker = self.scenario.robot, self.scenario.checker
         lo, hi = robot.lower_limits, robot.upper_limits
@@ -224,32 +228,38 @@ class ShootingPlanner(Planner):
         excess = np.maximum(joints - (hi - margin), 0.0) + np.maximum((lo + margin) - joints, 0.0)
         total = float(np.sum(np.where(np.isfinite(excess), excess, 0.0) ** 2))
         want = self.options.clearance_margin
+        close = []
         if checker.n_obstacles:
-            for q in qs:
-                short = want - checker.all_clearance(q)
+            for i in range(len(qs)) if near is None else near:
+                clear = checker.all_clearance(qs[i])
+                if clear < 4.0 * want:
+                    close.append(i)
+                short = want - clear
                 if short > 0.0:
                     total += short * short
-        return total
+        return total, np.asarray(close, dtype=int)
 
     def _shoot(self, base: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         """Gauss-Newton on c from a start: (c, the path's configurations, final error [rad]).
 
         Each step zeroes the attitude error to first order with the least change of c, plus a
         Gauss-Newton step on the penalty (:meth:`_penalty`) in the null space of the attitude
-        error's Jacobian (finite differences).
+        error's Jacobian (finite differences, the clearance part at the samples within
+        4 ``clearance_margin`` of an obstacle).
         """
         o = self.options
         tol = 1e-3 * math.radians(o.attitude_tolerance_deg)
         joints = self._path(base, c)
         qs = self._propagate(joints)
         e = self._rows(self._error(qs[-1]))
-        penalty = self._penalty(joints, qs)
+        penalty, near = self._penalty(joints, qs)
         h = 1e-6
         for _ in range(o.iterations):
             if float(np.linalg.norm(e)) < tol and penalty == 0.0:
                 break
             jac = np.empty((e.shape[0], c.size))
             grad = np.zeros(c.size)
+            local = self._penalty(joints, qs, near)[0] if penalty > 0.0 else 0.0
             for i in range(c.size):
                 d = c.copy().reshape(-1)
                 d[i] += h
@@ -257,7 +267,7 @@ class ShootingPlanner(Planner):
                 q_d = self._propagate(j_d)
                 jac[:, i] = (self._rows(self._error(q_d[-1])) - e) / h
                 if penalty > 0.0:
-                    grad[i] = (self._penalty(j_d, q_d) - penalty) / h
+                    grad[i] = (self._penalty(j_d, q_d, near)[0] - local) / h
             pinv = np.linalg.pinv(jac)
             step = -pinv @ e
             descent = -(np.eye(c.size) - pinv @ jac) @ grad
@@ -271,7 +281,7 @@ class ShootingPlanner(Planner):
             joints = self._path(base, c)
             qs = self._propagate(joints)
             e = self._rows(self._error(qs[-1]))
-            penalty = self._penalty(joints, qs)
+            penalty, near = self._penalty(joints, qs)
         return c, qs, float(np.linalg.norm(e))
 
     def _check(self, qs: np.ndarray) -> tuple[str | None, np.ndarray]:

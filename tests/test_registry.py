@@ -31,13 +31,13 @@ def test_names_without_planner_imports():
         "print(names, loaded, 'numba' in sys.modules)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    names = "['apf', 'auto', 'ompl_control', 'ovf', 'rrt', 'shooting']"
+    names = "['apf', 'auto', 'ompl_control', 'ovf', 'rrt', 'rrt_ovf', 'shooting']"
     assert out.stdout.strip() == f"{names} [] False"
 
 
 def test_unknown_planner_lists_the_names():
     """An unknown name raises UnknownPlannerError listing the registered ones."""
-    names = "apf, auto, ompl_control, ovf, rrt, shooting"
+    names = "apf, auto, ompl_control, ovf, rrt, rrt_ovf, shooting"
     with pytest.raises(UnknownPlannerError, match=f"available: {names}"):
         registry.get_planner("xyz")
 

@@ -37,7 +37,7 @@ sys.path.insert(0, str(HERE.parent))
 import replay_oracle as ro  # noqa: E402
 from _common import cpu_model  # noqa: E402
 
-METHODS = ("ovf", "apf", "rrt", "auto", "ompl_fixed", "ompl_rrt", "ompl_kpiece")
+METHODS = ("ovf", "apf", "rrt", "rrt_ovf", "auto", "ompl_fixed", "ompl_rrt", "ompl_kpiece")
 
 
 def _planner(method: str, scenario, budget: float):
@@ -47,6 +47,8 @@ def _planner(method: str, scenario, budget: float):
         return make_planner(
             "rrt", scenario, goal_bias=0.1, vertices=20_000, time_limit=budget, seed=0
         )
+    if method == "rrt_ovf":
+        return make_planner("rrt_ovf", scenario, time_limit=budget, seed=0)
     if method == "auto":
         return make_planner("auto", scenario, budget=budget, seed=0)
     if method.startswith("ompl_"):

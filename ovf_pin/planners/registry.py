@@ -63,6 +63,7 @@ REGISTRY: MutableMapping[str, type[Planner]] = _Registry(
         "rrt": "ovf_pin.planners.rrt:RRTPlanner",
         "auto": "ovf_pin.planners.auto:AutoPlanner",
         "shooting": "ovf_pin.planners.shooting:ShootingPlanner",
+        "rrt_ovf": "ovf_pin.planners.rrt_ovf:OVFSteeredRRTPlanner",
         # needs the [ompl] extra when built
         "ompl_control": "ovf_pin.planners.ompl_control:OMPLControlPlanner",
     }

@@ -1,0 +1,159 @@
+"""The OVF-steered RRT: a goal-biased tree whose vertices OVF's field steers to the target.
+
+The goal-biased RRT connects a vertex to the target with resolved-rate steps along a straight
+task-space line: once an obstacle blocks that line, nothing brings the tree closer. The
+obstacle vector field goes around obstacles, but from one start only, and fails where that
+start leads it into a trap. This planner joins the two:
+
+1. OVF from the initial state (its γ sets; milliseconds when it succeeds);
+2. a goal-biased RRT (:class:`~ovf_pin.planners.rrt.RRTPlanner`: every edge propagated at
+   zero momentum and certified on the real geometry) grown for ``tree_share`` of the time
+   limit;
+3. OVF from tree vertices at rest, one after the other: the vertices whose end effector is
+   nearest the target, no two within ``spread`` [rad] of each other in joint space, until one
+   reaches the target or ``tries`` have been made or the time is spent.
+
+A success is the tree path root -> vertex followed by OVF's states from the vertex, as a
+joint polyline at 1 rad/s (as RRT's paths) for rest-to-rest retiming; ``extras`` name the
+vertex, its tree path length and the stage that succeeded.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ovf_pin._compile_time import Stopwatch
+from ovf_pin.model import State
+from ovf_pin.planners.base import Planner, PlannerOptions, PlanResult, Status
+from ovf_pin.planners.rrt import polyline_trajectory
+
+__all__ = ["OVFSteeredRRTOptions", "OVFSteeredRRTPlanner"]
+
+
+@dataclass(frozen=True)
+class OVFSteeredRRTOptions(PlannerOptions):
+    """Options of the OVF-steered RRT.
+
+    Attributes:
+        time_limit: Wall time for the whole plan [s] (compilation not counted); 0: none (the
+            tree grows to ``vertices``, then every try runs).
+        tree_share: The share of ``time_limit`` the tree grows for.
+        vertices: The tree's vertex cap.
+        goal_bias: The tree's goal bias.
+        tries: The most vertices OVF is run from.
+        spread: Smallest joint-space distance between two vertices OVF is run from [rad].
+        tolerance: Largest final end-effector error of a success [m] (OVF's ε, the tree's
+            tolerance).
+        seed: The tree's seed.
+    """
+
+    time_limit: float = 0.0
+    tree_share: float = 0.5
+    vertices: int = 20_000
+    goal_bias: float = 0.1
+    tries: int = 16
+    spread: float = 0.3
+    tolerance: float = 0.002
+    seed: int = 0
+
+    def validate(self) -> None:
+        """Non-negative time, a share in (0, 1], positive sizes."""
+        self._nonnegative("time_limit", "goal_bias")
+        self._positive("tree_share", "vertices", "tries", "spread", "tolerance")
+        if self.tree_share > 1.0:
+            from ovf_pin.errors import PlanningInputError
+
+            raise PlanningInputError(f"option tree_share must be <= 1, got {self.tree_share}")
+
+
+class OVFSteeredRRTPlanner(Planner):
+    """A goal-biased RRT whose vertices OVF steers to the target (module docstring)."""
+
+    name = "rrt_ovf"
+    Options = OVFSteeredRRTOptions
+    tolerance_option = "tolerance"
+
+    def _ovf_from(self, q: np.ndarray, target: np.ndarray) -> PlanResult:
+        """OVF's plan from configuration q (nq,) at rest."""
+        from ovf_pin.planners.registry import get_planner
+
+        sc = copy.copy(self.scenario)  # the same geometry, another initial state
+        object.__setattr__(sc, "initial", State(np.array(q, dtype=float), np.zeros(sc.robot.nv)))
+        return get_planner("ovf")(sc, epsilon=self.options.tolerance).plan(target)
+
+    def _plan(self, target: np.ndarray) -> PlanResult:
+        from ovf_pin.planners.registry import get_planner
+
+        o = self.options
+        watch = Stopwatch()
+        first = self._ovf_from(np.asarray(self.scenario.initial.q, float), target)
+        if first.status is Status.SUCCESS and first.trajectory is not None:
+            return self._result(target, first.trajectory.q, 0, 1, "ovf", first)
+        grow = o.time_limit * o.tree_share - watch.work_s if o.time_limit > 0 else 0.0
+        if o.time_limit > 0 and grow <= 0.0:
+            return self._failed(target, first, "the time limit was spent by OVF's first run")
+        tree_planner = get_planner("rrt")(
+            self.scenario, vertices=o.vertices, goal_bias=o.goal_bias, seed=o.seed,
+            tolerance=o.tolerance, time_limit=max(grow, 0.0),
+        )  # fmt: skip
+        tree_result = tree_planner.plan(target)
+        if tree_result.status is Status.SUCCESS and tree_result.trajectory is not None:
+            return self._result(
+                target, tree_result.trajectory.q, int(tree_result.extras["vertex"]),
+                len(tree_result.trajectory.q), "rrt", tree_result,
+            )  # fmt: skip
+        tree = tree_planner.tree
+        order = np.argsort(np.linalg.norm(tree.ee - target, axis=1), kind="stable")
+        chosen: list[int] = []
+        best = tree_result
+        for i in order:
+            if len(chosen) >= o.tries:
+                break
+            if o.time_limit > 0 and watch.work_s >= o.time_limit:
+                break
+            joints = tree.joints[int(i)]
+            if any(np.linalg.norm(joints - tree.joints[c]) < o.spread for c in chosen):
+                continue
+            chosen.append(int(i))
+            result = self._ovf_from(tree.q[int(i)], target)
+            if result.status is Status.SUCCESS and result.trajectory is not None:
+                idx = tree.path(int(i))
+                qs = np.concatenate([tree.q[idx], result.trajectory.q[1:]])
+                return self._result(target, qs, int(i), len(idx), "ovf from a vertex", result)
+            if _distance(result, target) < _distance(best, target):
+                best = result
+        tried = f"OVF from {len(chosen)} tree vertices (of {len(tree)})"
+        return self._failed(target, best, f"none reached the target: {tried}")
+
+    def _result(
+        self, target: np.ndarray, qs: np.ndarray, vertex: int, path_states: int, stage: str,
+        last: PlanResult,
+    ) -> PlanResult:  # fmt: skip
+        traj = polyline_trajectory(self.scenario.robot, qs)
+        dist = float(np.linalg.norm(traj.ee[-1] - target))
+        clearance = min(self.scenario.checker.all_clearance(q) for q in qs)
+        message = f"{stage} reached the target within {dist:.2e} m (vertex {vertex})"
+        extras = {"stage": stage, "vertex": vertex, "tree_path_states": path_states,
+                  "last_message": last.message}  # fmt: skip
+        return PlanResult(
+            Status.SUCCESS, self.name, target, traj, 0.0, len(qs) - 1, clearance, message, extras
+        )
+
+    def _failed(self, target: np.ndarray, best: PlanResult, message: str) -> PlanResult:
+        dist = _distance(best, target)
+        return PlanResult(
+            best.status, self.name, target, best.trajectory, 0.0, best.steps,
+            best.min_clearance_m, f"{message}; closest: {dist:.4f} m ({best.message})",
+            {"stage": None},
+        )  # fmt: skip
+
+
+def _distance(result: PlanResult, target: np.ndarray) -> float:
+    """|P_ee - P_T| at the end of a result's trajectory [m] (inf without one)."""
+    if result.trajectory is None or len(result.trajectory) == 0:
+        return math.inf
+    return float(np.linalg.norm(result.trajectory.ee[-1] - target))

@@ -1,0 +1,45 @@
+"""The OVF-steered RRT: OVF run from tree vertices reaches targets both OVF and RRT miss."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ovf_pin import load_scenario, make_planner
+from ovf_pin.planners.base import Status
+
+
+def test_ovf_from_a_vertex_reaches_what_ovf_and_the_tree_miss():
+    """Case 1, P_T = [0.8, -0.3]: OVF collides, a 3000-vertex goal-biased tree ends short.
+
+    The OVF-steered RRT (deterministic without a time limit) succeeds from a tree vertex; its
+    path keeps the system's centre of mass fixed (Pinocchio's, the zero-momentum check), is
+    clear of the enlarged obstacles, and ends within the tolerance.
+    """
+    sc = load_scenario("case1")
+    target = np.array([0.8, -0.3])
+    assert make_planner("ovf", sc).plan(target).status is not Status.SUCCESS
+    tree = make_planner("rrt", sc, vertices=3000, goal_bias=0.1).plan(target)
+    assert tree.status is Status.NO_VERTEX
+    result = make_planner("rrt_ovf", sc, vertices=3000).plan(target)
+    assert result.status is Status.SUCCESS, result.message
+    assert result.extras["stage"] == "ovf from a vertex" and result.extras["vertex"] > 0
+    traj = result.trajectory
+    model, data = sc.robot.model, sc.robot.model.createData()
+    com = np.array([pin.centerOfMass(model, data, q)[:2] for q in traj.q])
+    assert np.max(np.abs(com - com[0])) < 1e-6
+    assert min(sc.checker.all_clearance(q) for q in traj.q) > 0.0
+    assert np.linalg.norm(traj.ee[-1] - target) < 0.002
+    # the two runs are the same (no randomness without a seed change, no time limit)
+    again = make_planner("rrt_ovf", sc, vertices=3000).plan(target)
+    assert np.array_equal(again.trajectory.q, traj.q)
+
+
+def test_options_are_checked():
+    """A share above one is refused with the option's name."""
+    import pytest
+
+    from ovf_pin.errors import PlanningInputError
+
+    with pytest.raises(PlanningInputError, match="tree_share"):
+        make_planner("rrt_ovf", load_scenario("case1"), tree_share=1.5)

@@ -5,7 +5,8 @@ task-space line: once an obstacle blocks that line, nothing brings the tree clos
 obstacle vector field goes around obstacles, but from one start only, and fails where that
 start leads it into a trap. This planner joins the two:
 
-1. OVF from the initial state (its γ sets; milliseconds when it succeeds);
+1. OVF from the initial state (its γ sets; milliseconds when it succeeds; option
+   ``from_start``);
 2. a goal-biased RRT (:class:`~ovf_pin.planners.rrt.RRTPlanner`: every edge propagated at
    zero momentum and certified on the real geometry) grown for ``tree_share`` of the time
    limit;
@@ -49,6 +50,8 @@ class OVFSteeredRRTOptions(PlannerOptions):
         tolerance: Largest final end-effector error of a success [m] (OVF's ε, the tree's
             tolerance).
         seed: The tree's seed.
+        from_start: Run OVF from the initial state first (off when OVF has already failed
+            from there, as in ``auto``).
     """
 
     time_limit: float = 0.0
@@ -59,6 +62,7 @@ class OVFSteeredRRTOptions(PlannerOptions):
     spread: float = 0.3
     tolerance: float = 0.002
     seed: int = 0
+    from_start: bool = True
 
     def validate(self) -> None:
         """Non-negative time, a share in (0, 1], positive sizes."""
@@ -90,15 +94,18 @@ class OVFSteeredRRTPlanner(Planner):
 
         o = self.options
         watch = Stopwatch()
-        first = self._ovf_from(np.asarray(self.scenario.initial.q, float), target)
-        if first.status is Status.SUCCESS and first.trajectory is not None:
-            return self._result(target, first.trajectory.q, 0, 1, "ovf", first)
+        first = None
+        if o.from_start:
+            first = self._ovf_from(np.asarray(self.scenario.initial.q, float), target)
+            if first.status is Status.SUCCESS and first.trajectory is not None:
+                return self._result(target, first.trajectory.q, 0, 1, "ovf", first)
         grow = o.time_limit * o.tree_share - watch.work_s if o.time_limit > 0 else 0.0
-        if o.time_limit > 0 and grow <= 0.0:
+        if first is not None and o.time_limit > 0 and grow <= 0.0:
             return self._failed(target, first, "the time limit was spent by OVF's first run")
+        grow = max(grow, 1e-3) if o.time_limit > 0 else 0.0
         tree_planner = get_planner("rrt")(
             self.scenario, vertices=o.vertices, goal_bias=o.goal_bias, seed=o.seed,
-            tolerance=o.tolerance, time_limit=max(grow, 0.0),
+            tolerance=o.tolerance, time_limit=grow,
         )  # fmt: skip
         tree_result = tree_planner.plan(target)
         if tree_result.status is Status.SUCCESS and tree_result.trajectory is not None:

@@ -34,7 +34,7 @@ from numba import njit
 
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.orientation import rotation_from_rpy
-from ovf_pin.planners._kernel import jd_at
+from ovf_pin.planners._kernel import capped_command, jd_at
 
 __all__ = [
     "ATTITUDE_MODES",
@@ -165,21 +165,13 @@ def add_attitude_task(
     jd_at(jac, ee, ee_columns, jp)
     task[:dim] = jp
     jb = np.zeros((a, n))
-    w_cmd = np.empty(a)
     for i in range(a):
         row = 2 if dim == 2 else 3 + i
         for c in range(n):
             jb[i, c] = jac[1, row, c]
             if posed:
                 task[dim + i, c] = jac[1, row, c] + (jac[0, row, c] if c < ee_columns else 0.0)
-        w_cmd[i] = gain * (e_b[2] if dim == 2 else e_b[i])
-    size = 0.0
-    for i in range(a):
-        size += w_cmd[i] * w_cmd[i]
-    size = math.sqrt(size)
-    if size > max_rate:
-        for i in range(a):
-            w_cmd[i] *= max_rate / size
+    w_cmd = capped_command(e_b, a, gain, max_rate)
     eye = np.eye(n)
     if not first:
         m = jb @ (eye - np.linalg.pinv(task) @ task)

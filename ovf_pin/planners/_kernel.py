@@ -71,6 +71,7 @@ __all__ = [
     "PINV_WORK",
     "FieldKernel",
     "Frame",
+    "capped_command",
     "field_work",
     "jd_at",
     "norm",
@@ -104,6 +105,23 @@ def norm(x: np.ndarray) -> float:  # pragma: no cover - compiled
     for i in range(x.shape[0]):
         s += x[i] * x[i]
     return math.sqrt(s)
+
+
+@njit(cache=True, inline="always")
+def capped_command(e: np.ndarray, a: int, gain: float, max_rate: float) -> np.ndarray:
+    # pragma: no cover - compiled
+    """ω_cmd (a,) = gain e [rad/s], its norm (:func:`norm`) capped at max_rate [rad/s].
+
+    e: (3,) rotation vector [rad]; a = 3, or a = 1 in the plane (the rate about z, e[2]).
+    """
+    w_cmd = np.empty(a)
+    for i in range(a):
+        w_cmd[i] = gain * (e[2] if a == 1 else e[i])
+    size = norm(w_cmd)
+    if size > max_rate:
+        for i in range(a):
+            w_cmd[i] *= max_rate / size
+    return w_cmd
 
 
 @njit(cache=True, inline="always")
@@ -141,6 +159,19 @@ def jd_at(jac: np.ndarray, p: np.ndarray, k: int, out: np.ndarray) -> None:  # p
                 out[0, c] += x
                 out[1, c] += y
                 out[2, c] += z
+
+
+@njit(cache=True, inline="always")
+def _gram_into(m: np.ndarray, rows: int, cols: int, g: np.ndarray) -> None:
+    # pragma: no cover - compiled
+    """g[:cols, :cols] = M^T M for M = m[:rows, :cols], each entry summed in row order."""
+    for a in range(cols):
+        for b in range(a, cols):
+            acc = 0.0
+            for r in range(rows):
+                acc += m[r, a] * m[r, b]
+            g[a, b] = acc
+            g[b, a] = acc
 
 
 @njit(cache=True, inline="always")
@@ -241,25 +272,15 @@ def pinv_into(
     rhs = work[s * s : s * s + s]
     w = work[s * s + s : s * s + 2 * s]
     if k < dim:  # J^T J (k x k) and J^T f
+        _gram_into(jac, dim, k, g)
         for a in range(k):
-            for b in range(a, k):
-                acc = 0.0
-                for r in range(dim):
-                    acc += jac[r, a] * jac[r, b]
-                g[a, b] = acc
-                g[b, a] = acc
             acc = 0.0
             for r in range(dim):
                 acc += jac[r, a] * f[r]
             rhs[a] = acc
     else:  # J J^T (dim x dim) and f
+        _gram_into(jac.T, k, dim, g)
         for a in range(dim):
-            for b in range(a, dim):
-                acc = 0.0
-                for c in range(k):
-                    acc += jac[a, c] * jac[b, c]
-                g[a, b] = acc
-                g[b, a] = acc
             rhs[a] = f[a]
     # Damping only near a singularity: a cheap lower bound on σ_min² first.
     eps2 = sigma_eps * sigma_eps
@@ -737,19 +758,11 @@ def add_orientation_task(
     jd_at(jac, ee, ee_columns, jp)
     a = 1 if dim == 2 else 3
     jw = np.zeros((a, n))
-    w_cmd = np.empty(a)
     for i in range(a):
         row = 2 if dim == 2 else 3 + i
         for c in range(n):
             jw[i, c] = jac[1, row, c] + (jac[0, row, c] if c < ee_columns else 0.0)
-        w_cmd[i] = gain * (e_r[2] if dim == 2 else e_r[i])
-    size = 0.0
-    for i in range(a):
-        size += w_cmd[i] * w_cmd[i]
-    size = math.sqrt(size)
-    if size > max_rate:
-        for i in range(a):
-            w_cmd[i] *= max_rate / size
+    w_cmd = capped_command(e_r, a, gain, max_rate)
     null = np.eye(n) - np.linalg.pinv(jp) @ jp
     m = jw @ null
     gram = m @ m.T

@@ -628,20 +628,20 @@ class LockstepField:
         for s in idx:
             a1[s][:] = aba(model, data, q[s], v[s], tau[s])
         _stage_first(act, self.v, self.a[0], hh, self.o, self.vs)
-        for a_out, stage, k_out, h in ((a2, 1, self.k2, hh), (a3, 2, self.k3, dt)):
+
+        def stage_inputs(a_out: Any) -> None:
+            """Per slot: the stage's configuration, its accelerations into a_out, Jr(Ω)."""
             for s in idx:
                 qs[s][:] = integ(model, q[s], o[s])
             for s in idx:
                 a_out[s][:] = aba(model, data, qs[s], vs[s], tau[s])
             for s in idx:
                 jr[s][:] = dint(model, q[s], o[s], _ARG1)
+
+        for a_out, stage, k_out, h in ((a2, 1, self.k2, hh), (a3, 2, self.k3, dt)):
+            stage_inputs(a_out)
             _stage_next(act, self.jr, nb, self.vs, self.v, self.a[stage], h, k_out, self.o, bad)
-        for s in idx:
-            qs[s][:] = integ(model, q[s], o[s])
-        for s in idx:
-            a4[s][:] = aba(model, data, qs[s], vs[s], tau[s])
-        for s in idx:
-            jr[s][:] = dint(model, q[s], o[s], _ARG1)
+        stage_inputs(a4)
         _stage_last(
             act, self.jr, nb, self.vs, self.v, self.k2, self.k3, *self.a, dt, self.dq,
             self.v_next, bad,

@@ -54,6 +54,7 @@ TRAJECTORY_FIGURES = (
     "attitude_final_deg",
     "attitude_max_deg",
     "orientation_error_deg",  # a pose target only
+    "attitude_error_deg",  # a final satellite attitude only (attitude "target", shooting)
 )
 
 
@@ -168,6 +169,11 @@ def plan_summary(
         )
     if s.get("orientation_error_deg") is not None:
         lines.append(f"  orientation  {s['orientation_error_deg']:.3f} deg from the target's")
+    if s.get("attitude_error_deg") is not None:
+        lines.append(
+            f"  attitude err {s['attitude_error_deg']:.4f} deg from the requested final "
+            "satellite attitude"
+        )
     lines += [
         f"  steps        {s['steps']}",
         "  clearance    "
@@ -203,7 +209,11 @@ def _json_ready(value: Any) -> Any:
 
 
 def written_figures(
-    scenario: Scenario, trajectory: Any, target: Any, rotation: np.ndarray | None = None
+    scenario: Scenario,
+    trajectory: Any,
+    target: Any,
+    rotation: np.ndarray | None = None,
+    attitude: np.ndarray | None = None,
 ) -> dict[str, Any]:
     """The figures of a written trajectory, recomputed from its rows.
 
@@ -213,6 +223,9 @@ def written_figures(
         target: P_T (dim,) [m], world frame.
         rotation: R_T (3, 3) of a pose target, world frame: the figures then include
             ``orientation_error_deg`` of the last row [deg].
+        attitude: The requested final satellite attitude (3, 3), world frame (attitude
+            ``"target"``, the shooting planner): the figures then include
+            ``attitude_error_deg`` of the last row [deg].
 
     Returns:
         ``final_ee``, ``final_error_m`` (|P_ee(last row) - P_T| [m]), ``final_joints``,
@@ -226,11 +239,16 @@ def written_figures(
     checker = scenario.checker
     clearance = min((checker.min_clearance(q) for q in trajectory.q), default=math.inf)
     pose: dict[str, float] = {}
-    if rotation is not None:
+    if rotation is not None or attitude is not None:
         from ovf_pin.orientation import orientation_error
 
-        error = orientation_error(robot.ee_rotation(trajectory.q[-1]), rotation, np.empty(3))
-        pose["orientation_error_deg"] = math.degrees(error)
+        last = trajectory.q[-1]
+        if rotation is not None:
+            error = orientation_error(robot.ee_rotation(last), rotation, np.empty(3))
+            pose["orientation_error_deg"] = math.degrees(error)
+        if attitude is not None:
+            error = orientation_error(robot.base_rotation(last), attitude, np.empty(3))
+            pose["attitude_error_deg"] = math.degrees(error)
     return {
         "final_ee": [float(x) for x in ee],
         "final_error_m": float(np.linalg.norm(ee - np.asarray(target, dtype=float))),
@@ -277,7 +295,10 @@ def run(args: argparse.Namespace) -> int:
     if written is not None:
         producer = getattr(planner, "producer", None) or planner  # auto: who planned
         rotation = getattr(producer, "target_rotation", None)
-        figures = written_figures(scenario, timing.trajectory, result.target, rotation)
+        attitude = None  # R_T of a final satellite attitude, where the result reports its error
+        if result.extras.get("attitude_error_deg") is not None:
+            attitude = getattr(producer, "attitude_reference", None)
+        figures = written_figures(scenario, timing.trajectory, result.target, rotation, attitude)
     if args.json:
         out = result.summary()
         if figures is not None:  # the file's figures; the planner's path's under their key

@@ -45,6 +45,7 @@ import numpy as np
 from numba import njit
 
 from ovf_pin.errors import PlanningInputError
+from ovf_pin.planners._attitude import ATTITUDE_MODES
 from ovf_pin.planners._field import FieldOptions, FieldPlanner
 from ovf_pin.planners._kernel import jd_at, norm, pinv_into
 from ovf_pin.planners.base import Status
@@ -288,6 +289,7 @@ class APFPlanner(FieldPlanner):
     name = "apf"
     Options = APFOptions
     law = apf_law
+    attitude_modes = ATTITUDE_MODES  # the field law's attitude task (_attitude.py)
     law_centres = True  # P_G of the real-geometry arm objects
 
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):

@@ -16,6 +16,16 @@ budget the RRT tree depends on the machine's speed (it stops growing when the ti
 ``budget = 0`` removes the time limit: the RRT grows to its vertex cap (deterministic) and
 the OMPL stage runs for its own ``time_limit`` (OMPL's search is deterministic only when it
 succeeds before that).
+
+The satellite's attitude (option ``attitude``, :mod:`~ovf_pin.planners._attitude`): with
+``"minimize"``, ``"hold"`` or ``"target"`` the field stages (OVF, APF) run in that mode with
+``auto``'s attitude options; a stage that cannot honour the mode (RRT and OMPL leave the
+satellite free, :attr:`~ovf_pin.planners.base.Planner.attitude_modes`) is skipped, its reason
+recorded in ``extras["portfolio"]``. With ``"target"`` or ``"minimize"``, when no stage
+succeeded and time is left, the ``shooting`` planner runs last: it reaches the final attitude
+(``final_attitude_rpy_deg``, or the initial one for ``"minimize"``) within
+``attitude_tolerance_deg`` also with an arm that has no spare joints. It has no time limit of
+its own: once started it finishes.
 """
 
 from __future__ import annotations
@@ -28,6 +38,7 @@ import numpy as np
 
 from ovf_pin._compile_time import Stopwatch
 from ovf_pin.errors import MissingDependencyError, PlanningInputError
+from ovf_pin.planners._attitude import ATTITUDE_MODES, final_attitude_rotation
 from ovf_pin.planners.base import Planner, PlannerOptions, PlanResult
 from ovf_pin.planners.registry import get_planner, make_planner
 
@@ -40,6 +51,17 @@ PORTFOLIO = ("ovf", "apf", "rrt", "ompl_control")
 TIMED = ("rrt", "ompl_control")
 #: The RRT stage's defaults where the scenario sets none.
 RRT_DEFAULTS = {"vertices": 20_000, "goal_bias": 0.1}
+#: The attitude modes after which the ``shooting`` planner runs when no method succeeded (the
+#: modes :class:`~ovf_pin.planners.shooting.ShootingOptions` takes).
+SHOOTING_MODES = ("target", "minimize")
+#: The options of the attitude modes that ``auto`` passes to its stages (``None``: the stage's).
+_ATTITUDE_NUMBERS = (
+    "attitude_limit_deg",
+    "attitude_tolerance_deg",
+    "attitude_gain",
+    "attitude_rate",
+    "attitude_damping",
+)
 
 
 @dataclass(frozen=True)
@@ -57,6 +79,21 @@ class AutoOptions(PlannerOptions):
             20 000).
         seed: The RRT and OMPL stages' seed (``None``: the scenario's, else 0).
         t_f: Time of motion the returned path is retimed to for output [s].
+        attitude: The satellite's attitude mode (``"free"``, ``"minimize"``, ``"hold"``,
+            ``"target"``; :class:`~ovf_pin.planners._field.FieldOptions`). ``"free"``: each
+            stage as the scenario sets it. Otherwise the stages that honour the mode run in
+            it, the others are skipped, and ``"target"`` and ``"minimize"`` end with the
+            ``shooting`` planner (module docstring).
+        attitude_limit_deg: ``"hold"``'s bound on the satellite's rotation [deg]
+            (``None``: the field planners' default, 5°).
+        final_attitude_rpy_deg: ``"target"``'s final satellite attitude, world frame [deg]:
+            [yaw] in the plane, [roll, pitch, yaw] in space.
+        attitude_tolerance_deg: ``"target"``'s largest final attitude error [deg], also the
+            shooting stage's (``None``: the planners' default, 1°).
+        attitude_gain: The field stages' attitude gain [1/s] (``None``: theirs).
+        attitude_rate: The field stages' cap on the commanded satellite rate [rad/s]
+            (``None``: theirs).
+        attitude_damping: The field stages' attitude damping [(rad/rad)^2] (``None``: theirs).
     """
 
     budget: float = 30.0
@@ -64,9 +101,16 @@ class AutoOptions(PlannerOptions):
     vertices: int = 0
     seed: int | None = None
     t_f: float = 20.0
+    attitude: str = "free"
+    attitude_limit_deg: float | None = None
+    final_attitude_rpy_deg: tuple[float, ...] | None = None
+    attitude_tolerance_deg: float | None = None
+    attitude_gain: float | None = None
+    attitude_rate: float | None = None
+    attitude_damping: float | None = None
 
     def validate(self) -> None:
-        """A non-negative budget, known methods, no repeats."""
+        """A non-negative budget, known methods, no repeats; a known attitude mode."""
         self._nonnegative("budget", "vertices")
         self._positive("t_f")
         methods = tuple(self.methods)
@@ -77,6 +121,18 @@ class AutoOptions(PlannerOptions):
                 f"{list(self.methods)!r}"
             )
         object.__setattr__(self, "methods", methods)
+        if self.attitude not in ATTITUDE_MODES:
+            raise PlanningInputError(
+                f"option attitude must be one of {', '.join(ATTITUDE_MODES)}, got "
+                f"{self.attitude!r}"
+            )
+        for name in _ATTITUDE_NUMBERS:
+            if getattr(self, name) is not None:
+                (self._nonnegative if name == "attitude_damping" else self._positive)(name)
+        angles = self.final_attitude_rpy_deg
+        if angles is not None:
+            angles = (angles,) if isinstance(angles, (int, float)) else tuple(angles)
+            object.__setattr__(self, "final_attitude_rpy_deg", angles)
 
 
 class AutoPlanner(Planner):
@@ -89,10 +145,25 @@ class AutoPlanner(Planner):
     name = "auto"
     Options = AutoOptions
     plans_poses = True  # its field stages plan the pose; its point-only stages are skipped
+    attitude_modes = ATTITUDE_MODES  # its field stages run in the mode; the others are skipped
 
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
         super().__init__(scenario, options, **overrides)
         self.producer: Planner | None = None
+        if self.options.attitude == "target":  # refuse a missing or malformed R_T now
+            final_attitude_rotation(self.options.final_attitude_rpy_deg, self.scenario.robot.dim)
+
+    def _attitude_options(self, method: str) -> dict[str, Any]:
+        """The attitude options ``auto`` passes to stage ``method`` (none for ``"free"``)."""
+        o = self.options
+        if o.attitude == "free":
+            return {}
+        out: dict[str, Any] = {"attitude": o.attitude}
+        if o.attitude == "target":
+            out["final_attitude_rpy_deg"] = o.final_attitude_rpy_deg
+        names = ("attitude_tolerance_deg",) if method == "shooting" else _ATTITUDE_NUMBERS
+        out.update({k: getattr(o, k) for k in names if getattr(o, k) is not None})
+        return out
 
     def _stage(self, method: str, time_left: float | None) -> Planner:
         sc = self.scenario
@@ -103,7 +174,7 @@ class AutoPlanner(Planner):
                 more["time_limit"] = max(time_left, 1e-3)
             return make_planner(method, sc, **more)
         if method != "rrt":
-            return make_planner(method, sc)
+            return make_planner(method, sc, **self._attitude_options(method))
         own = sc.options_for("rrt")
         overrides: dict[str, Any] = {k: v for k, v in RRT_DEFAULTS.items() if k not in own}
         if o.vertices:
@@ -119,18 +190,18 @@ class AutoPlanner(Planner):
         watch = Stopwatch()  # the budget counts planning, not the compilation of kernels
         tried: list[dict[str, Any]] = []
         results: list[tuple[float, PlanResult, Planner]] = []  # (final distance [m], ...)
-        for k, method in enumerate(o.methods):
+        stages = list(o.methods) + (["shooting"] if o.attitude in SHOOTING_MODES else [])
+        for k, method in enumerate(stages):
             left = o.budget - watch.work_s if o.budget > 0 else None
             if left is not None and left <= 0.0 and results:  # the first method always runs
                 tried.append({"method": method, "status": "not_run", "message": "no time left"})
                 continue
-            if self.scenario.target_orientation is not None and not get_planner(method).plans_poses:
-                tried.append(
-                    {"method": method, "status": "not_run", "message": "plans to points only"}
-                )
+            skip = self._cannot(method)
+            if skip:
+                tried.append({"method": method, "status": "not_run", "message": skip})
                 continue
             if left is not None and method in TIMED:  # share the time with the later ones
-                left /= sum(m in TIMED for m in o.methods[k:])
+                left /= sum(m in TIMED and not self._cannot(m) for m in stages[k:])
             try:
                 stage = self._stage(method, left)
             except MissingDependencyError as exc:
@@ -158,8 +229,12 @@ class AutoPlanner(Planner):
                 self.producer = stage
                 return self._wrap(result, method, tried, "")
 
-        # The first method always runs: results is not empty. The closest run is the one
-        # whose trajectory ended nearest the target.
+        if not results:  # every stage was skipped: the first one says why
+            raise PlanningInputError(
+                f"auto: no method of {list(stages)} can plan this "
+                + "; ".join(f"({t['method']}: {t['message']})" for t in tried)
+            )
+        # The closest run is the one whose trajectory ended nearest the target.
         _, result, stage = min(results, key=lambda entry: entry[0])
         self.producer = stage
         summary = "; ".join(
@@ -168,6 +243,21 @@ class AutoPlanner(Planner):
             for t in tried
         )
         return self._wrap(result, stage.name, tried, f"no method succeeded ({summary})")
+
+    def _cannot(self, method: str) -> str:
+        """Why stage ``method`` cannot plan this scenario in the attitude mode ("": it can)."""
+        mode = self.options.attitude
+        planner = get_planner(method)
+        if self.scenario.target_orientation is not None and not planner.plans_poses:
+            return "plans to points only"
+        if method == "shooting":  # it reaches a final attitude (SHOOTING_MODES)
+            return ""
+        if mode not in planner.attitude_modes:
+            return (
+                f"does not control the satellite's attitude (attitude 'free' only); "
+                f"attitude = {mode!r} was asked"
+            )
+        return ""
 
     def _wrap(
         self, result: PlanResult, method: str, tried: list[dict[str, Any]], note: str

@@ -311,6 +311,10 @@ class Planner(ABC):
     tolerance_option: ClassVar[str | None] = None
     #: Whether the planner reaches a target orientation (a pose target).
     plans_poses: ClassVar[bool] = False
+    #: The satellite attitude modes (option ``attitude``, :mod:`~ovf_pin.planners._attitude`)
+    #: the planner honours. ``("free",)``: it has no ``attitude`` option, the satellite turns
+    #: as the path makes it (RRT, OMPL).
+    attitude_modes: ClassVar[tuple[str, ...]] = ("free",)
 
     def __init__(self, scenario: Scenario, options: PlannerOptions | None = None, **overrides: Any):
         if not isinstance(scenario, Scenario):

@@ -77,6 +77,7 @@ import numpy as np
 from numba import njit
 
 from ovf_pin.errors import PlanningInputError
+from ovf_pin.planners._attitude import ATTITUDE_MODES
 from ovf_pin.planners._field import STIFF_RATIO, FieldOptions, FieldPlanner
 from ovf_pin.planners._gamma import GammaSequence, geometric_gamma_order, paper_gamma_order
 from ovf_pin.planners._kernel import jd_at, norm, pinv_into, segment_blocks
@@ -690,6 +691,7 @@ class OVFPlanner(FieldPlanner):
     name = "ovf"
     Options = OVFOptions
     law = ovf_law
+    attitude_modes = ATTITUDE_MODES  # the field law's attitude task (_attitude.py)
 
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):
         super().__init__(scenario, options, **overrides)

@@ -8,17 +8,20 @@ line in :data:`REGISTRY`.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 from collections.abc import Iterator, Mapping, MutableMapping
 from typing import TYPE_CHECKING, Any
 
-from ovf_pin.errors import OvfPinError, ScenarioError, UnknownPlannerError
+from ovf_pin.errors import OvfPinError, PlanningInputError, ScenarioError, UnknownPlannerError
 
 if TYPE_CHECKING:
     from ovf_pin.planners.base import Planner
 
 __all__ = [
+    "ATTITUDE_OPTIONS",
     "REGISTRY",
+    "attitude_overrides",
     "available_planners",
     "check_scenario_options",
     "get_planner",
@@ -69,6 +72,18 @@ REGISTRY: MutableMapping[str, type[Planner]] = _Registry(
 )
 
 
+#: The options of the satellite attitude modes (:mod:`~ovf_pin.planners._attitude`).
+ATTITUDE_OPTIONS = (
+    "attitude",
+    "attitude_limit_deg",
+    "final_attitude_rpy_deg",
+    "attitude_tolerance_deg",
+    "attitude_gain",
+    "attitude_rate",
+    "attitude_damping",
+)
+
+
 def available_planners() -> list[str]:
     """Names of the registered planners."""
     return sorted(REGISTRY)
@@ -86,7 +101,67 @@ def get_planner(name: str) -> type[Planner]:
 
 def validate_options(name: str, options: Mapping[str, Any]) -> None:
     """Raise if ``options`` are not valid overrides for planner ``name``."""
+    attitude_overrides(name, options)  # a clear message for an attitude mode it lacks
     get_planner(name).Options.from_mapping(options)
+
+
+def attitude_overrides(name: str, options: Mapping[str, Any]) -> dict[str, Any]:
+    """``options`` for planner ``name``, checked for attitude modes it cannot honour.
+
+    A planner without an ``attitude`` option (RRT, OMPL: the satellite turns as the path
+    makes it) takes ``attitude = "free"``, which is dropped here.
+
+    Raises:
+        PlanningInputError: Another attitude mode, or another attitude option, for such a
+            planner; the message names the planners that honour the mode.
+    """
+    planner = get_planner(name)
+    given = [key for key in ATTITUDE_OPTIONS if key in options]
+    if not given or "attitude" in _fields(planner):
+        return dict(options)
+    mode = options.get("attitude", "free")
+    if given == ["attitude"] and mode == "free":
+        return {k: v for k, v in options.items() if k != "attitude"}
+    if mode == "free":
+        raise PlanningInputError(
+            f"planner {name!r} has no attitude options (it leaves the satellite free); "
+            f"drop {', '.join(k for k in given if k != 'attitude')}"
+        )
+    honour = [other for other in available_planners() if mode in _modes(other)]
+    where = f"plan it with {', '.join(honour)}" if honour else "no registered planner does"
+    raise PlanningInputError(
+        f"planner {name!r} does not control the satellite's attitude (it turns as the path "
+        f"makes it: attitude 'free' only); attitude = {mode!r}: {where}"
+    )
+
+
+def _modes(name: str) -> tuple[str, ...]:
+    """The attitude modes planner ``name`` honours; none if its module does not import.
+
+    A planner with an ``attitude`` option that leaves :attr:`Planner.attitude_modes` at the
+    base class's ``("free",)`` honours the modes its options accept.
+    """
+    try:
+        planner = get_planner(name)
+    except (OvfPinError, ImportError):  # a planner whose module needs a missing extra
+        return ()
+    declared = tuple(planner.attitude_modes)
+    if declared != ("free",) or "attitude" not in _fields(planner):
+        return declared
+    accepted = []
+    # planners._attitude.ATTITUDE_MODES, spelled out: the registry loads without numba
+    for mode in ("free", "minimize", "hold", "target"):
+        try:
+            planner.Options.from_mapping({"attitude": mode})
+        except OvfPinError:
+            continue
+        accepted.append(mode)
+    return tuple(accepted)
+
+
+def _fields(planner: type[Planner]) -> set[str]:
+    """The option names of a planner."""
+    return {f.name for f in dataclasses.fields(planner.Options)}
 
 
 def check_scenario_options(scenario: Any) -> None:
@@ -113,4 +188,4 @@ def make_planner(name: str, scenario: Any, **overrides: Any) -> Planner:
     """
     planner = get_planner(name)
     check_scenario_options(scenario)
-    return planner(scenario, **overrides)
+    return planner(scenario, **attitude_overrides(name, overrides))

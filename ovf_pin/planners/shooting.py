@@ -120,6 +120,7 @@ class ShootingPlanner(Planner):
 
     name = "shooting"
     Options = ShootingOptions
+    attitude_modes = ("target", "minimize")
     tolerance_option = "epsilon"
 
     def __init__(self, scenario: Any, options: Any = None, **overrides: Any):

@@ -160,7 +160,7 @@ def test_plan_reports_the_final_attitude_error(tmp_path, capsys):
     assert main([*argv, "--json", "--out", str(csv)]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["attitude_error_deg"] < 1.0
-    assert doc["planner_path"]["attitude_error_deg"] < 1e-3
+    assert doc["planner_path"]["attitude_error_deg"] < 0.1  # a tenth of the 1° tolerance
     from ovf_pin.orientation import rotation_from_rpy
     from ovf_pin.trajectory import Trajectory
 

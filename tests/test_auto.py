@@ -48,12 +48,12 @@ def test_the_portfolio_returns_the_methods_own_plan():
 
 
 def test_where_ovf_fails_the_rrt_stage_plans_and_the_replay_agrees(z1_scene):
-    """Z1: OVF collides, the goal-biased RRT succeeds; the oracle replays its path clean."""
+    """Z1: OVF collides, the OVF-steered RRT's tree succeeds; the oracle replays it clean."""
     scenario = load_scenario(z1_scene)
     result = make_planner("auto", scenario, budget=0.0, seed=0).plan()
     stages = {t["method"]: t["status"] for t in result.extras["portfolio"]}
-    assert stages["ovf"] != "success" and stages["rrt"] == "success"
-    assert result.success and result.extras["planned_by"] == "rrt"
+    assert stages["ovf"] != "success" and stages["rrt_ovf"] == "success"
+    assert result.success and result.extras["planned_by"] == "rrt_ovf"
     report = ro.replay(z1_scene, result.trajectory, result.target, max_motion=0.005)
     assert report.penetrations == () and report.ee_error <= 2e-3 + 1e-9, report.summary()
     assert report.base_position_error < 1e-5 and report.base_rotation_error < 1e-4
@@ -67,9 +67,11 @@ def test_the_budget_bounds_the_rrt_stage(z1_scene):
     assert stage.options.time_limit == 0.3 and stage.options.vertices == 10**6
     assert auto._stage("ompl_control", 0.4).options.time_limit == 0.4
     assert auto._stage("rrt", None).options.time_limit == 0.0
+    steered = auto._stage("rrt_ovf", 0.3).options  # OVF has run from the start already
+    assert steered.time_limit == 0.3 and steered.vertices == 10**6 and not steered.from_start
     ovf_alone = make_planner("ovf", scenario).plan()
     result = make_planner("auto", scenario, budget=1e-9, vertices=10**6).plan()
-    methods = ["ovf", "apf", "rrt", "ompl_control"]
+    methods = ["ovf", "apf", "rrt_ovf", "ompl_control"]
     assert [entry["method"] for entry in result.extras["portfolio"]] == methods
     assert [entry["status"] for entry in result.extras["portfolio"]][1:] == ["not_run"] * 3
     assert not result.success
@@ -103,7 +105,8 @@ def test_auto_out_file_of_an_rrt_plan_is_shortcut_and_reaches_the_target(
 ):
     """--out of an RRT-produced auto plan: shortcut, retimed, ends within the tolerance."""
     out = tmp_path / "z1.csv"
-    code = main(["plan", str(z1_scene), "--json", "--budget", "0", "--out", str(out)])
+    plain = ["--set", 'methods=["ovf", "apf", "rrt"]']  # the goal-biased RRT's tree path
+    code = main(["plan", str(z1_scene), "--json", "--budget", "0", *plain, "--out", str(out)])
     doc = json.loads(capsys.readouterr().out)
     assert code == 0 and doc["planned_by"] == "rrt"
     assert doc["timing"]["shortcut"] is not None
@@ -135,7 +138,7 @@ def test_the_sampling_stages_share_the_time_left(z1_scene):
     stages = {t["method"]: t for t in result.extras["portfolio"]}
     assert stages["ovf"]["status"] != "success" and stages["apf"]["status"] != "success"
     spent = stages["ovf"]["time_s"] + stages["apf"]["time_s"]
-    rrt = stages["rrt"]
+    rrt = stages["rrt_ovf"]
     if rrt["status"] == "not_run":  # a machine so loaded that OVF and APF took it all
         return
     assert 0.0 < rrt["time_limit_s"] <= (2.0 - spent) / 2.0 + 1e-9

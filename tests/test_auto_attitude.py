@@ -87,9 +87,9 @@ def test_target_falls_back_to_shooting_without_spare_joints(open_case1):
     result = auto.plan()
     assert result.success, result.message
     stages = {t["method"]: t for t in result.extras["portfolio"]}
-    assert list(stages) == ["ovf", "apf", "rrt", "ompl_control", "shooting"]
+    assert list(stages) == ["ovf", "apf", "rrt_ovf", "ompl_control", "shooting"]
     assert stages["ovf"]["status"] != "success" and stages["apf"]["status"] != "success"
-    for skipped in ("rrt", "ompl_control"):
+    for skipped in ("rrt_ovf", "ompl_control"):
         assert stages[skipped]["status"] == "not_run"
         assert "does not control the satellite's attitude" in stages[skipped]["message"]
     assert result.extras["planned_by"] == "shooting"

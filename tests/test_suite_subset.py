@@ -23,7 +23,7 @@ sys.path.insert(0, str(SUITE))
 import generate  # noqa: E402
 
 #: Scene index of the seed-0 suite -> the method of auto's portfolio that solves it.
-SUBSET = {14: "ovf", 3: "apf", 16: "rrt"}
+SUBSET = {14: "ovf", 3: "apf", 16: "rrt_ovf"}
 
 
 @pytest.mark.parametrize(("index", "method"), sorted(SUBSET.items()))

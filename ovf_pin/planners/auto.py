@@ -1,14 +1,15 @@
 """``auto``: the paper's planners as a portfolio within a time budget.
 
 A user wants a plan when one exists, whichever method finds it. ``auto`` runs OVF over its γ
-sets first (tens of milliseconds when it succeeds), then APF, then, in the time left, a
-goal-biased RRT (a tree grown toward the target, certified edge by edge on the real
-geometry) and OMPL's control RRT with the same zero-momentum propagation (with the
-``[ompl]`` extra; on the real-arm suite it solves scenes the RRT does not): the two sampling
-stages share the time left, half each. It returns the first success, with
-``extras["planned_by"]`` naming the method that produced it; a failure says what each method
-reached (``extras["portfolio"]``: status, message, final distance, time) and carries the
-trajectory that ended closest to the target.
+sets first (tens of milliseconds when it succeeds), then APF, then, in the time left, the
+OVF-steered RRT (:mod:`~ovf_pin.planners.rrt_ovf`: a goal-biased tree certified edge by edge
+on the real geometry, then OVF from the vertices nearest the target; on the real-arm suite it
+solves 32 of 35 scenes against the plain goal-biased RRT's 26) and OMPL's control RRT with
+the same zero-momentum propagation (with the ``[ompl]`` extra): the two sampling stages share
+the time left, half each. ``methods`` may name the plain goal-biased RRT, ``"rrt"``, instead.
+It returns the first success, with ``extras["planned_by"]`` naming the method that produced
+it; a failure says what each method reached (``extras["portfolio"]``: status, message, final
+distance, time) and carries the trajectory that ended closest to the target.
 
 Each method reads its own options from the scenario (``[planner.ovf]``, ``[planner.rrt]``);
 ``auto``'s options choose the budget, the order, and the RRT stage's size and seed. With a
@@ -46,9 +47,12 @@ __all__ = ["AutoOptions", "AutoPlanner"]
 
 #: Methods the portfolio may run, in their default order: OVF, APF (milliseconds; on the
 #: real-arm suite it solves scenes OVF does not), the goal-biased RRT, OMPL's control RRT.
-PORTFOLIO = ("ovf", "apf", "rrt", "ompl_control")
+PORTFOLIO = ("ovf", "apf", "rrt_ovf", "ompl_control")
 #: The stages that run until a time limit: they share the time left.
-TIMED = ("rrt", "ompl_control")
+TIMED = ("rrt", "rrt_ovf", "ompl_control")
+#: Every method the portfolio may be given (``methods``): the default order and the plain
+#: goal-biased RRT.
+KNOWN = (*PORTFOLIO, "rrt")
 #: The RRT stage's defaults where the scenario sets none.
 RRT_DEFAULTS = {"vertices": 20_000, "goal_bias": 0.1}
 #: The attitude modes after which the ``shooting`` planner runs when no method succeeded (the
@@ -72,8 +76,8 @@ class AutoOptions(PlannerOptions):
         budget: Wall time [s] for all methods together (compilation of kernels not counted);
             0: no limit (deterministic). A method started within the budget finishes its
             current attempt (OVF its γ set); the RRT stops growing when the budget is spent.
-        methods: The methods, in order (a subset of ``"ovf"``, ``"apf"``, ``"rrt"``,
-            ``"ompl_control"``; the last is skipped, as not run, without the ``[ompl]``
+        methods: The methods, in order (a subset of ``"ovf"``, ``"apf"``, ``"rrt_ovf"``,
+            ``"rrt"``, ``"ompl_control"``; the last is skipped, as not run, without the ``[ompl]``
             extra).
         vertices: The RRT stage's vertex cap (0: the scenario's ``[planner.rrt]`` value, else
             20 000).
@@ -114,10 +118,10 @@ class AutoOptions(PlannerOptions):
         self._nonnegative("budget", "vertices")
         self._positive("t_f")
         methods = tuple(self.methods)
-        unknown = [m for m in methods if m not in PORTFOLIO]
+        unknown = [m for m in methods if m not in KNOWN]
         if not methods or unknown or len(set(methods)) != len(methods):
             raise PlanningInputError(
-                f"option methods must list some of {', '.join(PORTFOLIO)} once each, got "
+                f"option methods must list some of {', '.join(KNOWN)} once each, got "
                 f"{list(self.methods)!r}"
             )
         object.__setattr__(self, "methods", methods)
@@ -173,9 +177,9 @@ class AutoPlanner(Planner):
             if time_left is not None:
                 more["time_limit"] = max(time_left, 1e-3)
             return make_planner(method, sc, **more)
-        if method != "rrt":
+        if method not in ("rrt", "rrt_ovf"):
             return make_planner(method, sc, **self._attitude_options(method))
-        own = sc.options_for("rrt")
+        own = sc.options_for(method)
         overrides: dict[str, Any] = {k: v for k, v in RRT_DEFAULTS.items() if k not in own}
         if o.vertices:
             overrides["vertices"] = int(o.vertices)
@@ -183,7 +187,9 @@ class AutoPlanner(Planner):
             overrides["seed"] = int(o.seed)
         if time_left is not None:
             overrides["time_limit"] = max(time_left, 1e-3)
-        return make_planner("rrt", sc, **overrides)
+        if method == "rrt_ovf" and "ovf" in o.methods:
+            overrides["from_start"] = False  # the OVF stage has run from the start
+        return make_planner(method, sc, **overrides)
 
     def _plan(self, target: np.ndarray) -> PlanResult:
         o = self.options

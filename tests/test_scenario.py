@@ -548,3 +548,15 @@ def test_bulk_obstacles_give_the_same_checker(monkeypatch):
     ]
     q = bulk.initial.q
     np.testing.assert_array_equal(bulk.checker.distances(q), single.checker.distances(q))
+
+
+def test_at_rest_from_another_state_shares_the_geometry():
+    """at_rest_from(q): that configuration at rest, the same checker and obstacles."""
+    case1 = load_scenario("case1")
+    start = np.array(case1.initial.q, dtype=float)
+    q = start.copy()
+    q[case1.robot.nbq] += 0.1
+    moved = case1.at_rest_from(q)
+    assert np.array_equal(moved.initial.q, q) and not np.any(moved.initial.v)
+    assert moved.checker is case1.checker and moved.obstacles == case1.obstacles
+    assert np.array_equal(case1.initial.q, start)  # the original keeps its start

@@ -43,6 +43,7 @@ __all__ = [
     "MINIMIZE",
     "TARGET",
     "add_attitude_task",
+    "attitude_angles",
     "base_rotation_of",
     "final_attitude_rotation",
     "shaped_torque",
@@ -57,6 +58,17 @@ FREE, MINIMIZE, HOLD, TARGET = range(4)
 def mode_code(mode: str) -> int:
     """The compiled code of an ``attitude`` value (it is validated by the options)."""
     return ATTITUDE_MODES.index(mode)
+
+
+def attitude_angles(value: float | Sequence[float] | None) -> tuple[float, ...] | None:
+    """``final_attitude_rpy_deg`` as options hold it: a tuple (one number: a 1-tuple) or None.
+
+    The count and the values are checked by :func:`final_attitude_rotation`, which knows the
+    robot's dimension.
+    """
+    if value is None:
+        return None
+    return (value,) if isinstance(value, (int, float)) else tuple(value)
 
 
 def final_attitude_rotation(angles_deg: Sequence[float] | None, dim: int) -> np.ndarray:

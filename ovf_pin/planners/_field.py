@@ -32,7 +32,11 @@ from numba import njit
 
 from ovf_pin.errors import ConfigurationError, PlanningInputError
 from ovf_pin.orientation import target_rotation
-from ovf_pin.planners._attitude import ATTITUDE_MODES, final_attitude_rotation
+from ovf_pin.planners._attitude import (
+    ATTITUDE_MODES,
+    attitude_angles,
+    final_attitude_rotation,
+)
 from ovf_pin.planners._kernel import FieldKernel, rk4_step
 from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.planners.field_law import FieldLaw
@@ -192,10 +196,8 @@ class FieldOptions(PlannerOptions):
             "attitude_limit_deg", "attitude_tolerance_deg", "attitude_gain", "attitude_rate"
         )
         self._nonnegative("attitude_damping")
-        if self.final_attitude_rpy_deg is not None:
-            angles = self.final_attitude_rpy_deg
-            angles = (angles,) if isinstance(angles, (int, float)) else tuple(angles)
-            object.__setattr__(self, "final_attitude_rpy_deg", angles)
+        angles = attitude_angles(self.final_attitude_rpy_deg)
+        object.__setattr__(self, "final_attitude_rpy_deg", angles)
 
     def rest_tolerance(self) -> float | None:
         """The joint-rate bound of the success test [rad/s], or ``None`` (the paper's rule)."""

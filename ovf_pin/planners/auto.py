@@ -39,7 +39,11 @@ import numpy as np
 
 from ovf_pin._compile_time import Stopwatch
 from ovf_pin.errors import MissingDependencyError, PlanningInputError
-from ovf_pin.planners._attitude import ATTITUDE_MODES, final_attitude_rotation
+from ovf_pin.planners._attitude import (
+    ATTITUDE_MODES,
+    attitude_angles,
+    final_attitude_rotation,
+)
 from ovf_pin.planners.base import Planner, PlannerOptions, PlanResult
 from ovf_pin.planners.registry import get_planner, make_planner
 
@@ -133,10 +137,8 @@ class AutoOptions(PlannerOptions):
         for name in _ATTITUDE_NUMBERS:
             if getattr(self, name) is not None:
                 (self._nonnegative if name == "attitude_damping" else self._positive)(name)
-        angles = self.final_attitude_rpy_deg
-        if angles is not None:
-            angles = (angles,) if isinstance(angles, (int, float)) else tuple(angles)
-            object.__setattr__(self, "final_attitude_rpy_deg", angles)
+        angles = attitude_angles(self.final_attitude_rpy_deg)
+        object.__setattr__(self, "final_attitude_rpy_deg", angles)
 
 
 class AutoPlanner(Planner):

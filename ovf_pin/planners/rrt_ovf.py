@@ -21,14 +21,12 @@ vertex, its tree path length and the stage that succeeded.
 
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ovf_pin._compile_time import Stopwatch
-from ovf_pin.model import State
 from ovf_pin.planners.base import Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.planners.rrt import polyline_trajectory
 
@@ -85,8 +83,7 @@ class OVFSteeredRRTPlanner(Planner):
         """OVF's plan from configuration q (nq,) at rest."""
         from ovf_pin.planners.registry import get_planner
 
-        sc = copy.copy(self.scenario)  # the same geometry, another initial state
-        object.__setattr__(sc, "initial", State(np.array(q, dtype=float), np.zeros(sc.robot.nv)))
+        sc = self.scenario.at_rest_from(q)
         return get_planner("ovf")(sc, epsilon=self.options.tolerance).plan(target)
 
     def _plan(self, target: np.ndarray) -> PlanResult:

@@ -25,7 +25,6 @@ The path is returned at 1 rad/s along the joint polyline (as RRT's), for rest-to
 
 from __future__ import annotations
 
-import copy
 import itertools
 import math
 from dataclasses import dataclass
@@ -34,9 +33,8 @@ from typing import Any
 import numpy as np
 
 from ovf_pin.errors import PlanningInputError
-from ovf_pin.model import State
 from ovf_pin.orientation import orientation_error
-from ovf_pin.planners._attitude import final_attitude_rotation
+from ovf_pin.planners._attitude import attitude_angles, final_attitude_rotation
 from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.planners.rrt import polyline_trajectory
 
@@ -105,10 +103,8 @@ class ShootingOptions(PlannerOptions):
         self._nonnegative("clearance_margin")
         self._positive("loop_radius", "loop_repeats", "loop_iterations", "loop_samples")
         self._nonnegative("restarts")
-        if self.final_attitude_rpy_deg is not None:
-            angles = self.final_attitude_rpy_deg
-            angles = (angles,) if isinstance(angles, (int, float)) else tuple(angles)
-            object.__setattr__(self, "final_attitude_rpy_deg", angles)
+        angles = attitude_angles(self.final_attitude_rpy_deg)
+        object.__setattr__(self, "final_attitude_rpy_deg", angles)
 
 
 class ShootingPlanner(Planner):
@@ -375,9 +371,7 @@ class ShootingPlanner(Planner):
 
     def _after_loop(self, loop: np.ndarray, target: np.ndarray) -> Any:
         """The nominal planner's plan from the loop's end, at rest."""
-        sc = copy.copy(self.scenario)  # the same geometry, another initial state
-        object.__setattr__(sc, "initial", State(loop[-1].copy(), np.zeros(sc.robot.nv)))
-        return self._nominal_class(sc).plan(target)
+        return self._nominal_class(self.scenario.at_rest_from(loop[-1])).plan(target)
 
     def _loop_then_nominal(self, target: np.ndarray, nominal: np.ndarray) -> np.ndarray | None:
         """Plane: the nominal path to a state, joint circles there, then a new nominal path.

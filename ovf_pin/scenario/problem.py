@@ -258,6 +258,17 @@ class Scenario:
                 object.__setattr__(out, name, _tolerance(name, value))
         return out
 
+    def at_rest_from(self, q: np.ndarray) -> Scenario:
+        """This scenario started at rest from configuration q (nq,); the rest shared.
+
+        The geometry and its checker are shared; q is taken as given (a state that a planner
+        reached, on a path it certified), not re-checked against the obstacles.
+        """
+        out = copy.copy(self)
+        state = State(np.array(q, dtype=float), np.zeros(self.robot.nv))
+        object.__setattr__(out, "initial", state)
+        return out
+
 
 def _orientation(dim: int, angles: Sequence[float]) -> tuple[float, ...]:
     """[angle] (planar) or [roll, pitch, yaw] [rad] as floats, checked."""

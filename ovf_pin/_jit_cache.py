@@ -27,6 +27,7 @@ import hashlib
 import io
 import os
 import pickletools
+import re
 import sys
 import traceback
 from pathlib import Path
@@ -57,16 +58,22 @@ def cache_folders() -> list[Path]:
 _STAMP = "ovf_pin_sources.sha256"
 
 
+#: A module whose functions numba may compile: it imports numba or defines a field law.
+_COMPILED_SOURCE = re.compile(rb"^\s*(import numba|from numba|@field_law)", re.M)
+
+
 def sources_digest(package: Path = _PACKAGE) -> str:
     """SHA-256 of the package's compiled sources: the ``*.py`` that use numba, in order.
 
     A compiled function can only call functions compiled by numba, which live in modules
-    that import it; relative paths and contents go into the digest.
+    that import it (or define a field law with ``@field_law``); relative paths and contents
+    go into the digest. Modules that only mention numba (documentation, the command line)
+    do not: editing them leaves the cache valid.
     """
     sha = hashlib.sha256()
     for path in sorted(package.rglob("*.py")):
         text = path.read_bytes()
-        if b"numba" not in text:
+        if not _COMPILED_SOURCE.search(text):
             continue
         sha.update(path.relative_to(package).as_posix().encode())
         sha.update(b"\0")

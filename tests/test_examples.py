@@ -112,7 +112,7 @@ def test_readme_setup_commands_are_what_ci_runs():
     section = readme[readme.index("## Set-up") : readme.index("\n## ", readme.index("## Set-up"))]
     block = re.search(r"```bash\n(.*?)```", section, re.S).group(1)
     commands = [line.split("#")[0].strip() for line in block.splitlines() if line.strip()]
-    assert commands == ['pip install -e ".[all]" && ovf-pin plan', "pytest"]
+    assert commands == ['pip install -e ".[all]" && ovf-pin compile && ovf-pin plan', "pytest"]
     ci = [line.strip() for line in (root / ".ci" / "run").read_text(encoding="utf-8").splitlines()]
     for command in commands:
         assert command in ci, f"{command!r} is not a line of .ci/run"

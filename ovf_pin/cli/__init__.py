@@ -1,4 +1,4 @@
-"""The ``ovf-pin`` command line: one module per subcommand (plan, verify, map, show, figures).
+"""The ``ovf-pin`` command line: one module per subcommand (plan, verify, map, show, ...).
 
 ``ovf-pin plan [SCENARIO] [--method ovf] [--target X Y] [--json] [--out FILE] [--tf SECONDS]``
 plans one trajectory; SCENARIO is a TOML file or a bundled name (default ``case1``).
@@ -21,6 +21,7 @@ import traceback
 from collections.abc import Callable, Sequence
 
 from ovf_pin import __version__, _jit_cache, _native
+from ovf_pin.cli import compile as compile_command
 from ovf_pin.cli import figures, plan, show, verify
 from ovf_pin.cli import map as map_command
 from ovf_pin.errors import OvfPinError
@@ -34,6 +35,7 @@ _SUBCOMMANDS = {
     "map": (map_command.add_parser, map_command.run),
     "show": (show.add_parser, show.run),
     "figures": (figures.add_parser, figures.run),
+    "compile": (compile_command.add_parser, compile_command.run),
 }
 
 #: What runs each subcommand: its arguments -> the exit status.

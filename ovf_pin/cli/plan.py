@@ -181,6 +181,11 @@ def plan_summary(
         + " (min to enlarged obstacles)",
         f"  planning     {s['planning_time_s']:.3f} s",
     ]
+    if s.get("compile_time_s", 0.0) >= 0.5:
+        lines.append(
+            f"  compiling    {s['compile_time_s']:.1f} s before planning (numba kernels, once; "
+            "`ovf-pin compile` does it ahead)"
+        )
     if written is not None:
         lines.append(
             f"  written file {written['trajectory_rows']} rows over "

@@ -191,3 +191,42 @@ def test_a_failed_target_plan_reports_its_attitude_error(capsys):
     doc = json.loads(capsys.readouterr().out)
     assert code == 1 and doc["status"] != Status.SUCCESS.value
     assert doc["attitude_error_deg"] > 0.0
+
+
+def test_minimize_keeps_a_field_success_within_the_tolerance(three_joints):
+    """3-DoF, "minimize": OVF ends within 1°, so no later stage runs (they say why)."""
+    result = make_planner("auto", three_joints, attitude="minimize").plan()
+    assert result.success and result.extras["planned_by"] == "ovf"
+    stages = {t["method"]: t for t in result.extras["portfolio"]}
+    assert stages["ovf"]["attitude_final_deg"] == pytest.approx(
+        result.trajectory.attitude_figures()["attitude_final_deg"]
+    )
+    assert stages["ovf"]["attitude_final_deg"] <= 1.0
+    assert "shooting" not in stages  # the first success within the tolerance is returned
+
+
+def test_minimize_refines_a_success_beyond_the_tolerance_with_shooting(three_joints):
+    """3-DoF, "minimize" with a 0.001° tolerance: shooting refines OVF's success.
+
+    OVF's success is kept, the later stages before shooting are skipped, shooting runs, and
+    the smaller final change is returned.
+    """
+    auto = make_planner("auto", three_joints, attitude="minimize", attitude_tolerance_deg=0.001)
+    result = auto.plan()
+    assert result.success
+    stages = {t["method"]: t for t in result.extras["portfolio"]}
+    assert stages["ovf"]["status"] == "success"
+    for skipped in ("apf", "rrt_ovf", "ompl_control"):
+        assert stages[skipped]["status"] == "not_run"
+        assert "shooting stage looks for a smaller" in stages[skipped]["message"]
+    assert "shooting" in stages
+    finals = [t["attitude_final_deg"] for t in stages.values() if "attitude_final_deg" in t]
+    returned = result.trajectory.attitude_figures()["attitude_final_deg"]
+    assert returned == pytest.approx(min(finals))
+    assert (
+        result.extras["planned_by"]
+        == min(
+            (t for t in stages.values() if "attitude_final_deg" in t),
+            key=lambda t: t["attitude_final_deg"],
+        )["method"]
+    )

@@ -25,8 +25,12 @@ satellite free, :attr:`~ovf_pin.planners.base.Planner.attitude_modes`) is skippe
 recorded in ``extras["portfolio"]``. With ``"target"`` or ``"minimize"``, when no stage
 succeeded and time is left, the ``shooting`` planner runs last: it reaches the final attitude
 (``final_attitude_rpy_deg``, or the initial one for ``"minimize"``) within
-``attitude_tolerance_deg`` also with an arm that has no spare joints. It has no time limit of
-its own: once started it finishes.
+``attitude_tolerance_deg`` also with an arm that has no spare joints. With ``"minimize"`` it
+also runs after a success that ends with the satellite turned by more than
+``attitude_tolerance_deg`` (1° by default), when time is left: the first success is kept, the
+later stages before ``shooting`` are skipped, and of the two the path ending with the
+smaller attitude change is returned. It has no time limit of its own: once started it
+finishes. Each success in ``extras["portfolio"]`` records its ``attitude_final_deg``.
 """
 
 from __future__ import annotations
@@ -72,6 +76,17 @@ _ATTITUDE_NUMBERS = (
 )
 
 
+#: The planners' default ``attitude_tolerance_deg`` [deg].
+_DEFAULT_TOLERANCE_DEG = 1.0
+#: Why a stage after the first success did not run with ``attitude = "minimize"``.
+_REFINING = "a plan was found; the shooting stage looks for a smaller final attitude change"
+
+
+def _final_attitude(result: PlanResult) -> float:
+    """The satellite's rotation [deg] from its start at the end of ``result``'s path."""
+    return result.trajectory.attitude_figures()["attitude_final_deg"]
+
+
 @dataclass(frozen=True)
 class AutoOptions(PlannerOptions):
     """Options of the portfolio.
@@ -97,7 +112,8 @@ class AutoOptions(PlannerOptions):
         final_attitude_rpy_deg: ``"target"``'s final satellite attitude, world frame [deg]:
             [yaw] in the plane, [roll, pitch, yaw] in space.
         attitude_tolerance_deg: ``"target"``'s largest final attitude error [deg], also the
-            shooting stage's (``None``: the planners' default, 1°).
+            shooting stage's; with ``"minimize"``, the final attitude change [deg] above which
+            a success is refined by the shooting stage (``None``: the planners' default, 1°).
         attitude_gain: The field stages' attitude gain [1/s] (``None``: theirs).
         attitude_rate: The field stages' cap on the commanded satellite rate [rad/s]
             (``None``: theirs).
@@ -131,8 +147,7 @@ class AutoOptions(PlannerOptions):
         object.__setattr__(self, "methods", methods)
         if self.attitude not in ATTITUDE_MODES:
             raise PlanningInputError(
-                f"option attitude must be one of {', '.join(ATTITUDE_MODES)}, got "
-                f"{self.attitude!r}"
+                f"option attitude must be one of {', '.join(ATTITUDE_MODES)}, got {self.attitude!r}"
             )
         for name in _ATTITUDE_NUMBERS:
             if getattr(self, name) is not None:
@@ -199,10 +214,14 @@ class AutoPlanner(Planner):
         tried: list[dict[str, Any]] = []
         results: list[tuple[float, PlanResult, Planner]] = []  # (final distance [m], ...)
         stages = list(o.methods) + (["shooting"] if o.attitude in SHOOTING_MODES else [])
+        found: tuple[PlanResult, Planner, str] | None = None  # "minimize": the first success
         for k, method in enumerate(stages):
             left = o.budget - watch.work_s if o.budget > 0 else None
             if left is not None and left <= 0.0 and results:  # the first method always runs
                 tried.append({"method": method, "status": "not_run", "message": "no time left"})
+                continue
+            if found is not None and method != "shooting":
+                tried.append({"method": method, "status": "not_run", "message": _REFINING})
                 continue
             skip = self._cannot(method)
             if skip:
@@ -234,8 +253,27 @@ class AutoPlanner(Planner):
             )
             results.append((np.inf if error is None else error, result, stage))
             if result.success:
+                tried[-1]["attitude_final_deg"] = _final_attitude(result)
+            if found is not None:  # the shooting stage after a success: the smaller attitude
+                best = found
+                if result.success and _final_attitude(result) < _final_attitude(found[0]):
+                    best = (result, stage, method)
+                self.producer = best[1]
+                return self._wrap(best[0], best[2], tried, "")
+            if result.success:
+                tolerance = o.attitude_tolerance_deg or _DEFAULT_TOLERANCE_DEG
+                if (
+                    o.attitude == "minimize"
+                    and "shooting" in stages[k + 1 :]
+                    and _final_attitude(result) > tolerance
+                ):
+                    found = (result, stage, method)
+                    continue
                 self.producer = stage
                 return self._wrap(result, method, tried, "")
+        if found is not None:  # no time was left for the shooting stage
+            self.producer = found[1]
+            return self._wrap(found[0], found[2], tried, "")
 
         if not results:  # every stage was skipped: the first one says why
             raise PlanningInputError(

@@ -789,3 +789,39 @@ def test_certified_substeps_are_free_along_the_zero_momentum_path(ur5):
         assert min(inner) > 0.0
         close += min(inner) < 0.03
     assert certified > 50 and close > 5
+
+
+def test_pair_clearances_and_a_subset_agree_with_a_fresh_coal_query():
+    """UR5 meshes: per-pair distances, their minimum and a subset's, against fresh Coal calls.
+
+    The oracle is a new ``GeometryData`` per query (no GJK warm start) and
+    ``pin.computeDistance`` pair by pair.
+    """
+    from ovf_pin import load_scenario
+
+    scenario = load_scenario("ur5_satellite")
+    checker, robot = scenario.checker, scenario.robot
+    gmodel = checker.geometry_model
+    rng = np.random.default_rng(3)
+    q0 = np.asarray(scenario.initial.q, dtype=float)
+    for _ in range(4):
+        q = q0.copy()
+        q[robot.nbq :] += rng.uniform(-0.5, 0.5, robot.n_joints)
+        fresh = checker.geometry_data("all")
+        data = robot.model.createData()
+        pin.updateGeometryPlacements(robot.model, data, gmodel, fresh, q)
+        want = np.array(
+            [
+                pin.computeDistance(gmodel, fresh, k).min_distance
+                for k in range(len(gmodel.collisionPairs))
+            ]
+        )
+        got = checker.pair_clearances(q)
+        np.testing.assert_allclose(got, want, atol=1e-9)
+        assert checker.all_clearance(q) == pytest.approx(want.min(), abs=1e-9)
+        subset = np.argsort(want)[:3]
+        assert checker.clearance_over(q, subset) == pytest.approx(want[subset].min(), abs=1e-9)
+        assert checker.clearance_over(q, np.arange(want.size)) == pytest.approx(
+            want.min(), abs=1e-9
+        )
+        assert checker.clearance_over(q, np.zeros(0, dtype=int)) == math.inf

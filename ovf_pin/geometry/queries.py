@@ -177,6 +177,30 @@ class _DistanceQueries:
         self._compute(q)
         return float(min((r.min_distance for r in self._results), default=math.inf))
 
+    def pair_clearances(self, q: np.ndarray) -> np.ndarray:
+        """Signed distance (n_pairs,) [m] of every checked pair, in ``collisionPairs`` order.
+
+        The pairs of :meth:`all_clearance`, whose value is the smallest of these.
+        """
+        q = self.robot.check_q(q)
+        self._compute(q)
+        return np.fromiter((r.min_distance for r in self._results), float, len(self._results))
+
+    def clearance_over(self, q: np.ndarray, pairs: np.ndarray) -> float:
+        """Smallest signed distance [m] over the checked pairs ``pairs`` (indices) only.
+
+        The same query as :meth:`all_clearance` for a subset of its pairs (inf for none):
+        where the other pairs are known to be far, what a local search needs at a fraction of
+        the cost.
+        """
+        q = self.robot.check_q(q)
+        pin.updateGeometryPlacements(self.robot.model, self._data, self._gmodel, self._gdata, q)
+        gmodel, gdata = self._gmodel, self._gdata
+        return min(
+            (pin.computeDistance(gmodel, gdata, int(k)).min_distance for k in pairs),
+            default=math.inf,
+        )
+
     def in_collision(self, q: np.ndarray) -> bool:
         """Whether any checked pair touches or penetrates (see :meth:`all_clearance`)."""
         return self.all_clearance(q) <= 0.0

@@ -210,14 +210,19 @@ class ShootingPlanner(Planner):
         return out
 
     def _penalty(
-        self, joints: np.ndarray, qs: np.ndarray, near: np.ndarray | None = None
-    ) -> tuple[float, np.ndarray]:
+        self, joints: np.ndarray, qs: np.ndarray, near: dict[int, np.ndarray] | None = None
+    ) -> tuple[float, dict[int, np.ndarray]]:
         """P = Σ over samples of the squared shortfalls of a path [m^2, rad^2].
 
         The path: joints (S + 1, n), configurations (S + 1, nq). The shortfalls: clearance
-        below ``clearance_margin`` (at the samples ``near`` only, if given), joints beyond
-        their limits less 2 % of each range. Also returns the samples whose clearance is
-        below 4 ``clearance_margin`` (those ``near`` that are, when it is given).
+        below ``clearance_margin``, joints beyond their limits less 2 % of each range. Also
+        returns the samples whose clearance is below 4 ``clearance_margin``, each with the
+        checked pairs (indices) that are.
+
+        With ``near`` (such a map, from a nearby path), the clearance is taken at its samples
+        over its pairs only. For a path within a small change of the one ``near`` came from
+        this is P itself: a pair whose distance was above 4 ``clearance_margin`` there cannot
+        fall below ``clearance_margin`` here, and only shortfalls count.
         """
         robot, checker = self.scenario.robot, self.scenario.checker
         lo, hi = robot.lower_limits, robot.upper_limits
@@ -225,16 +230,23 @@ class ShootingPlanner(Planner):
         excess = np.maximum(joints - (hi - margin), 0.0) + np.maximum((lo + margin) - joints, 0.0)
         total = float(np.sum(np.where(np.isfinite(excess), excess, 0.0) ** 2))
         want = self.options.clearance_margin
-        close = []
-        if checker.n_obstacles:
-            for i in range(len(qs)) if near is None else near:
-                clear = checker.all_clearance(qs[i])
-                if clear < 4.0 * want:
-                    close.append(i)
-                short = want - clear
-                if short > 0.0:
-                    total += short * short
-        return total, np.asarray(close, dtype=int)
+        close: dict[int, np.ndarray] = {}
+        if not checker.n_obstacles:
+            return total, close
+        if near is None:
+            for i in range(len(qs)):
+                d = checker.pair_clearances(qs[i])
+                if d.size and d.min() < 4.0 * want:
+                    close[i] = np.flatnonzero(d < 4.0 * want)
+                    short = want - float(d.min())
+                    if short > 0.0:
+                        total += short * short
+            return total, close
+        for i, pairs in near.items():
+            short = want - checker.clearance_over(qs[i], pairs)
+            if short > 0.0:
+                total += short * short
+        return total, near
 
     def _shoot(self, base: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         """Gauss-Newton on c from a start: (c, the path's configurations, final error [rad]).
@@ -351,9 +363,7 @@ class ShootingPlanner(Planner):
             for axes in itertools.permutations(range(robot.n_joints), 2):
                 for offset in (1.0, -1.0):
                     for sign in (1.0, -1.0):
-                        full = self._turn(
-                            self._loops(start, axes, offset, sign * o.loop_radius, k)
-                        )
+                        full = self._turn(self._loops(start, axes, offset, sign * o.loop_radius, k))
                         if full * want <= 0.0 or abs(full) < abs(want):
                             continue
                         lo, hi = 0.0, o.loop_radius

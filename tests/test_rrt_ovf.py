@@ -43,3 +43,31 @@ def test_options_are_checked():
 
     with pytest.raises(PlanningInputError, match="tree_share"):
         make_planner("rrt_ovf", load_scenario("case1"), tree_share=1.5)
+
+
+def test_with_a_time_limit_ovf_runs_from_more_vertices_than_tries(monkeypatch):
+    """tries caps the OVF runs without a time limit; with one, they go on until it is spent.
+
+    OVF from a vertex is replaced by a failure that takes no time, so every spread vertex of
+    the tree is tried within the limit.
+    """
+    from ovf_pin.planners.base import PlanResult
+    from ovf_pin.planners.rrt_ovf import OVFSteeredRRTPlanner
+
+    calls = []
+
+    def failing(self, q, target):
+        calls.append(q.copy())
+        return PlanResult(Status.MAX_STEPS, "ovf", target, None, 0.0, 0, 0.0, "stub", {})
+
+    monkeypatch.setattr(OVFSteeredRRTPlanner, "_ovf_from", failing)
+    sc = load_scenario("case1")
+    target = np.array([0.8, -0.3])
+    options = {"vertices": 400, "tries": 2, "from_start": False, "spread": 0.05}
+    capped = make_planner("rrt_ovf", sc, **options).plan(target)
+    assert capped.status is not Status.SUCCESS and len(calls) == 2
+    calls.clear()
+    timed = make_planner("rrt_ovf", sc, time_limit=30.0, **options).plan(target)
+    assert timed.status is not Status.SUCCESS
+    assert len(calls) > 2
+    assert f"OVF from {len(calls)} tree vertices" in timed.message

@@ -12,7 +12,7 @@ start leads it into a trap. This planner joins the two:
    limit;
 3. OVF from tree vertices at rest, one after the other: the vertices whose end effector is
    nearest the target, no two within ``spread`` [rad] of each other in joint space, until one
-   reaches the target or ``tries`` have been made or the time is spent.
+   reaches the target or the time is spent (without a time limit: ``tries`` have been made).
 
 A success is the tree path root -> vertex followed by OVF's states from the vertex, as a
 joint polyline at 1 rad/s (as RRT's paths) for rest-to-rest retiming; ``extras`` name the
@@ -43,7 +43,8 @@ class OVFSteeredRRTOptions(PlannerOptions):
         tree_share: The share of ``time_limit`` the tree grows for.
         vertices: The tree's vertex cap.
         goal_bias: The tree's goal bias.
-        tries: The most vertices OVF is run from.
+        tries: The most vertices OVF is run from without a time limit; with one, OVF runs
+            from further vertices until the limit.
         spread: Smallest joint-space distance between two vertices OVF is run from [rad].
         tolerance: Largest final end-effector error of a success [m] (OVF's ε, the tree's
             tolerance).
@@ -115,9 +116,10 @@ class OVFSteeredRRTPlanner(Planner):
         chosen: list[int] = []
         best = tree_result
         for i in order:
-            if len(chosen) >= o.tries:
-                break
-            if o.time_limit > 0 and watch.work_s >= o.time_limit:
+            if o.time_limit > 0:  # tries until the time is spent
+                if watch.work_s >= o.time_limit:
+                    break
+            elif len(chosen) >= o.tries:
                 break
             joints = tree.joints[int(i)]
             if any(np.linalg.norm(joints - tree.joints[c]) < o.spread for c in chosen):

@@ -11,13 +11,13 @@ load neither Pinocchio nor numba until something needs them.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from ovf_pin import _jit_cache
 
 _jit_cache.ensure_fresh()  # numba's cache entries must come from these sources (_jit_cache)
 
+from ovf_pin._lazy import lazy_attributes  # noqa: E402
 from ovf_pin.errors import (  # noqa: E402
     ConfigurationError,
     GeometryError,
@@ -40,43 +40,26 @@ if TYPE_CHECKING:
 
 __version__ = "0.2.0"
 
-#: Public name -> the module that defines it, imported on first access.
+#: Module -> the public names it defines, imported on first access.
 _LAZY = {
-    "CollisionChecker": "ovf_pin.geometry",
-    "Proximity": "ovf_pin.geometry",
-    "BaseType": "ovf_pin.model",
-    "FreeFloatingRobot": "ovf_pin.model",
-    "Kinematics": "ovf_pin.model",
-    "LinkPoint": "ovf_pin.model",
-    "Momentum": "ovf_pin.model",
-    "State": "ovf_pin.model",
-    "Box": "ovf_pin.obstacles",
-    "PlanResult": "ovf_pin.planners.base",
-    "Status": "ovf_pin.planners.base",
-    "available_planners": "ovf_pin.planners.registry",
-    "make_planner": "ovf_pin.planners.registry",
-    "Scenario": "ovf_pin.scenario",
-    "TargetGrid": "ovf_pin.scenario",
-    "load_scenario": "ovf_pin.scenario",
-    "Trajectory": "ovf_pin.trajectory",
+    "ovf_pin.geometry": ("CollisionChecker", "Proximity"),
+    "ovf_pin.model": (
+        "BaseType",
+        "FreeFloatingRobot",
+        "Kinematics",
+        "LinkPoint",
+        "Momentum",
+        "State",
+    ),
+    "ovf_pin.obstacles": ("Box",),
+    "ovf_pin.planners.base": ("PlanResult", "Status"),
+    "ovf_pin.planners.registry": ("available_planners", "make_planner"),
+    "ovf_pin.scenario": ("Scenario", "TargetGrid", "load_scenario"),
+    "ovf_pin.trajectory": ("Trajectory",),
 }
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    if not name.startswith("__"):  # a submodule as an attribute after ``import ovf_pin``
-        try:
-            return importlib.import_module(f"{__name__}.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"{__name__}.{name}":
-                raise
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_LAZY})
-
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY, globals(), submodules=True)
 
 __all__ = [
     "BaseType",

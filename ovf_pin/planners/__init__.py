@@ -7,9 +7,9 @@ importing this package (for ``available_planners()``) does not import numba.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from ovf_pin._lazy import lazy_attributes
 from ovf_pin.planners.registry import (
     REGISTRY,
     available_planners,
@@ -27,36 +27,18 @@ if TYPE_CHECKING:
     from ovf_pin.planners.ovf import OVFOptions, OVFPlanner
     from ovf_pin.planners.rrt import RRTOptions, RRTPlanner, RRTTree
 
-#: Public name -> the module that defines it, imported on first access.
+#: Module -> the public names it defines, imported on first access.
 _LAZY = {
-    "APFOptions": "ovf_pin.planners.apf",
-    "APFPlanner": "ovf_pin.planners.apf",
-    "AutoOptions": "ovf_pin.planners.auto",
-    "AutoPlanner": "ovf_pin.planners.auto",
-    "Attempt": "ovf_pin.planners.base",
-    "Planner": "ovf_pin.planners.base",
-    "PlannerOptions": "ovf_pin.planners.base",
-    "PlanResult": "ovf_pin.planners.base",
-    "Status": "ovf_pin.planners.base",
-    "OMPLControlOptions": "ovf_pin.planners.ompl_control",
-    "OMPLControlPlanner": "ovf_pin.planners.ompl_control",
-    "OVFOptions": "ovf_pin.planners.ovf",
-    "OVFPlanner": "ovf_pin.planners.ovf",
-    "RRTOptions": "ovf_pin.planners.rrt",
-    "RRTPlanner": "ovf_pin.planners.rrt",
-    "RRTTree": "ovf_pin.planners.rrt",
+    "ovf_pin.planners.apf": ("APFOptions", "APFPlanner"),
+    "ovf_pin.planners.auto": ("AutoOptions", "AutoPlanner"),
+    "ovf_pin.planners.base": ("Attempt", "Planner", "PlannerOptions", "PlanResult", "Status"),
+    "ovf_pin.planners.ompl_control": ("OMPLControlOptions", "OMPLControlPlanner"),
+    "ovf_pin.planners.ovf": ("OVFOptions", "OVFPlanner"),
+    "ovf_pin.planners.rrt": ("RRTOptions", "RRTPlanner", "RRTTree"),
 }
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_LAZY})
-
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY, globals(), submodules=False)
 
 __all__ = [
     "REGISTRY",

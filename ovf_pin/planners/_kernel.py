@@ -59,11 +59,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from ovf_pin.geometry import reset_warm_start
-from ovf_pin.model._dynamics_kernel import _rk4_first as _rk4_first
-from ovf_pin.model._dynamics_kernel import _rk4_last as _rk4_last
-from ovf_pin.model._dynamics_kernel import _rk4_next as _rk4_next
 from ovf_pin.model._dynamics_kernel import rk4_step
-from ovf_pin.model._dynamics_kernel import rk_work as rk_work  # re-exported for the engine
 from ovf_pin.planners._lapack import gesv, syevd_min, syevd_work
 from ovf_pin.scenario import Scenario
 

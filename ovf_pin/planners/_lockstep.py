@@ -178,7 +178,12 @@ class LockstepField:
         self._posed = r_target is not None
         self._ipar = np.array(
             [
-                robot.nbq, robot.nb, int(o.k_step), kernel.ee_columns, m, int(self._posed),
+                robot.nbq,
+                robot.nb,
+                int(o.k_step),
+                kernel.ee_columns,
+                m,
+                int(self._posed),
                 mode_code(o.attitude),
             ],
             np.int64,
@@ -511,9 +516,9 @@ class LockstepField:
         steps, failed = _advance(
             self._law, self._fns, self._batch.address, act, most, self._first, self._count,
             self.p1_all, self.p2_all, self._kernel._rows, self.jfull, self.mass,
-            self._step_args, tuple(self.a), self.k2, self.k3, self.o, self.vs, self.jr,
-            self.dq, self.v_next, self.q_next, self.bad, self.ok, float(o.t_RK),
-            float(o.max_rate) ** 2, self.substeps,
+            self._step_args, (tuple(self.a), self.k2, self.k3, self.o, self.vs, self.jr, self.dq),
+            self.v_next, self.q_next, self.bad, self.ok, float(o.t_RK), float(o.max_rate) ** 2,
+            self.substeps,
         )  # fmt: skip
         if failed:
             raise RuntimeError(f"the native lock-step batch failed: {self._batch.last_error}")
@@ -730,8 +735,10 @@ class LockstepField:
                     f"{o.attitude_tolerance_deg:g}): an arm without spare joints cannot turn "
                     "it along the field's path; try the shooting planner"
                 )
-            elif dist < o.epsilon and angle is not None and angle >= math.degrees(
-                o.orientation_tolerance
+            elif (
+                dist < o.epsilon
+                and angle is not None
+                and angle >= math.degrees(o.orientation_tolerance)
             ):
                 message += f"; within ε, but the orientation is {angle:.3f}° off"
             elif dist < o.epsilon:

@@ -3,10 +3,11 @@
 Per step, over all active slots of a batch: the selection of each obstacle's nearest pair
 and its points (:func:`_select`, :func:`_gather`), the Jacobian algebra (:func:`_frames`),
 the stopping rules, the planner's field law and the torques (:func:`_step_slots`), the
-RKMK4 stages between the Pinocchio calls (:func:`_stage_first`, :func:`_stage_next`,
-:func:`_stage_last`), the acceptance of the new states (:func:`_accept`,
-:func:`_commit_slots`), and the driver that runs those steps in compiled code through the
-compiled batch's phases until a slot stops (:func:`_advance`, :func:`_rk4_phases`).
+acceptance of the new states (:func:`_accept`, :func:`_commit_slots`), and the driver that
+runs those steps in compiled code through the compiled batch's phases until a slot stops
+(:func:`_advance`, :func:`_rk4_phases`). The RKMK4 stages between the Pinocchio calls are
+the one-system step's, run per slot (``stage_first``, ``stage_next``, ``stage_last`` of
+:mod:`ovf_pin.model._dynamics_kernel`).
 """
 
 from __future__ import annotations
@@ -18,6 +19,9 @@ import numpy as np
 from numba import njit
 
 from ovf_pin._native import phases
+from ovf_pin.model._dynamics_kernel import stage_first as _stage_first
+from ovf_pin.model._dynamics_kernel import stage_last as _stage_last
+from ovf_pin.model._dynamics_kernel import stage_next as _stage_next
 from ovf_pin.orientation import orientation_error
 from ovf_pin.planners._attitude import (
     FREE,
@@ -32,14 +36,10 @@ from ovf_pin.planners._field import MAX_SUBSTEPS, STIFF_RATIO, _inside
 from ovf_pin.planners._kernel import (
     _frame_algebra,
     _project_points,
-    _rk4_first,
-    _rk4_last,
-    _rk4_next,
     add_orientation_task,
     field_work,
     frame_work,
     norm,
-    rk_work,
 )
 from ovf_pin.planners.field_law import GO, LAW_STOP
 
@@ -282,80 +282,6 @@ def _step_slots(
 
 
 @njit(cache=True)
-def _stage_first(
-    act: np.ndarray, v: np.ndarray, a1: np.ndarray, hh: float, o: np.ndarray, vs: np.ndarray
-) -> None:  # pragma: no cover - compiled
-    """Ω_2 and v_2 per slot: ``_kernel._rk4_first``."""
-    for s in act:
-        _rk4_first(v[s], a1[s], hh, o[s], vs[s])
-
-
-@njit(cache=True)
-def _stage_next(
-    act: np.ndarray,
-    jr: np.ndarray,
-    nb: int,
-    vs: np.ndarray,
-    v: np.ndarray,
-    a: np.ndarray,
-    h: float,
-    k: np.ndarray,
-    o: np.ndarray,
-    bad: np.ndarray,
-) -> None:  # pragma: no cover - compiled
-    """k_s, Ω = h k_s and v_s <- v + h a_s per slot: ``_kernel._rk4_next`` (vs is overwritten).
-
-    A singular RKMK solve marks the slot bad and gives it NaN rates (the one-target step's
-    outcome: ``diverged``).
-    """
-    lu, iw = rk_work(nb)
-    for s in act:
-        if bad[s]:
-            continue
-        try:  # vs[s] is overwritten after k[s] is known
-            _rk4_next(jr[s], nb, vs[s], v[s], a[s], h, k[s], o[s], vs[s], lu, iw)
-        except Exception:
-            bad[s] = True
-            o[s] = 0.0
-            vs[s] = math.nan
-
-
-@njit(cache=True)
-def _stage_last(
-    act: np.ndarray,
-    jr: np.ndarray,
-    nb: int,
-    v4: np.ndarray,
-    v: np.ndarray,
-    k2: np.ndarray,
-    k3: np.ndarray,
-    a1: np.ndarray,
-    a2: np.ndarray,
-    a3: np.ndarray,
-    a4: np.ndarray,
-    h: float,
-    dq: np.ndarray,
-    v_next: np.ndarray,
-    bad: np.ndarray,
-) -> None:  # pragma: no cover - compiled
-    """The RK4 weights per slot: ``_kernel._rk4_last``; a bad slot gets NaN rates."""
-    lu, iw = rk_work(nb)
-    k4 = np.empty(v.shape[1])
-    for s in act:
-        if not bad[s]:
-            try:
-                _rk4_last(
-                    jr[s], nb, v4[s], v[s], k2[s], k3[s], a1[s], a2[s], a3[s], a4[s], h, dq[s],
-                    v_next[s], k4, lu, iw,
-                )  # fmt: skip
-            except Exception:
-                bad[s] = True
-        if bad[s]:
-            dq[s] = 0.0
-            v_next[s] = math.nan
-
-
-@njit(cache=True)
 def _accept(
     act: np.ndarray,
     q_next: np.ndarray,
@@ -413,13 +339,7 @@ def _advance(
     jfull: np.ndarray,
     mass: np.ndarray,
     step_args: tuple,
-    a: tuple,
-    k2: np.ndarray,
-    k3: np.ndarray,
-    o: np.ndarray,
-    vs: np.ndarray,
-    jr: np.ndarray,
-    dq: np.ndarray,
+    rk: tuple,
     v_next: np.ndarray,
     q_next: np.ndarray,
     bad: np.ndarray,
@@ -440,7 +360,7 @@ def _advance(
     Python then handles, as it does after one ``_step``.
 
     law: the planner's field law. step_args: the arguments of :func:`_step_slots` after
-    law and act. a: the four RK4 stage accelerations (slots, nv). Returns (steps taken, 0),
+    law and act. rk: the RKMK4 stages' arrays of :func:`_rk4_phases`. Returns (steps taken, 0),
     or (steps, 1) when a phase failed (the batch's ``last_error`` says why).
     """
     (j, q, v, ee, target, dist_all, best, p1, p_d, pair_columns, pair_link, ends, contact,
@@ -485,8 +405,7 @@ def _advance(
                     else:
                         shaped_torque(shape[s], g_u, rates[s], v[s], nb, tau[s])
                     bad[s] = False
-                    if _rk4_phases(fns, batch, one, nb, v, a, k2, k3, o, vs, jr, dq, v_next,
-                                   bad, h) != 0:  # fmt: skip
+                    if _rk4_phases(fns, batch, one, nb, v, rk, v_next, bad, h) != 0:
                         return it, 1
                     if bad[s]:  # a singular RKMK solve: advance() gives (q, NaN)
                         q_next[s] = q0
@@ -505,7 +424,7 @@ def _advance(
         if n_go:
             for s in g:
                 bad[s] = False
-            if _rk4_phases(fns, batch, g, nb, v, a, k2, k3, o, vs, jr, dq, v_next, bad, dt):
+            if _rk4_phases(fns, batch, g, nb, v, rk, v_next, bad, dt):
                 return it, 1
             _accept(g, q_next, v_next, bad, max_rate2, ok)
             _commit_slots(g, ok, q, v, q_next, v_next, j, code)
@@ -522,22 +441,19 @@ def _rk4_phases(
     g: np.ndarray,
     nb: int,
     v: np.ndarray,
-    a: tuple,
-    k2: np.ndarray,
-    k3: np.ndarray,
-    o: np.ndarray,
-    vs: np.ndarray,
-    jr: np.ndarray,
-    dq: np.ndarray,
+    rk: tuple,
     v_next: np.ndarray,
     bad: np.ndarray,
     dt: float,
 ) -> int:  # pragma: no cover - compiled
     """One RKMK4 step of length dt for the slots g (q_next, v_next), as :meth:`_rk4`.
 
-    The batch's phases by address between the compiled stages; 1 if a phase failed.
+    The batch's phases by address between the compiled stages; 1 if a phase failed. rk: the
+    stages' arrays (a, k2, k3, o, vs, jr, dq) of the engine (:meth:`LockstepField._rk4`),
+    a the four stage accelerations (slots, nv).
     """
     hh = 0.5 * dt
+    a, k2, k3, o, vs, jr, dq = rk
     a0, a1, a2, a3 = a
     if phases.call_phase(fns[phases.ABA], batch, g, 0) != 0:
         return 1

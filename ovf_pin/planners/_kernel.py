@@ -67,7 +67,9 @@ __all__ = [
     "PINV_WORK",
     "FieldKernel",
     "Frame",
+    "add_force_rates",
     "capped_command",
+    "field_parts",
     "field_work",
     "jd_at",
     "norm",
@@ -247,6 +249,56 @@ def field_work(dim: int, n: int) -> np.ndarray:  # pragma: no cover - compiled
     J_D (dim, n), four dim-vectors and :func:`pinv_into`'s.
     """
     return np.empty(dim * n + 4 * dim + PINV_WORK)
+
+
+@njit(cache=True, inline="always")
+def field_parts(
+    work: np.ndarray, dim: int, n: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    # pragma: no cover - compiled
+    """The parts of :func:`field_work`: J_D (dim, n), four (dim,) vectors, pinv's scratch."""
+    o = dim * n
+    return (
+        work[:o].reshape((dim, n)),
+        work[o : o + dim],
+        work[o + dim : o + 2 * dim],
+        work[o + 2 * dim : o + 3 * dim],
+        work[o + 3 * dim : o + 4 * dim],
+        work[o + 4 * dim :],
+    )
+
+
+@njit(cache=True, inline="always")
+def add_force_rates(
+    jac: np.ndarray,
+    point: np.ndarray,
+    k: int,
+    gain: float,
+    direction: np.ndarray,
+    sigma_eps: float,
+    lambda_max: float,
+    parts: tuple,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """out += J_D(point)^# (gain direction): one force's term of eq. (32).
+
+    Args:
+        jac: The frame Jacobians of :func:`jd_at`.
+        point: Where the force acts (dim,) [m], world frame.
+        k: Number of joints that move the point (:func:`jd_at`).
+        gain: Scale of the force (g_v times its magnitude).
+        direction: The force before scaling (dim,); may be the force part of ``parts``.
+        sigma_eps: σ_ε of the damped pseudo-inverse [m/rad].
+        lambda_max: λ_max [m/rad].
+        parts: :func:`field_parts` of the field's scratch (J_D, the force and pinv's are
+            written).
+        out: (n,) joint rates [rad/s], updated.
+    """
+    jd, f, pw = parts[0], parts[1], parts[5]
+    for r in range(f.shape[0]):
+        f[r] = gain * direction[r]
+    jd_at(jac, point, k, jd)
+    pinv_into(jd, k, f, sigma_eps, lambda_max, out, pw)
 
 
 @njit(cache=True, inline="always")

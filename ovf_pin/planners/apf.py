@@ -47,7 +47,7 @@ from numba import njit
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners._attitude import ATTITUDE_MODES
 from ovf_pin.planners._field import FieldOptions, FieldPlanner
-from ovf_pin.planners._kernel import jd_at, norm, pinv_into
+from ovf_pin.planners._kernel import add_force_rates, field_parts, norm
 from ovf_pin.planners.base import Status
 from ovf_pin.planners.field_law import GO, LAW_STOP, field_law
 from ovf_pin.planners.ovf import _attractive_force
@@ -208,18 +208,12 @@ def _apf_rates(
     :func:`~ovf_pin.planners._kernel.field_work`.
     """
     dim = ee.shape[0]
-    n = out.shape[0]
     g_v, sig, lam = par[3], par[8], par[9]
     out[:] = 0.0
-    jd = work[: dim * n].reshape((dim, n))
-    o = dim * n
-    f, local, nhat = work[o : o + dim], work[o + dim : o + 2 * dim], work[o + 2 * dim : o + 3 * dim]
-    pw = work[o + 4 * dim :]
+    parts = field_parts(work, dim, out.shape[0])
+    f, local, nhat = parts[1], parts[2], parts[3]
     _attractive_force(error, dist, par[0], par[1], par[2], f)
-    for r in range(dim):
-        f[r] = g_v * f[r]
-    jd_at(jac, ee, ee_columns, jd)
-    pinv_into(jd, ee_columns, f, sig, lam, out, pw)
+    add_force_rates(jac, ee, ee_columns, g_v, f, sig, lam, parts, out)
     for i in range(p_r.shape[0]):
         for r in range(dim):  # P_r in the obstacle frame: R^T (P_r - c)
             acc = 0.0
@@ -230,12 +224,7 @@ def _apf_rates(
         if u_val == 0.0:
             continue
         _repulsion_direction(p_r[i], p_d[i], p_g[i], nhat)
-        fi = par[4] * u_val * g_v
-        for r in range(dim):
-            f[r] = fi * nhat[r]
-        k = columns[i]
-        jd_at(jac, p_r[i], k, jd)
-        pinv_into(jd, k, f, sig, lam, out, pw)
+        add_force_rates(jac, p_r[i], columns[i], par[4] * u_val * g_v, nhat, sig, lam, parts, out)
 
 
 #: APF's stop code: the stall test fired (a local minimum).

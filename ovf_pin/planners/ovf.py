@@ -80,7 +80,7 @@ from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners._attitude import ATTITUDE_MODES
 from ovf_pin.planners._field import STIFF_RATIO, FieldOptions, FieldPlanner
 from ovf_pin.planners._gamma import GammaSequence, geometric_gamma_order, paper_gamma_order
-from ovf_pin.planners._kernel import jd_at, norm, pinv_into, segment_blocks
+from ovf_pin.planners._kernel import add_force_rates, field_parts, jd_at, norm, segment_blocks
 from ovf_pin.planners.base import Attempt, PlanResult, Status
 from ovf_pin.planners.field_law import GO, field_law
 
@@ -400,13 +400,7 @@ def smooth_attractive_force(
     F(r) = g_A1 (e^(-g_A2 r) + g_A3) the paper's magnitude: continuous at |e| = r_s and zero
     at P_T.
 
-    Args:
-        error: P_T - P_ee (dim,) [m].
-        blocked_near: Whether some obstacle is within d_a of the arm and meets P_ee -> P_T.
-        g_A1: Gain.
-        g_A2: Exponent rate [1/m].
-        g_A3: Offset.
-        radius: r_s [m], positive.
+    The arguments are those of :func:`attractive_force`, and ``radius`` r_s [m] (positive).
 
     Returns:
         (dim,) F_A; zero if ``blocked_near``.
@@ -591,36 +585,25 @@ def _ovf_rates(
     n = out.shape[0]
     g_v, sig, lam = par[3], par[13], par[14]
     out[:] = 0.0
-    jd = work[: dim * n].reshape((dim, n))
-    o = dim * n
-    f, eta, zeta, vhat = (
-        work[o : o + dim],
-        work[o + dim : o + 2 * dim],
-        work[o + 2 * dim : o + 3 * dim],
-        work[o + 3 * dim : o + 4 * dim],
-    )
-    pw = work[o + 4 * dim :]
+    parts = field_parts(work, dim, n)
+    jd, f, eta, zeta, vhat = parts[0], parts[1], parts[2], parts[3], parts[4]
     if not _attraction_blocked(distance, blocks, par[4]):
-        jd_at(jac, ee, ee_columns, jd)
         if par[15] > 0.0:  # the smooth end game
             _smooth_attractive_force(error, dist, par[0], par[1], par[2], par[15], f)
             if dist < par[15] and par[16] > 0.0:  # - K T_d w ẋ_ee, ẋ_ee = J_D θ̇
                 k_d = par[16] * par[0] * (math.exp(-par[1] * par[15]) + par[2]) / par[15]
                 k_d *= 1.0 - dist / par[15]  # w: zero at r_s, so F_A stays continuous
                 k_d = min(k_d, damp_cap)
+                jd_at(jac, ee, ee_columns, jd)
                 for r in range(dim):
                     acc = 0.0
                     for c in range(n):
                         acc += jd[r, c] * theta_dot[c]
                     f[r] -= k_d * acc
-            for r in range(dim):
-                f[r] = g_v * f[r]
-            pinv_into(jd, ee_columns, f, par[17], par[18], out, pw)
+            add_force_rates(jac, ee, ee_columns, g_v, f, par[17], par[18], parts, out)
         else:
             _attractive_force(error, dist, par[0], par[1], par[2], f)
-            for r in range(dim):
-                f[r] = g_v * f[r]
-            pinv_into(jd, ee_columns, f, sig, lam, out, pw)
+            add_force_rates(jac, ee, ee_columns, g_v, f, sig, lam, parts, out)
     scale = _repulsive_gain(dist, par[10], par[11], par[12])  # eq. (31)
     if dist < par[15]:  # the smooth end game slows the repulsions as it slows F_A
         scale *= dist / par[15]
@@ -635,12 +618,8 @@ def _ovf_rates(
             eta[r] = eta[r] / e_norm
         _perpendicular(eta, gammas[i], axes[i], zeta)
         _repulsive_direction(eta, zeta, distance[i], blocks[i], par[8], par[7], par[9], vhat)
-        fi = scale * u_i * g_v
-        for r in range(dim):
-            f[r] = fi * vhat[r]
-        k = columns[i]
-        jd_at(jac, p_r[i], k, jd)  # J_Di of the joints that move P_r, eq. (32)
-        pinv_into(jd, k, f, sig, lam, out, pw)
+        # J_Di of the joints that move P_r, eq. (32)
+        add_force_rates(jac, p_r[i], columns[i], scale * u_i * g_v, vhat, sig, lam, parts, out)
 
 
 # ---------------------------------------------------------------------- the planner

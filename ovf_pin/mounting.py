@@ -16,13 +16,13 @@ known arms :mod:`ovf_pin.known_arms`, the model's assembly :mod:`ovf_pin.mounted
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import pinocchio as pin
 
 from ovf_pin.known_arms import KNOWN_ARMS, ArmSpec, example_robot_data_dir, find_arm
-from ovf_pin.model import BaseType, CollisionMode, FreeFloatingRobot
+from ovf_pin.model import FreeFloatingRobot
 from ovf_pin.mounted_model import MOUNT_FRAME, SATELLITE_FRAME, SATELLITE_JOINT
 from ovf_pin.satellite import Satellite
 
@@ -40,20 +40,7 @@ __all__ = [
 
 
 def mount_arm(
-    arm: str | Path | pin.Model | tuple,
-    satellite: Satellite,
-    *,
-    mount_xyz: Sequence[float] = (0.0, 0.0, 0.0),
-    mount_rpy: Sequence[float] = (0.0, 0.0, 0.0),
-    base: BaseType | str = BaseType.FREE_FLYER,
-    ee_frame: str | None = None,
-    locked_joints: Mapping[str, float] | None = None,
-    package_dirs: Sequence[str | Path] | None = None,
-    collision: CollisionMode | str = CollisionMode.URDF,
-    capsule_radius: float = 0.0,
-    srdf: str | Path | None = None,
-    visual: bool = False,
-    mount_tolerance: float | None = None,
+    arm: str | Path | pin.Model | tuple, satellite: Satellite, **options: Any
 ) -> FreeFloatingRobot:
     """Mount an arm on a satellite and return the free-floating system.
 
@@ -61,40 +48,35 @@ def mount_arm(
         arm: A URDF path, the name of a robot of :data:`KNOWN_ARMS`, a ``pinocchio.Model``
             (fixed-base arm), or a tuple (model, collision GeometryModel, visual GeometryModel).
         satellite: The satellite body.
-        mount_xyz: Position (3,) [m] of the arm's root frame in the satellite frame.
-        mount_rpy: Roll, pitch, yaw (3,) [rad] of the arm's root frame in the satellite frame.
-        base: ``"free_flyer"`` or ``"planar"`` (then the arm must move in the XY plane).
-        ee_frame: End-effector frame; default: the known arm's (required otherwise).
-        locked_joints: Joint name -> value [rad] or [m] for joints held fixed (branches off the
-            chain to ``ee_frame``, grippers); a known arm's defaults apply when omitted.
-        package_dirs: Folders where ``package://`` meshes are found.
-        collision: ``"urdf"`` (the arm's collision geometry), ``"capsules"`` or ``"segments"``.
-        capsule_radius: Capsule radius [m] for ``collision="capsules"``.
-        srdf: SRDF with disabled self-collision pairs; a known arm's by default.
-        visual: Load the visual meshes now; otherwise ``robot.visual_model`` loads them when
-            first asked for (the viewer), since DAE meshes take seconds.
-        mount_tolerance: Depth [m] to which the arm's collision geometry fixed to the
-            satellite or on its first joint may reach into the satellite body at rest
-            (contact by design, not checked); deeper is refused as a buried mount when a
-            scenario is built. Default :data:`~ovf_pin.geometry.MOUNT_TOLERANCE` (5 mm).
+        **options: Keyword options, with the signature and defaults of
+            :func:`~ovf_pin.mounted_model.build_mounted_model`:
+
+            - ``mount_xyz``: position (3,) [m] of the arm's root frame in the satellite frame
+              (default the origin);
+            - ``mount_rpy``: roll, pitch, yaw (3,) [rad] of the arm's root frame in the
+              satellite frame (default zero);
+            - ``base``: ``"free_flyer"`` (the default) or ``"planar"`` (then the arm must move
+              in the XY plane);
+            - ``ee_frame``: end-effector frame; default: the known arm's (required otherwise);
+            - ``locked_joints``: joint name -> value [rad] or [m] for joints held fixed
+              (branches off the chain to ``ee_frame``, grippers); a known arm's defaults apply
+              when omitted;
+            - ``package_dirs``: folders where ``package://`` meshes are found;
+            - ``collision``: ``"urdf"`` (the arm's collision geometry, the default),
+              ``"capsules"`` or ``"segments"``;
+            - ``capsule_radius``: capsule radius [m] for ``collision="capsules"`` (default 0);
+            - ``srdf``: SRDF with disabled self-collision pairs; a known arm's by default;
+            - ``visual``: load the visual meshes now (default False); otherwise
+              ``robot.visual_model`` loads them when first asked for (the viewer), since DAE
+              meshes take seconds;
+            - ``mount_tolerance``: depth [m] to which the arm's collision geometry fixed to the
+              satellite or on its first joint may reach into the satellite body at rest
+              (contact by design, not checked); deeper is refused as a buried mount when a
+              scenario is built. Default :data:`~ovf_pin.geometry.MOUNT_TOLERANCE` (5 mm).
 
     Raises:
         ModelError: Unknown arm or frame, a branch left unlocked (the message gives the
             ``locked_joints`` line to add), a mimic joint left free, bad satellite data.
         MissingDependencyError: A known arm asked for without example-robot-data.
     """
-    return FreeFloatingRobot.mounted(
-        arm,
-        satellite,
-        mount_xyz=mount_xyz,
-        mount_rpy=mount_rpy,
-        base=base,
-        ee_frame=ee_frame,
-        locked_joints=locked_joints,
-        package_dirs=package_dirs,
-        collision=collision,
-        capsule_radius=capsule_radius,
-        srdf=srdf,
-        visual=visual,
-        mount_tolerance=mount_tolerance,
-    )
+    return FreeFloatingRobot.mounted(arm, satellite, **options)

@@ -46,7 +46,7 @@ import time
 from collections import Counter
 from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -57,6 +57,9 @@ from ovf_pin.backends import LocalBackend, solve_target
 from ovf_pin.errors import MissingDependencyError, OvfPinError
 from ovf_pin.planners import Status, check_scenario_options, get_planner, make_planner
 from ovf_pin.scenario import Scenario, TargetGrid, scenario_bundle, urdf_mesh_files
+
+if TYPE_CHECKING:
+    from ovf_pin.planners.base import Planner
 
 try:  # POSIX; elsewhere a study folder is not locked
     import fcntl
@@ -672,26 +675,25 @@ def _solve_all(
     progress: bool,
 ) -> Iterable[dict[str, Any]]:
     if get_planner(method).shares_a_tree:
-        yield from _solve_tree(scenario, method, overrides, todo, out, extra, progress)
+        planner = make_planner(method, scenario, **dict(overrides))
+        yield from _solve_tree(planner, todo, out, extra, progress)
         return
     backend = backend or LocalBackend()
     yield from backend.run(scenario_bundle(scenario), method, overrides, todo)
 
 
 def _solve_tree(
-    scenario: Scenario,
-    method: str,
-    overrides: Mapping[str, Any],
+    planner: Planner,
     todo: list[tuple[int, tuple[float, ...]]],
     out: Path,
     extra: dict[str, Any],
     progress: bool,
 ) -> Iterable[dict[str, Any]]:
+    """The rows of a planner that shares one RRT tree over the targets (kept in ``out``)."""
     from tqdm.auto import tqdm
 
     from ovf_pin.planners.rrt import RRTTree
 
-    planner = make_planner(method, scenario, **dict(overrides))
     if planner.options.goal_bias > 0.0:
         # Each target grows its own tree toward it (RRTPlanner._plan): no shared tree is
         # grown or stored, and each row's planning time includes its tree.
@@ -758,15 +760,14 @@ def _plot(
     summary: Mapping[str, Any],
 ) -> str | None:
     try:
-        from ovf_pin.viz.maps import plot_map, plot_map_slices
+        from ovf_pin.viz.maps import plot_map
     except MissingDependencyError as exc:
         print(f"ovf-pin: no map.png: {exc}", file=sys.stderr)
         return None
     statuses = [rows[i]["status"] for i in range(len(points))]
     path = out / "map.png"
     delta = summary["delta"]
-    draw = plot_map if points.shape[1] == 2 else plot_map_slices  # 3D: one panel per z
-    draw(  # written atomically
+    plot_map(  # 3D: one panel per z
         scenario,
         points,
         statuses,

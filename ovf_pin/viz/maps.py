@@ -117,16 +117,37 @@ def plot_map(
     *,
     title: str | None = None,
 ) -> Path:
-    """Write one map to ``path`` (PNG, or SVG/PDF by suffix)."""
+    """Write a map to ``path`` (PNG, or SVG/PDF by suffix), written atomically.
+
+    A planar map is one panel (:func:`draw_map`); a 3D map is Fig. 12-style panels, one per z
+    level of the targets (x-y views): each shows the statuses of the targets at that z, the
+    cross-sections of the real obstacles (filled) and of their safe zones (dashed) by that
+    plane, and the satellite body's section at the initial state.
+
+    Args:
+        scenario: The scenario mapped.
+        points: The targets (N, 2) or (N, 3) [m], world frame.
+        statuses: The status of each target (N,).
+        path: The file to write.
+        title: The figure's title.
+    """
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7.5, 4.5), dpi=150)
-    draw_map(ax, scenario, points, statuses, title=title)
-    fig.tight_layout()
+    points = np.asarray(points, dtype=float)
+    if points.shape[1] == 2:
+        fig, ax = plt.subplots(figsize=(7.5, 4.5), dpi=150)
+        draw_map(ax, scenario, points, statuses, title=title)
+        fig.tight_layout()
+    else:
+        fig = _slices_figure(plt, scenario, points, statuses, title)
     path = Path(path)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format=path.suffix.lstrip(".").lower() or "png")
     plt.close(fig)
     return path
+
+
+#: A 3D map's panels per z level: :func:`plot_map` draws them from the targets' dimension.
+plot_map_slices = plot_map
 
 
 def box_section(box: Any, z: float) -> np.ndarray | None:
@@ -160,26 +181,15 @@ def box_section(box: Any, z: float) -> np.ndarray | None:
     return pts[order]
 
 
-def plot_map_slices(
-    scenario: Scenario,
-    points: np.ndarray,
-    statuses: Sequence[str],
-    path: str | Path,
-    *,
-    title: str | None = None,
-) -> Path:
-    """A 3D map as Fig. 12-style panels, one per z level of the targets (x-y views).
-
-    Each panel shows the statuses of the targets at that z, the cross-sections of the real
-    obstacles (filled) and of their safe zones (dashed) by that plane, and the satellite body's
-    section at the initial state.
-    """
+def _slices_figure(
+    plt: Any, scenario: Scenario, points: np.ndarray, statuses: Sequence[str], title: str | None
+) -> Any:
+    """The figure of a 3D map: one x-y panel per z level of the targets (:func:`plot_map`)."""
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Patch, Polygon
 
     from ovf_pin.obstacles import Box
 
-    plt = pyplot()
     statuses = np.asarray(statuses)
     zs = np.unique(points[:, 2])
     cols = min(4, len(zs))
@@ -240,8 +250,4 @@ def plot_map_slices(
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout(rect=(0, 0, 0.84, 1))
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format=path.suffix.lstrip(".").lower() or "png")
-    plt.close(fig)
-    return path
+    return fig

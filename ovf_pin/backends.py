@@ -19,6 +19,7 @@ import socket
 import tempfile
 from collections.abc import Iterable, Iterator, Mapping
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -55,6 +56,38 @@ def build_planner(
     """
     scenario = scenario_from_bundle(bundle, workdir)
     return make_planner(method, scenario, **dict(overrides))
+
+
+@dataclass(frozen=True)
+class _Recipe:
+    """What each worker builds its planner from (:func:`build_planner`), as plain data."""
+
+    bundle: dict[str, str]
+    method: str
+    overrides: dict[str, Any]
+
+    def build(self, workdir: str | os.PathLike[str]) -> Planner:
+        """The planner, its URDF and meshes written into ``workdir``."""
+        return build_planner(self.bundle, self.method, self.overrides, workdir)
+
+
+class _Backend:
+    """A backend's entry point: the rows of a run's tasks (none for no task)."""
+
+    def run(
+        self,
+        bundle: Mapping[str, str],
+        method: str,
+        overrides: Mapping[str, Any],
+        tasks: Iterable[Task],
+    ) -> Iterator[dict[str, Any]]:
+        """Yield one result row per task, in completion order."""
+        tasks = list(tasks)
+        if tasks:
+            yield from self._rows(_Recipe(dict(bundle), method, dict(overrides)), tasks)
+
+    def _rows(self, recipe: _Recipe, tasks: list[Task]) -> Iterator[dict[str, Any]]:
+        raise NotImplementedError
 
 
 @contextlib.contextmanager
@@ -118,21 +151,19 @@ def chunks(tasks: list[Task], size: int) -> list[list[Task]]:
 _WORKER: dict[str, Planner] = {}
 
 
-def _init_worker(
-    bundle: Mapping[str, str], method: str, overrides: Mapping[str, Any], top: str
-) -> None:
+def _init_worker(recipe: _Recipe, top: str) -> None:
     # Ctrl-C reaches the whole process group: the parent stops the run and reports it; a
     # worker would only print a KeyboardInterrupt traceback of its own.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     workdir = tempfile.mkdtemp(prefix="ovf_pin_worker_", dir=top)  # removed with ``top``
-    _WORKER["planner"] = build_planner(bundle, method, overrides, workdir)
+    _WORKER["planner"] = recipe.build(workdir)
 
 
 def _work(chunk: list[Task]) -> list[dict[str, Any]]:
     return solve_targets(_WORKER["planner"], chunk)
 
 
-class LocalBackend:
+class LocalBackend(_Backend):
     """A process pool over the local cores (``jobs`` workers; 1 runs in this process).
 
     Args:
@@ -153,38 +184,19 @@ class LocalBackend:
             )
         self.jobs = jobs
 
-    def run(
-        self,
-        bundle: Mapping[str, str],
-        method: str,
-        overrides: Mapping[str, Any],
-        tasks: Iterable[Task],
-    ) -> Iterator[dict[str, Any]]:
-        """Yield one result row per task, in completion order."""
-        tasks = list(tasks)
-        if not tasks:
-            return
+    def _rows(self, recipe: _Recipe, tasks: list[Task]) -> Iterator[dict[str, Any]]:
         parts = chunks(tasks, chunk_size(len(tasks), self.jobs))
         with _run_folder() as top:
             if self.jobs == 1:
-                planner = build_planner(bundle, method, overrides, top)
+                planner = recipe.build(top)
                 for part in parts:
                     yield from solve_targets(planner, part)
                 return
-            yield from self._pool(bundle, method, overrides, parts, top)
+            yield from self._pool(recipe, parts, top)
 
-    def _pool(
-        self,
-        bundle: Mapping[str, str],
-        method: str,
-        overrides: Mapping[str, Any],
-        parts: list[list[Task]],
-        top: str,
-    ) -> Iterator[dict[str, Any]]:
+    def _pool(self, recipe: _Recipe, parts: list[list[Task]], top: str) -> Iterator[dict[str, Any]]:
         with ProcessPoolExecutor(
-            max_workers=self.jobs,
-            initializer=_init_worker,
-            initargs=(dict(bundle), method, dict(overrides), top),
+            max_workers=self.jobs, initializer=_init_worker, initargs=(recipe, top)
         ) as pool:
             # Keep a bounded window in flight so a killed run loses little and memory stays flat.
             pending: set[Future] = set()
@@ -209,7 +221,7 @@ class LocalBackend:
 
 
 # ---------------------------------------------------------------------- ray
-class RayBackend:
+class RayBackend(_Backend):
     """A Ray cluster: ``address="auto"`` or ``"HOST:PORT"`` joins one, ``None`` starts a local one.
 
     Each actor builds its planner once; targets are spread over ``jobs`` actors (default: the
@@ -233,18 +245,8 @@ class RayBackend:
         if self.address not in (None, "auto"):
             probe_ray_address(self.address)
 
-    def run(
-        self,
-        bundle: Mapping[str, str],
-        method: str,
-        overrides: Mapping[str, Any],
-        tasks: Iterable[Task],
-    ) -> Iterator[dict[str, Any]]:
-        """Yield one result row per task, in completion order."""
+    def _rows(self, recipe: _Recipe, tasks: list[Task]) -> Iterator[dict[str, Any]]:
         ray = self._ray
-        tasks = list(tasks)
-        if not tasks:
-            return
         started_here = not ray.is_initialized()
         if started_here:
             kwargs: dict[str, Any] = {"ignore_reinit_error": True, "log_to_driver": False}
@@ -256,7 +258,7 @@ class RayBackend:
         try:
             jobs = self.jobs or max(1, int(ray.cluster_resources().get("CPU", 1)))
             actor_cls = ray.remote(num_cpus=1)(_RayPlanner)
-            actors = [actor_cls.remote(dict(bundle), method, dict(overrides)) for _ in range(jobs)]
+            actors = [actor_cls.remote(recipe) for _ in range(jobs)]
             try:
                 pool = ray.util.ActorPool(actors)
                 parts = chunks(tasks, chunk_size(len(tasks), jobs))
@@ -273,7 +275,9 @@ class RayBackend:
 #: Seconds to wait for a TCP connection to a Ray cluster's address before giving up.
 RAY_CONNECT_TIMEOUT_S = 10.0
 
-_HOST_PORT = re.compile(r"^(?:ray://)?(?P<host>[A-Za-z0-9._-]+|\[[0-9A-Fa-f:.]+\]):(?P<port>\d{1,5})$")
+_HOST_PORT = re.compile(
+    r"^(?:ray://)?(?P<host>[A-Za-z0-9._-]+|\[[0-9A-Fa-f:.]+\]):(?P<port>\d{1,5})$"
+)
 
 
 def check_ray_address(address: str | None) -> str | None:
@@ -324,9 +328,9 @@ def probe_ray_address(address: str, timeout: float | None = None) -> None:
 class _RayPlanner:
     """A Ray actor holding one planner."""
 
-    def __init__(self, bundle: Mapping[str, str], method: str, overrides: Mapping[str, Any]):
+    def __init__(self, recipe: _Recipe):
         self._workdir = tempfile.mkdtemp(prefix="ovf_pin_worker_")  # on the actor's machine
-        self._planner = build_planner(bundle, method, overrides, self._workdir)
+        self._planner = recipe.build(self._workdir)
 
     def solve(self, chunk: list[Task]) -> list[dict[str, Any]]:
         return solve_targets(self._planner, chunk)

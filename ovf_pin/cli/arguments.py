@@ -24,6 +24,7 @@ else:  # pragma: no cover
 
 if TYPE_CHECKING:
     from ovf_pin.scenario import Scenario
+    from ovf_pin.verify import VerifyOptions
 
 __all__ = [
     "PLOT_SUFFIXES",
@@ -34,6 +35,7 @@ __all__ = [
     "check_plot",
     "check_tf",
     "load_scenario",
+    "mc_options",
     "parse_override",
     "planner_overrides",
     "target",
@@ -68,8 +70,24 @@ def parse_override(text: str) -> tuple[str, Any]:
     return key, value
 
 
-def add_planner_args(p: argparse.ArgumentParser) -> None:
-    """The scenario, ``--method`` and ``--set KEY=VALUE`` of a subcommand that plans."""
+def add_planner_args(
+    p: argparse.ArgumentParser,
+    *,
+    method: str | None = "ovf",
+    target: bool = True,
+    rrt: tuple[str, ...] = ("--vertices", "--seed"),
+) -> None:
+    """The arguments of a subcommand that plans: what, with which method, and to where.
+
+    The scenario, ``--method``, ``--set KEY=VALUE``, ``--target`` and the RRT flags
+    (:func:`planner_overrides` reads them).
+
+    Args:
+        p: The subcommand's parser.
+        method: The default of ``--method``; ``None``: plan only when asked (``show``).
+        target: Add ``--target``.
+        rrt: The RRT flags to add, of ``--vertices`` and ``--seed``.
+    """
     p.add_argument(
         "scenario",
         nargs="?",
@@ -78,9 +96,9 @@ def add_planner_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--method",
-        default="ovf",
+        default=method,
         choices=available_planners(),
-        help="planner (default: ovf)",
+        help="planner (default: ovf)" if method == "ovf" else "plan with this method",
     )
     p.add_argument(
         "--set",
@@ -90,6 +108,17 @@ def add_planner_args(p: argparse.ArgumentParser) -> None:
         metavar="KEY=VALUE",
         help="override a planner option, e.g. --set k_step=3000 --set 'gamma=[-1,1,1]'",
     )
+    if target:
+        p.add_argument(
+            "--target",
+            nargs="+",
+            type=float,
+            metavar="X",
+            help="target P_T [m], world frame (X Y, or X Y Z); default: the scenario's",
+        )
+    helps = {"--vertices": "number of tree vertices", "--seed": "seed of the joint-space sampler"}
+    for flag in rrt:
+        p.add_argument(flag, type=int, help=f"RRT: {helps[flag]}")
 
 
 def planner_overrides(args: argparse.Namespace) -> dict[str, Any]:
@@ -98,7 +127,7 @@ def planner_overrides(args: argparse.Namespace) -> dict[str, Any]:
     if getattr(args, "tf", None) is not None:
         overrides["t_f"] = args.tf
     for name in ("vertices", "seed"):
-        value = getattr(args, name)
+        value = getattr(args, name, None)  # the flags a subcommand has (add_planner_args)
         if value is not None:
             if args.method not in ("rrt", "auto"):
                 raise OvfPinError(f"--{name} is an RRT option; add --method rrt (or auto)")
@@ -162,8 +191,15 @@ def check_plot(path: Path | None) -> None:
     check_out(path, PLOT_SUFFIXES, "--plot")
 
 
-def check_mc_arguments(args: argparse.Namespace) -> None:
-    """Fail before planning on bad Monte-Carlo options (samples, sigma, payload, seed)."""
+def mc_options(args: argparse.Namespace) -> VerifyOptions:
+    """The Monte-Carlo options of :func:`add_mc_arguments` (samples, sigma, payload, seed)."""
     from ovf_pin.verify import VerifyOptions
 
-    VerifyOptions(samples=args.samples, sigma=args.sigma, payload=args.payload, seed=args.mc_seed)
+    return VerifyOptions(
+        samples=args.samples, sigma=args.sigma, payload=args.payload, seed=args.mc_seed
+    )
+
+
+def check_mc_arguments(args: argparse.Namespace) -> None:
+    """Fail before planning on bad Monte-Carlo options (samples, sigma, payload, seed)."""
+    mc_options(args)

@@ -32,7 +32,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
             "run without recomputing finished targets."
         ),
     )
-    add_planner_args(mp)
+    add_planner_args(mp, target=False)
     mp.add_argument("--grid", type=int, metavar="N", help="N x N targets over the grid's area")
     mp.add_argument(
         "--attitude-limit",
@@ -49,8 +49,6 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         "--out", type=Path, help="study directory (default: maps/<scenario>_<method>_<N>)"
     )
     mp.add_argument("--resume", action="store_true", help="finish the study in --out")
-    mp.add_argument("--vertices", type=int, help="RRT: number of tree vertices")
-    mp.add_argument("--seed", type=int, help="RRT: seed of the joint-space sampler")
     mp.add_argument("--no-progress", action="store_true", help="no progress bar")
     mp.add_argument("--no-plot", action="store_true", help="do not write map.png")
     return mp

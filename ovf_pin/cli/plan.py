@@ -74,13 +74,6 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         help="auto: wall time for all its methods together (default 30 s; 0: no limit)",
     )
     plan.add_argument(
-        "--target",
-        nargs="+",
-        type=float,
-        metavar="X",
-        help="target P_T [m], world frame (X Y, or X Y Z); default: the scenario's",
-    )
-    plan.add_argument(
         "--target-rpy-deg",
         nargs="+",
         type=float,
@@ -89,8 +82,6 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         "[deg]: roll pitch yaw (3D) or one angle (planar); default: the scenario's [target]",
     )
     plan.add_argument("--json", action="store_true", help="print one JSON object")
-    plan.add_argument("--vertices", type=int, help="RRT: number of tree vertices")
-    plan.add_argument("--seed", type=int, help="RRT: seed of the joint-space sampler")
     plan.add_argument(
         "--out",
         type=Path,

@@ -17,7 +17,11 @@ import argparse
 import math
 from typing import TYPE_CHECKING, Any
 
+from ovf_pin.cli.arguments import mc_options
+
 if TYPE_CHECKING:
+    import numpy as np
+
     from ovf_pin.planners.base import Planner, PlanResult
     from ovf_pin.retime import RetimeResult
     from ovf_pin.scenario import Scenario
@@ -25,6 +29,7 @@ if TYPE_CHECKING:
 __all__ = [
     "plan_timing",
     "plan_verification",
+    "run_verification",
     "timing_dict",
     "timing_lines",
     "verify_lines",
@@ -67,16 +72,34 @@ def plan_verification(
     timing: RetimeResult | None,
 ) -> dict[str, Any] | None:
     """Run the Monte-Carlo of ``--verify`` on a retimed plan; its JSON summary or None."""
-    from ovf_pin.verify import VerifyOptions, plot_verification, verify
-
     if timing is None or not timing.ok or not result.success:
         return None  # a failed plan is not verified: its "collision-free" would mislead
-    opts = VerifyOptions(
-        samples=args.samples, sigma=args.sigma, payload=args.payload, seed=args.mc_seed
-    )
     o = planner.options.to_dict()
     eps = float(o.get("epsilon", o.get("tolerance", 0.002)))
-    res = verify(scenario, timing, result.target, opts, epsilon=eps, progress=not args.no_progress)
+    return run_verification(args, scenario, timing, result.target, eps)
+
+
+def run_verification(
+    args: argparse.Namespace,
+    scenario: Scenario,
+    timing: RetimeResult,
+    target: np.ndarray,
+    epsilon: float = 0.002,
+) -> dict[str, Any]:
+    """The Monte-Carlo of ``--samples`` etc. on a retimed path; its JSON summary.
+
+    Args:
+        args: The Monte-Carlo arguments (:func:`~ovf_pin.cli.arguments.add_mc_arguments`);
+            ``--plot`` adds the histograms' path under ``"plot"``.
+        scenario: The scenario the path was planned in.
+        timing: A successful retiming of the path.
+        target: P_T (dim,) [m], world frame.
+        epsilon: End-effector error of a hit [m].
+    """
+    from ovf_pin.verify import plot_verification, verify
+
+    progress = not args.no_progress
+    res = verify(scenario, timing, target, mc_options(args), epsilon=epsilon, progress=progress)
     doc = res.to_dict()
     if args.plot is not None:
         doc["plot"] = str(plot_verification(res, args.plot))

@@ -11,9 +11,16 @@ from pathlib import Path
 from typing import Any
 
 from ovf_pin._limits import check_option_sizes
-from ovf_pin.cli.arguments import check_out, check_tf, load_scenario, parse_override, target
+from ovf_pin.cli.arguments import (
+    add_planner_args,
+    check_out,
+    check_tf,
+    load_scenario,
+    parse_override,
+    target,
+)
 from ovf_pin.errors import OvfPinError
-from ovf_pin.planners.registry import available_planners, make_planner
+from ovf_pin.planners.registry import make_planner
 
 __all__ = ["add_parser", "run"]
 
@@ -29,9 +36,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
             "HTML file instead, which plays offline."
         ),
     )
-    sh.add_argument("scenario", nargs="?", default="case1", help="scenario file or bundled name")
-    sh.add_argument("--method", choices=available_planners(), help="plan with this method")
-    sh.add_argument("--target", nargs="+", type=float, metavar="X", help="target P_T [m]")
+    add_planner_args(sh, method=None, rrt=())
     sh.add_argument("--traj", type=Path, help="trajectory file (.npz or .csv) to animate")
     sh.add_argument("--html", type=Path, help="write a self-contained HTML file")
     sh.add_argument("--tf", type=float, help="animation length t_f [s] (default: 10)")
@@ -40,7 +45,6 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         action="store_true",
         help="draw the arm as segments between its joints, not its URDF visual meshes",
     )
-    sh.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     return sh
 
 

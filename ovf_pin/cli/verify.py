@@ -19,12 +19,13 @@ from ovf_pin.cli.arguments import (
     check_mc_arguments,
     check_plot,
     load_scenario,
-    parse_override,
+    planner_overrides,
     target,
 )
 from ovf_pin.cli.retiming import (
     plan_timing,
     plan_verification,
+    run_verification,
     timing_dict,
     timing_lines,
     verify_lines,
@@ -50,11 +51,9 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
             "distributions of end-effector miss, minimum clearance and peak torque."
         ),
     )
-    add_planner_args(vp)
-    vp.add_argument("--target", nargs="+", type=float, metavar="X", help="target P_T [m]")
+    add_planner_args(vp, rrt=("--vertices",))
     vp.add_argument("--tf", type=float, help="time of motion t_f [s] of the tracked plan")
     vp.add_argument("--time-optimal", action="store_true", help="track the time-optimal plan")
-    vp.add_argument("--vertices", type=int, help="RRT: number of tree vertices")
     vp.add_argument("--json", action="store_true", help="print one JSON object")
     vp.add_argument(
         "--traj",
@@ -73,14 +72,7 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     if args.traj is not None:
         return _verify_file(args, scenario)
-    overrides = dict(parse_override(t) for t in args.overrides)
-    if args.tf is not None:
-        overrides["t_f"] = args.tf
-    if args.vertices is not None:
-        if args.method != "rrt":
-            raise OvfPinError("--vertices is an RRT option; add --method rrt")
-        overrides["vertices"] = args.vertices
-    planner = make_planner(args.method, scenario, **overrides)
+    planner = make_planner(args.method, scenario, **planner_overrides(args))
     result = planner.plan(target(args))
     timing, shortcut_info = plan_timing(args, planner, result)
     doc = plan_verification(args, scenario, planner, result, timing)
@@ -108,7 +100,6 @@ def _verify_file(args: argparse.Namespace, scenario: Scenario) -> int:
     from ovf_pin._validation import as_vector
     from ovf_pin.retime import retime
     from ovf_pin.trajectory import Trajectory
-    from ovf_pin.verify import VerifyOptions, plot_verification, verify
 
     for flag, value in (("--set", args.overrides), ("--vertices", args.vertices)):
         if value:
@@ -131,13 +122,7 @@ def _verify_file(args: argparse.Namespace, scenario: Scenario) -> int:
     timing = retime(scenario.robot, traj, t_f)
     doc = None
     if timing.ok:
-        opts = VerifyOptions(
-            samples=args.samples, sigma=args.sigma, payload=args.payload, seed=args.mc_seed
-        )
-        res = verify(scenario, timing, goal, opts, progress=not args.no_progress)
-        doc = res.to_dict()
-        if args.plot is not None:
-            doc["plot"] = str(plot_verification(res, args.plot))
+        doc = run_verification(args, scenario, timing, goal)
     status = traj.status or "unknown"
     if args.json:
         out = {

@@ -1,4 +1,4 @@
-"""What the OMPL planners share: the lazy import, seeding, and the joint-space bounds.
+"""What the OMPL planners share: their run options, the lazy import, seeding, joint bounds.
 
 OMPL (``pip install "ovf-pin[ompl]"``) is an optional dependency: nothing here imports it at
 module load, so ovf_pin works without it, and building an OMPL planner without it raises
@@ -8,6 +8,7 @@ module load, so ovf_pin works without it, and building an OMPL planner without i
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from types import ModuleType
 from typing import Any
 
@@ -15,10 +16,28 @@ import numpy as np
 
 from ovf_pin.errors import MissingDependencyError, PlanningInputError
 
-__all__ = ["import_ompl", "joint_sampling_bounds", "seed_ompl", "state_values"]
+__all__ = ["OMPLRunOptions", "import_ompl", "joint_sampling_bounds", "seed_ompl", "state_values"]
 
 #: The install command in every "OMPL is missing" message.
 INSTALL = 'pip install "ovf-pin[ompl]"'
+
+
+@dataclass(frozen=True)
+class OMPLRunOptions:
+    """The options of every OMPL run: its time, seed, checking step and accepted error.
+
+    Attributes:
+        time_limit: OMPL's solve time [s].
+        seed: Seed of OMPL's RNG (:func:`seed_ompl`).
+        resolution: Largest joint-space length of a checked motion sub-step [rad] (OMPL's
+            motion checks and the zero-momentum propagation of the base).
+        tolerance: End-effector error accepted at the target [m] (OVF's ε).
+    """
+
+    time_limit: float = 5.0
+    seed: int = 0
+    resolution: float = 0.025
+    tolerance: float = 0.002
 
 
 def import_ompl() -> tuple[ModuleType, ModuleType, ModuleType, ModuleType]:

@@ -37,7 +37,13 @@ from typing import Any
 import numpy as np
 
 from ovf_pin.errors import PlanningInputError
-from ovf_pin.planners._ompl import import_ompl, joint_sampling_bounds, seed_ompl, state_values
+from ovf_pin.planners._ompl import (
+    OMPLRunOptions,
+    import_ompl,
+    joint_sampling_bounds,
+    seed_ompl,
+    state_values,
+)
 from ovf_pin.planners.base import Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.planners.rrt.edges import _EdgeKernel, _grow_edge
 from ovf_pin.planners.rrt.polyline import polyline_trajectory
@@ -54,20 +60,20 @@ _FINISH_STEPS = 10
 
 
 @dataclass(frozen=True)
-class OMPLControlOptions(PlannerOptions):
+class OMPLControlOptions(PlannerOptions, OMPLRunOptions):
     """Options of the OMPL control planners.
+
+    Those of every OMPL run (:class:`~ovf_pin.planners._ompl.OMPLRunOptions`): time_limit,
+    seed, resolution (the largest certified propagation sub-step) and tolerance (the final
+    end-effector error).
 
     Attributes:
         kind: ``"kpiece"``, ``"rrt"``, ``"est"`` or ``"sst"`` (see the module docstring).
-        time_limit: OMPL's solve time [s].
-        seed: Seed of OMPL's RNG.
         max_rate: Control bounds: every joint velocity within ±max_rate [rad/s].
         step: OMPL's propagation step [s]; a control lasts ``min_steps``..``max_steps`` steps.
         min_steps: Shortest control duration, in steps.
         max_steps: Longest control duration, in steps.
-        resolution: Largest joint-space length of a certified propagation sub-step [rad].
         max_bisections: How often a sub-step may be halved to certify it.
-        tolerance: Final end-effector error accepted [m] (OVF's ε).
         goal_radius: OMPL's goal region: |P_ee - P_T| within it [m]; then resolved-rate
             steps reach ``tolerance`` (``goal_radius <= tolerance``: OMPL's goal alone).
         goal_bias: Goal bias of ``kind="rrt"`` (OMPL samples a state of the goal region only
@@ -78,15 +84,11 @@ class OMPLControlOptions(PlannerOptions):
     """
 
     kind: str = "rrt"
-    time_limit: float = 5.0
-    seed: int = 0
     max_rate: float = 1.0
     step: float = 0.05
     min_steps: int = 1
     max_steps: int = 10
-    resolution: float = 0.025
     max_bisections: int = 3
-    tolerance: float = 0.002
     goal_radius: float = 0.05
     goal_bias: float = 0.05
     cell_size: float = 0.05

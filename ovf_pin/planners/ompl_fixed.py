@@ -31,7 +31,13 @@ import numpy as np
 
 from ovf_pin._compile_time import Stopwatch
 from ovf_pin.errors import PlanningInputError
-from ovf_pin.planners._ompl import import_ompl, joint_sampling_bounds, seed_ompl, state_values
+from ovf_pin.planners._ompl import (
+    OMPLRunOptions,
+    import_ompl,
+    joint_sampling_bounds,
+    seed_ompl,
+    state_values,
+)
 from ovf_pin.planners.rrt.polyline import polyline_trajectory
 from ovf_pin.scenario import Scenario
 from ovf_pin.trajectory import Trajectory
@@ -40,27 +46,24 @@ __all__ = ["FixedBaseOptions", "FixedBaseResult", "fixed_base_ik", "plan_fixed_b
 
 
 @dataclass(frozen=True)
-class FixedBaseOptions:
+class FixedBaseOptions(OMPLRunOptions):
     """Options of the fixed-base baseline.
 
+    Those of every OMPL run (:class:`~ovf_pin.planners._ompl.OMPLRunOptions`) are here
+    RRTConnect's time limit (the IK runs before it, not counted in it), the seed of OMPL's RNG
+    and of the IK's random restarts, OMPL's motion-check step (also the replay's propagation
+    sub-step) and the end-effector error of the IK solution.
+
     Attributes:
-        time_limit: RRTConnect's time limit [s] (the IK runs before it, not counted in it).
         simplify_time: Time OMPL's path simplifier may take [s] (0: its default, one pass).
-        seed: Seed of OMPL's RNG and of the IK's random restarts.
-        resolution: OMPL's motion-check step and the replay's propagation sub-step [rad].
         check_step: Joint-space step of the collision checks along the replay [rad].
-        tolerance: End-effector error of the IK solution [m].
         ik_restarts: Random IK seeds tried after the initial joints.
         ik_iterations: Damped least-squares iterations per seed.
         ik_damping: Damping λ of the least squares [m].
     """
 
-    time_limit: float = 5.0
     simplify_time: float = 0.0
-    seed: int = 0
-    resolution: float = 0.025
     check_step: float = 0.005
-    tolerance: float = 0.002
     ik_restarts: int = 50
     ik_iterations: int = 200
     ik_damping: float = 0.05

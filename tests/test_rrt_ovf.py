@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pinocchio as pin
 
@@ -71,3 +73,38 @@ def test_with_a_time_limit_ovf_runs_from_more_vertices_than_tries(monkeypatch):
     assert timed.status is not Status.SUCCESS
     assert len(calls) > 2
     assert f"OVF from {len(calls)} tree vertices" in timed.message
+
+
+def test_a_checkpoint_sees_the_tree_so_far_and_can_stop_it():
+    """RRTPlanner.build(checkpoint=...): the same tree as without one, cut where it says stop.
+
+    Goal-biased case-1 tree without a time limit (deterministic): a checkpoint that never
+    stops leaves the tree as it is; one that stops at its third call leaves a prefix of it,
+    and saw views of exactly that prefix.
+    """
+    sc = load_scenario("case1")
+    target = np.array([0.8, -0.3])
+    options = {"vertices": 1500, "goal_bias": 0.1, "seed": 3}
+    plain = make_planner("rrt", sc, **options).build(target=target)
+    seen = []
+
+    def never(ee, joints, q):
+        seen.append(len(ee))
+        assert ee.shape == (len(ee), 2) and joints.shape == (len(ee), 2) and q.shape[0] == len(ee)
+        return False
+
+    watched = make_planner("rrt", sc, **options).build(target=target, checkpoint=never)
+    assert np.array_equal(watched.joints, plain.joints)
+    assert seen and all(b >= a + 200 for a, b in itertools.pairwise(seen))  # every 200
+    calls = []
+
+    def third(ee, joints, q):
+        calls.append(np.array(joints))
+        return len(calls) == 3
+
+    cut = make_planner("rrt", sc, **options).build(
+        target=target, checkpoint=third, checkpoint_every=100
+    )
+    assert len(calls) == 3 and len(cut) == len(calls[-1]) < len(plain)
+    assert np.array_equal(cut.joints, plain.joints[: len(cut)])
+    assert np.array_equal(calls[-1], cut.joints)

@@ -10,6 +10,8 @@ start leads it into a trap. This planner joins the two:
 2. a goal-biased RRT (:class:`~ovf_pin.planners.rrt.RRTPlanner`: every edge propagated at
    zero momentum and certified on the real geometry) grown for ``tree_share`` of the time
    limit;
+   Every ``every`` vertices the growth pauses: when the vertex nearest the target is nearer
+   than every vertex tried so far, OVF runs from it (a success ends the plan);
 3. OVF from tree vertices at rest, one after the other: the vertices whose end effector is
    nearest the target, no two within ``spread`` [rad] of each other in joint space, until one
    reaches the target or the time is spent (without a time limit: ``tries`` have been made).
@@ -23,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -51,6 +54,11 @@ class OVFSteeredRRTOptions(PlannerOptions):
         seed: The tree's seed.
         from_start: Run OVF from the initial state first (off when OVF has already failed
             from there, as in ``auto``).
+        every: While the tree grows, every this many vertices, OVF runs from the vertex
+            nearest the target when it is nearer than every vertex tried so far.
+        frontier_share: With a time limit, the most share of the growth's time those runs
+            take (a checkpoint beyond it lets the tree grow on); without one, every
+            checkpoint runs (deterministic).
     """
 
     time_limit: float = 0.0
@@ -62,11 +70,15 @@ class OVFSteeredRRTOptions(PlannerOptions):
     tolerance: float = 0.002
     seed: int = 0
     from_start: bool = True
+    every: int = 200
+    frontier_share: float = 0.25
 
     def validate(self) -> None:
         """Non-negative time, a share in (0, 1], positive sizes."""
         self._nonnegative("time_limit", "goal_bias")
-        self._positive("tree_share", "vertices", "tries", "spread", "tolerance")
+        self._positive(
+            "tree_share", "vertices", "tries", "spread", "tolerance", "every", "frontier_share"
+        )
         if self.tree_share > 1.0:
             from ovf_pin.errors import PlanningInputError
 
@@ -105,35 +117,37 @@ class OVFSteeredRRTPlanner(Planner):
             self.scenario, vertices=o.vertices, goal_bias=o.goal_bias, seed=o.seed,
             tolerance=o.tolerance, time_limit=grow,
         )  # fmt: skip
-        tree_result = tree_planner.plan(target)
+        tries = _Tries(self, target)
+        tree_planner.build(target=target, checkpoint=tries.at_frontier, checkpoint_every=o.every)
+        tree = tree_planner.tree
+        if tries.found is not None:
+            return self._from_vertex(tree, target, *tries.found, "ovf during the growth")
+        tree_result = tree_planner.plan(target)  # the tree grown above: its goal test
         if tree_result.status is Status.SUCCESS and tree_result.trajectory is not None:
             return self._result(
                 target, tree_result.trajectory.q, int(tree_result.extras["vertex"]),
                 len(tree_result.trajectory.q), "rrt", tree_result,
             )  # fmt: skip
-        tree = tree_planner.tree
+        tries.best = tree_result if tries.best is None else tries.best
         order = np.argsort(np.linalg.norm(tree.ee - target, axis=1), kind="stable")
-        chosen: list[int] = []
-        best = tree_result
         for i in order:
             if o.time_limit > 0:  # tries until the time is spent
                 if watch.work_s >= o.time_limit:
                     break
-            elif len(chosen) >= o.tries:
+            elif len(tries.chosen) >= o.tries:
                 break
-            joints = tree.joints[int(i)]
-            if any(np.linalg.norm(joints - tree.joints[c]) < o.spread for c in chosen):
-                continue
-            chosen.append(int(i))
-            result = self._ovf_from(tree.q[int(i)], target)
-            if result.status is Status.SUCCESS and result.trajectory is not None:
-                idx = tree.path(int(i))
-                qs = np.concatenate([tree.q[idx], result.trajectory.q[1:]])
-                return self._result(target, qs, int(i), len(idx), "ovf from a vertex", result)
-            if _distance(result, target) < _distance(best, target):
-                best = result
-        tried = f"OVF from {len(chosen)} tree vertices (of {len(tree)})"
-        return self._failed(target, best, f"none reached the target: {tried}")
+            if tries.run(int(i), tree.joints[int(i)], tree.q[int(i)]):
+                return self._from_vertex(tree, target, *tries.found, "ovf from a vertex")
+        tried = f"OVF from {len(tries.chosen)} tree vertices (of {len(tree)})"
+        return self._failed(target, tries.best, f"none reached the target: {tried}")
+
+    def _from_vertex(
+        self, tree: Any, target: np.ndarray, i: int, result: PlanResult, stage: str
+    ) -> PlanResult:
+        """The tree path root -> vertex ``i`` followed by OVF's states from it."""
+        idx = tree.path(i)
+        qs = np.concatenate([tree.q[idx], result.trajectory.q[1:]])
+        return self._result(target, qs, i, len(idx), stage, result)
 
     def _result(
         self, target: np.ndarray, qs: np.ndarray, vertex: int, path_states: int, stage: str,
@@ -156,6 +170,61 @@ class OVFSteeredRRTPlanner(Planner):
             best.min_clearance_m, f"{message}; closest: {dist:.4f} m ({best.message})",
             {"stage": None},
         )  # fmt: skip
+
+
+class _Tries:
+    """The OVF runs from tree vertices of one plan: which were tried, the best, a success.
+
+    Args:
+        planner: The OVF-steered RRT planning.
+        target: P_T (dim,) [m].
+    """
+
+    def __init__(self, planner: OVFSteeredRRTPlanner, target: np.ndarray):
+        self.planner = planner
+        self.target = target
+        self.chosen: list[int] = []  # vertex indices OVF ran from
+        self._joints: list[np.ndarray] = []
+        self.best: PlanResult | None = None  # the run that ended closest to P_T
+        self.found: tuple[int, PlanResult] | None = None  # (vertex, OVF's success)
+        self._frontier = math.inf  # the end-effector distance [m] of the nearest vertex tried
+        self._watch = Stopwatch()  # since the growth started
+        self._spent = 0.0  # [s] in OVF runs at the tree's checkpoints
+
+    def run(self, i: int, joints: np.ndarray, q: np.ndarray) -> bool:
+        """OVF from vertex ``i`` unless one within ``spread`` was tried; True on success."""
+        spread = self.planner.options.spread
+        if any(np.linalg.norm(joints - other) < spread for other in self._joints):
+            return False
+        self.chosen.append(i)
+        self._joints.append(np.array(joints))
+        result = self.planner._ovf_from(q, self.target)
+        if result.status is Status.SUCCESS and result.trajectory is not None:
+            self.found = (i, result)
+            return True
+        if self.best is None or _distance(result, self.target) < _distance(self.best, self.target):
+            self.best = result
+        return False
+
+    def at_frontier(self, ee: np.ndarray, joints: np.ndarray, q: np.ndarray) -> bool:
+        """The tree's checkpoint: OVF from its vertex nearest P_T; True on success.
+
+        Only when that vertex is nearer than every vertex tried so far (the tree has advanced
+        toward the target).
+        """
+        o = self.planner.options
+        if o.time_limit > 0 and self._spent > o.frontier_share * self._watch.work_s:
+            return False  # the growth keeps the rest of the time
+        d = np.linalg.norm(ee - self.target, axis=1)
+        i = int(np.argmin(d))
+        if d[i] >= self._frontier:
+            return False
+        self._frontier = float(d[i])
+        watch = Stopwatch()
+        try:
+            return self.run(i, joints[i], q[i])
+        finally:
+            self._spent += watch.work_s
 
 
 def _distance(result: PlanResult, target: np.ndarray) -> float:

@@ -26,6 +26,8 @@ __all__ = ["RRTPlanner"]
 
 #: Samples drawn from the generator at once (the same stream as one draw per sample).
 _SAMPLE_BLOCK = 256
+#: What :meth:`RRTPlanner.build` calls with the tree so far: (ee, joints, q) -> stop?
+Checkpoint = Callable[[np.ndarray, np.ndarray, np.ndarray], bool]
 #: Largest number of resolved-rate steps of one goal-biased extension.
 _GOAL_STEPS = 10
 
@@ -115,7 +117,13 @@ class RRTPlanner(Planner):
         return hashlib.sha256("\n".join(parts).encode("utf-8")).hexdigest()
 
     # ------------------------------------------------------------------ growth
-    def build(self, progress: Callable[[int], None] | None = None, target: Any = None) -> RRTTree:
+    def build(
+        self,
+        progress: Callable[[int], None] | None = None,
+        target: Any = None,
+        checkpoint: Checkpoint | None = None,
+        checkpoint_every: int = 200,
+    ) -> RRTTree:
         """Grow the tree (once); ``progress(n_vertices)`` is called every 1000 vertices.
 
         Args:
@@ -123,14 +131,26 @@ class RRTPlanner(Planner):
             target: P_T (dim,) [m] for a goal-biased tree (``goal_bias > 0``): the tree is
                 grown toward it and stops at the first vertex within ``tolerance`` of it.
                 Ignored (the paper's target-free tree) when ``goal_bias == 0``.
+            checkpoint: Called every ``checkpoint_every`` vertices with the tree so far,
+                ``checkpoint(ee (N, dim) [m], joints (N, n) [rad], q (N, nq))`` (views of
+                the first N vertices, world frame); returning True stops the growth there.
+                Its time counts in ``time_limit``. The tree is the same as without it up to
+                where it stops (it grows in Python, vertex by vertex).
+            checkpoint_every: Vertices between two checkpoints.
 
         Raises:
             PlanningInputError: Another thread is planning or building with this planner.
         """
         with self._exclusive():
-            return self._build_tree(progress, target)
+            return self._build_tree(progress, target, checkpoint, int(checkpoint_every))
 
-    def _build_tree(self, progress: Callable[[int], None] | None, target: Any) -> RRTTree:
+    def _build_tree(
+        self,
+        progress: Callable[[int], None] | None,
+        target: Any,
+        checkpoint: Checkpoint | None = None,
+        checkpoint_every: int = 200,
+    ) -> RRTTree:
         """:meth:`build` in the thread that owns the planner."""
         o = self.options
         goal = None if o.goal_bias <= 0.0 or target is None else np.asarray(target, float)
@@ -156,10 +176,12 @@ class RRTPlanner(Planner):
         # of the plain tree.
         coin = np.random.default_rng([int(o.seed), 1]) if goal is not None else None
         block, j = np.empty((0, n)), 0
-        compiled = goal is None and kernel._calls is not None  # the same tree, faster
+        # the same tree, faster
+        compiled = goal is None and kernel._calls is not None and checkpoint is None
         # The limit counts the growth: not the set-up, not the compilation of kernels.
         limit = o.time_limit if o.time_limit > 0.0 else math.inf
         growing = Stopwatch()
+        next_check = checkpoint_every
         if compiled:
             samples, rejected = self._grow_compiled(
                 grown, index, rng, max_samples, progress, limit, growing
@@ -167,6 +189,11 @@ class RRTPlanner(Planner):
         while not compiled and grown.count < cap and samples < max_samples:
             if limit < math.inf and growing.work_s > limit:
                 break
+            if checkpoint is not None and grown.count >= next_check:
+                next_check = grown.count + checkpoint_every
+                c = grown.count
+                if checkpoint(grown.ee[:c], grown.joints[:c], grown.q[:c]):
+                    break
             samples += 1
             if coin is not None and coin.random() < o.goal_bias:
                 added = self._toward_goal(grown, index, goal)

@@ -723,6 +723,55 @@ def test_certificate_planar_capsules():
     _check_certificate(robot, checker, rng, 60, 0.05)
 
 
+@pytest.mark.parametrize("kind", ["urdf", "capsules", "planar_capsules"])
+def test_compiled_certificate_equals_the_numpy_reference(ur5, kind):
+    """The compiled witness, bounds and test equal a whole-array NumPy transcription.
+
+    ``tests/certificate_reference.py`` computes the same formulas with NumPy (its matrix
+    products through BLAS): on random configuration pairs, near and far, of the mounted UR5
+    (meshes; capsules) and the planar 2-DoF with capsules, the pair distances and points in
+    the witness are the same floats, the rest and every bound agree within 1e-15 m, and the
+    per-pair test decides alike wherever a margin is not within 1e-12 m of its threshold.
+    """
+    import certificate_reference as ref
+
+    rng = np.random.default_rng(16)
+    if kind == "urdf":
+        robot = ur5
+    elif kind == "capsules":
+        robot = _mount("ur5", collision="capsules", capsule_radius=0.06)
+    else:
+        robot = FreeFloatingRobot(URDF_2DOF, collision="capsules", capsule_radius=0.08)
+    boxes = boxes_around(rng) if robot.dim == 3 else [Box.planar([1.0, 0.8], 0.3, 0.3)]
+    checker = CollisionChecker(robot, boxes, 0.02)
+    rows = slice(checker._layout.sizes[7], None)  # the distances and points: copied floats
+    decided = 0
+    for _ in range(60):
+        qa = random_q(robot, rng)
+        v = rng.normal(size=robot.nv) * (0.02 if rng.uniform() < 0.8 else 1.0)
+        qb = pin.integrate(robot.model, qa, v)
+        qb[robot.nbq :] = np.clip(qb[robot.nbq :], robot.lower_limits, robot.upper_limits)
+        witnesses = []
+        for q in (qa, qb):
+            clear, w = checker.clearance_and_witness(q)
+            clear_ref, w_ref = ref.witness(checker, checker._data, checker._results)
+            assert clear == clear_ref
+            assert np.array_equal(w[rows], w_ref[rows])
+            assert np.allclose(w, w_ref, rtol=0.0, atol=1e-15)
+            witnesses.append(w)
+        wa, wb = witnesses
+        for name in ("body_motion_bounds", "relative_bounds", "pair_motion_bounds"):
+            mine = getattr(checker, name if name != "relative_bounds" else "_relative_bounds")
+            want = getattr(ref, name)(checker, wa, wb)
+            assert np.allclose(mine(wa, wb), want, rtol=0.0, atol=1e-15), name
+        need = 1.05 * ref.pair_motion_bounds(checker, wa, wb)
+        have = checker.pair_distances(wa) + checker.pair_distances(wb)
+        if np.all(np.abs(need - have) > 1e-12):
+            assert checker.certifies(0.0, wa, 0.0, wb, 1.05) == ref.certifies(checker, wa, wb, 1.05)
+            decided += 1
+    assert decided > 50
+
+
 def test_obstacle_only_geometry_data(ur5):
     """geometry_data('obstacles') evaluates exactly the obstacle pairs.
 

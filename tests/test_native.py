@@ -363,31 +363,47 @@ def test_apf_lock_step_without_the_batch_gives_the_same_plans(monkeypatch):
 
 
 # ---------------------------------------------------------------------- the RRT edge
-def _python_edges(kernel, edges):
-    """The edges grown sub-step by sub-step from Python (the compiled calls switched off)."""
+def _both_paths(kernel, edge):
+    """(compiled, Python sub-steps) growth of one edge, each from a fresh GJK warm start.
+
+    Coal starts each GJK from the previous query's result on the same GeometryData (1e-13 m
+    with meshes), so both growths start from the same state of the kernel's distance data.
+    """
     from ovf_pin.planners.rrt.edges import _grow_edge
 
+    reset_warm_start(kernel._gdata)
+    compiled = _grow_edge(kernel, *edge)
     calls, kernel._calls = kernel._calls, None
     try:
-        return [_grow_edge(kernel, *edge) for edge in edges]
+        reset_warm_start(kernel._gdata)
+        python = _grow_edge(kernel, *edge)
     finally:
         kernel._calls = calls
+    return compiled, python
 
 
-@pytest.mark.parametrize("source", SOURCES[:2])
+def _assert_same_edge(a, b) -> None:
+    assert (a is None) == (b is None)
+    if a is not None:
+        for x, y in zip(a, b, strict=True):
+            assert np.array_equal(np.asarray(x), np.asarray(y))
+
+
+@pytest.mark.parametrize("source", SOURCES, ids=["case1", "spatial_demo", "ur5"])
 def test_compiled_rrt_edges_equal_the_python_substeps(source):
     """``_rrt_kernel.grow_edge`` (C++ calls by address) = ``_EdgeKernel.substep`` bit for bit.
 
     Random edges from random clear states, long enough to take several sub-steps (with a
-    fine resolution), some of them rejected; every output is compared exactly.
+    fine resolution), some of them rejected; every output is compared exactly. On the UR5
+    (meshes, satellite and self pairs) the certificate is the checker's per-pair one and the
+    points are its witnesses.
     """
-    from ovf_pin.planners.rrt.edges import _grow_edge
-
     _native_or_skip()
     scenario = load_scenario(source)
     planner = make_planner("rrt", scenario, resolution=0.02, max_bisections=3)
     kernel = planner._kernel()
     assert kernel._calls is not None
+    assert kernel._generic == (scenario.robot.satellite is not None)
     robot, o = scenario.robot, planner.options
     rng = np.random.default_rng(3)
     q0 = np.asarray(scenario.initial.q, dtype=float)
@@ -402,40 +418,80 @@ def test_compiled_rrt_edges_equal_the_python_substeps(source):
         length = float(np.linalg.norm(joints_to - q[robot.nbq :]))
         g = kernel.reaction(q[robot.nbq :])
         edges.append((q, g, clear, pts, joints_to, length, o.resolution, o.max_bisections))
-    compiled = [_grow_edge(kernel, *edge) for edge in edges]
-    python = _python_edges(kernel, edges)
-    done = sum(e is not None for e in python)
+    done = 0
+    for edge in edges:
+        compiled, python = _both_paths(kernel, edge)
+        _assert_same_edge(compiled, python)
+        done += python is not None
     assert 5 < done < len(edges)  # both outcomes are exercised
-    for a, b in zip(compiled, python, strict=True):
-        assert (a is None) == (b is None)
-        if a is not None:
-            for x, y in zip(a, b, strict=True):
-                assert np.array_equal(np.asarray(x), np.asarray(y))
 
 
-@pytest.mark.parametrize("source", SOURCES[:2])
-def test_rrt_tree_does_not_depend_on_the_native_calls(monkeypatch, source):
+def test_mesh_edge_through_an_obstacle_is_rejected_by_both_paths():
+    """A UR5 edge whose ends are clear but whose motion crosses a box: rejected, compiled or not.
+
+    The edge is grown in one sub-step without bisection (resolution above its length), so
+    only the certificate stands between it and the box; with the default resolution and
+    bisections both paths reject it too. A clear edge nearby is accepted by both, equal.
+    """
+    _native_or_skip()
+    scenario = load_scenario(ROOT / "scenarios" / "ur5_satellite.toml")
+    robot, checker = scenario.robot, scenario.checker
+    planner = make_planner("rrt", scenario)
+    kernel = planner._kernel()
+    assert kernel._calls is not None and kernel._generic
+    rng = np.random.default_rng(4)
+    q0 = np.asarray(scenario.initial.q, dtype=float)
+    theta0 = q0[robot.nbq :]
+    for _ in range(400):  # an edge from the initial state whose middle is in contact
+        joints_to = theta0 + 0.8 * rng.standard_normal(robot.n_joints)
+        path = [robot.propagate(q0, theta0 + t * (joints_to - theta0))[0] for t in (0.5, 1.0)]
+        if checker.all_clearance(path[1]) > 0.0 and checker.all_clearance(path[0]) < 0.0:
+            break
+    else:
+        pytest.fail("no edge through an obstacle found")
+    length = float(np.linalg.norm(joints_to - theta0))
+    clear, pts = kernel.clearance_and_points(q0)
+    g = kernel.reaction(theta0)
+    start = (q0, g, clear, pts, joints_to, length)
+    o = planner.options
+    for resolution, bisections in ((2.0 * length, 0), (o.resolution, o.max_bisections)):
+        compiled, python = _both_paths(kernel, (*start, resolution, bisections))
+        assert compiled is None and python is None
+    short = theta0 + 0.05 * (joints_to - theta0)  # the first 5 %, clear of the box
+    edge = (q0, g, clear, pts, short, 0.05 * length, o.resolution, o.max_bisections)
+    compiled, python = _both_paths(kernel, edge)
+    assert compiled is not None
+    _assert_same_edge(compiled, python)
+
+
+@pytest.mark.parametrize(
+    ("source", "vertices", "rebuild"),
+    [(SOURCES[0], 2100, 300), (SOURCES[1], 2100, 300), (SOURCES[2], 1100, 150)],
+    ids=["case1", "spatial_demo", "ur5"],
+)
+def test_rrt_tree_does_not_depend_on_the_native_calls(monkeypatch, source, vertices, rebuild):
     """The same seed grows the same tree with the compiled loop and the Python one.
 
-    The KD-tree is rebuilt every 300 vertices here, so the compiled loop also returns to
-    Python in the middle of sample blocks and starts again from re-queried KD answers;
-    progress is reported at the same counts.
+    The KD-tree is rebuilt every ``rebuild`` vertices here, so the compiled loop also returns
+    to Python in the middle of sample blocks and starts again from re-queried KD answers;
+    progress is reported at the same counts. On the UR5 (meshes) every edge is certified by
+    the checker's per-pair certificate, compiled or from Python.
     """
     from ovf_pin.planners.rrt import nearest
 
     _native_or_skip()
-    monkeypatch.setattr(nearest, "_REBUILD_EVERY", 300)
+    monkeypatch.setattr(nearest, "_REBUILD_EVERY", rebuild)
     scenario = load_scenario(source)
     reports: dict[str, list[int]] = {"compiled": [], "python": []}
-    fast = make_planner("rrt", scenario, vertices=2100, seed=2)
+    fast = make_planner("rrt", scenario, vertices=vertices, seed=2, goal_bias=0.0)
     assert fast._kernel()._calls is not None
     compiled = fast.build(progress=reports["compiled"].append)
     monkeypatch.setenv("OVF_PIN_NATIVE", "0")
     monkeypatch.setattr(_native, "_CACHE", {})
-    slow = make_planner("rrt", scenario, vertices=2100, seed=2)
+    slow = make_planner("rrt", scenario, vertices=vertices, seed=2, goal_bias=0.0)
     assert slow._kernel()._calls is None
     python = slow.build(progress=reports["python"].append)
-    assert reports["compiled"] == reports["python"] == [1000, 2000]
+    assert reports["compiled"] == reports["python"] == list(range(1000, vertices, 1000))
     assert (compiled.samples, compiled.rejected) == (python.samples, python.rejected)
     assert compiled.rejected > 0
     for name in ("parent", "joints", "q", "ee", "cost"):

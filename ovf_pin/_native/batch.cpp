@@ -496,8 +496,10 @@ private:
 // The Pinocchio and Coal calls of one RRT sub-step (planners/rrt/edges.py, _EdgeKernel.substep),
 // for the compiled edge growth of planners/_rrt_kernel.py, which calls them by address:
 // per sub-step crba at two joint vectors, integrate, and computeDistances with its forward
-// kinematics. They are the calls (and argument types) of the Python bindings that
-// _EdgeKernel makes, so the results are the same bit for bit (tests/test_native.py).
+// kinematics (clearance; or witness, the distances and placements of the motion certificate
+// of geometry/_certificate_kernel.py). They are the calls (and argument types) of the Python
+// bindings that _EdgeKernel makes, so the results are the same bit for bit
+// (tests/test_native.py).
 class RrtCalls
 {
 public:
@@ -569,11 +571,64 @@ public:
     });
   }
 
+  // The joints witness() reads after its distance pass: blocks, those whose placements it
+  // writes (the certificate's bodies); points, those whose origins are the link end points;
+  // ee_joint and ee_local [m], the end effector's joint and its point in that joint's frame.
+  void set_witness(bp::object blocks, bp::object points, std::size_t ee_joint,
+                   bp::object ee_local)
+  {
+    std::vector<std::size_t> b = indices(blocks), p = indices(points);
+    for (std::size_t j : b)
+      check_joint(j);
+    for (std::size_t j : p)
+      check_joint(j);
+    check_joint(ee_joint);
+    Array local(ee_local, "ee_local", {3}, false);
+    block_joints_ = b;
+    point_joints_ = p;
+    ee_joint_ = ee_joint;
+    ee_local_ = Eigen::Map<const Eigen::Vector3d>(local.d());
+  }
+
+  // After computeDistances(model, fk_data, gmodel, gdata, q): out = [min_distance of each
+  // pair (n_pairs), oMi.toHomogeneousMatrix() row-major of each block joint (16 each), the
+  // translations of the point joints and oMi[ee_joint].act(ee_local) (3 each)] [m].
+  int witness(const double * q, double * out) noexcept
+  {
+    return guarded([&] {
+      q_ = Eigen::Map<const Vec>(q, nq_);
+      pinocchio::computeDistances(*model_, *fk_, *gmodel_, *gdata_, CRef(q_));
+      double * o = out;
+      for (const auto & res : gdata_->distanceResults)
+        *o++ = res.min_distance;
+      for (std::size_t j : block_joints_)
+      {
+        Eigen::Map<Eigen::Matrix<double, 4, 4, Eigen::RowMajor>> placement(o);
+        placement = fk_->oMi[j].toHomogeneousMatrix();
+        o += 16;
+      }
+      for (std::size_t j : point_joints_)
+      {
+        Eigen::Map<Eigen::Vector3d> origin(o);
+        origin = fk_->oMi[j].translation();
+        o += 3;
+      }
+      Eigen::Map<Eigen::Vector3d> ee(o);
+      ee = fk_->oMi[ee_joint_].act(ee_local_);
+    });
+  }
+
 private:
   template<typename F>
   int guarded(F && body) noexcept
   {
     return run_guarded(error_, body);
+  }
+
+  void check_joint(std::size_t j) const
+  {
+    if (j >= static_cast<std::size_t>(model_->njoints))
+      throw BadArray("set_witness: a joint index is not a joint of the model");
   }
 
   bp::tuple keep_;  // the Python objects the pointers below live in
@@ -584,6 +639,9 @@ private:
   GeometryData * gdata_;
   Py_ssize_t nq_, nv_, nbq_;
   Vec scratch_, q_, v_, out_;
+  std::vector<std::size_t> block_joints_, point_joints_;
+  std::size_t ee_joint_ = 0;
+  Eigen::Vector3d ee_local_ = Eigen::Vector3d::Zero();
   std::string error_;
 };
 
@@ -619,6 +677,10 @@ extern "C"
   int ovf_rrt_clearance(void * calls, const double * q, const double *, double * out)
   {
     return static_cast<RrtCalls *>(calls)->clearance(q, out);
+  }
+  int ovf_rrt_witness(void * calls, const double * q, const double *, double * out)
+  {
+    return static_cast<RrtCalls *>(calls)->witness(q, out);
   }
 }
 
@@ -672,6 +734,8 @@ BOOST_PYTHON_MODULE(_batch)
     "RrtCalls",
     "The Pinocchio and Coal calls of an RRT sub-step, by address for compiled callers.",
     bp::init<bp::object, bp::object, bp::object, bp::object, bp::object>())
+    .def("set_witness", &RrtCalls::set_witness,
+         (bp::arg("blocks"), bp::arg("points"), bp::arg("ee_joint"), bp::arg("ee_local")))
     .add_property("address", &RrtCalls::address)
     .add_property("last_error", &RrtCalls::last_error);
   bp::def(

@@ -4,9 +4,9 @@
 ``ovf_phase_integrate``: ``int f(void *batch, const int64 *act, int64 n, int64 arg)`` on the
 arrays bound to the batch (``Batch.bind``). :func:`call_phase` calls one from nopython code
 given its address; the addresses are arguments, not constants, so the callers stay cacheable.
-``ovf_rrt_crba``, ``ovf_rrt_integrate`` and ``ovf_rrt_clearance`` (``int f(void *calls, const
-double *a, const double *b, double *out)``) are the calls of an RRT sub-step, for
-:func:`call_buffers`.
+``ovf_rrt_crba``, ``ovf_rrt_integrate``, ``ovf_rrt_clearance`` and ``ovf_rrt_witness`` (``int
+f(void *calls, const double *a, const double *b, double *out)``) are the calls of an RRT
+sub-step, for :func:`call_buffers`.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ __all__ = [
     "RRT_CLEARANCE",
     "RRT_CRBA",
     "RRT_INTEGRATE",
+    "RRT_WITNESS",
     "STAGE",
     "addresses",
     "call_buffers",
@@ -39,8 +40,8 @@ _NAMES = ("ovf_phase_frames", "ovf_phase_aba", "ovf_phase_stage", "ovf_phase_int
 
 
 #: Indices of the RRT sub-step calls in :func:`rrt_addresses`' array.
-RRT_CRBA, RRT_INTEGRATE, RRT_CLEARANCE = range(3)
-_RRT_NAMES = ("ovf_rrt_crba", "ovf_rrt_integrate", "ovf_rrt_clearance")
+RRT_CRBA, RRT_INTEGRATE, RRT_CLEARANCE, RRT_WITNESS = range(4)
+_RRT_NAMES = ("ovf_rrt_crba", "ovf_rrt_integrate", "ovf_rrt_clearance", "ovf_rrt_witness")
 
 
 def _addresses(module: ModuleType, names: tuple[str, ...]) -> np.ndarray:
@@ -54,7 +55,7 @@ def addresses(module: ModuleType) -> np.ndarray:
 
 
 def rrt_addresses(module: ModuleType) -> np.ndarray:
-    """The RRT sub-step calls' addresses (3,) int64 (``RrtCalls`` of ``batch.cpp``)."""
+    """The RRT sub-step calls' addresses (4,) int64 (``RrtCalls`` of ``batch.cpp``)."""
     return _addresses(module, _RRT_NAMES)
 
 

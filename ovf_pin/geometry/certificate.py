@@ -10,9 +10,8 @@ import numpy as np
 import pinocchio as pin
 
 from ovf_pin.errors import GeometryError
+from ovf_pin.geometry import _certificate_kernel as _kernel
 from ovf_pin.model import CollisionMode
-
-_SQRT2 = math.sqrt(2.0)
 
 
 def _shape_points(shape: coal.CollisionGeometry) -> tuple[np.ndarray, float]:
@@ -85,8 +84,7 @@ class _MotionCertificate:
         robot = self.robot
         n = robot.n_joints
         segments_like = self.mode is not CollisionMode.URDF
-        self._segments_like = segments_like
-        self._link_radius = robot.capsule_radius if self.mode is CollisionMode.CAPSULES else 0.0
+        link_radius = robot.capsule_radius if self.mode is CollisionMode.CAPSULES else 0.0
         spheres: list[_Sphere] = []
         joint_body: dict[int, int] = {}
         if not segments_like:
@@ -100,29 +98,23 @@ class _MotionCertificate:
             joint_body[1] = len(spheres)
             spheres.append(self._sphere(1, fixed))
         n_links = n if segments_like else 0
-        self._spheres = spheres
         # Blocks of the witness: one per sphere, plus one per link when capsules have a radius.
-        self._link_blocks = segments_like and self._link_radius > 0.0
+        link_blocks = segments_like and link_radius > 0.0
         self._block_joints = [s.joint for s in spheres]
-        if self._link_blocks:
+        if link_blocks:
             self._block_joints += [robot.joint_id(k) for k in range(n)]
         self._n_blocks = len(self._block_joints)
         # Per block: the centre in the joint frame (links: the joint origin) and, in the plane,
         # R_0's first two rows so that R R_0^T restricted to the plane is the 2D rotation.
         centers = [s.center for s in spheres]
         rot0 = [s.rot0_rows for s in spheres]
-        if self._link_blocks:
+        if link_blocks:
             link_rot0 = self._neutral_rotations([robot.joint_id(k) for k in range(n)])
             centers += [np.zeros(3)] * n
             rot0 += [r[: robot.dim] for r in link_rot0]
-        self._block_centers = np.array(centers, dtype=float).reshape(-1, 3)
-        self._block_rot0_t = np.array([r.T for r in rot0], dtype=float).reshape(
-            -1, 3, robot.dim
-        )  # (n_blocks, 3, dim)
         dim = robot.dim
-        self._legacy_bound = segments_like and not self._link_blocks and not fixed
-        self._n_bodies = n_links + len(spheres)
-        world = self._n_bodies
+        self._legacy_bound = segments_like and not link_blocks and not fixed
+        world = n_links + len(spheres)  # the static world's body index
 
         def body_of(index: int) -> int:
             if index >= first_fixed or index in attached:
@@ -135,7 +127,7 @@ class _MotionCertificate:
         def block_of(body: int) -> int | None:
             if body >= n_links:
                 return body - n_links  # spheres are the first blocks
-            return len(spheres) + body if self._link_blocks else None
+            return len(spheres) + body if link_blocks else None
 
         # Body pairs: (body, world) or (frame body with a block, other body). The relative
         # bound is |Δ(R_f^T (c_o - c_f))| + rho_o ||Δ(R_f^T R_o)||: the frame's radius does
@@ -152,23 +144,20 @@ class _MotionCertificate:
         body_pairs = sorted(set(keyed))
         index = {bp: i for i, bp in enumerate(body_pairs)}
         pair_bp = np.array([index[k] for k in keyed], dtype=np.int64)
-        self._bp_order = np.argsort(pair_bp, kind="stable")
-        self._bp_starts = np.searchsorted(pair_bp[self._bp_order], np.arange(len(body_pairs)))
+        bp_order = np.argsort(pair_bp, kind="stable").astype(np.int64)
         self.body_pairs: tuple[tuple[int, int], ...] = tuple(
             (x, -1 if y == world else y) for x, y in body_pairs
         )
-        self._bp_a = np.array([x for x, _ in body_pairs], dtype=np.int64)
-        self._bp_b = np.array([y for _, y in body_pairs], dtype=np.int64)
         rel = [i for i, (x, y) in enumerate(body_pairs) if y != world]
-        self._rel_sphere = np.array([i for i in rel if body_pairs[i][1] >= n_links], np.int64)
-        self._rel_link = np.array([i for i in rel if body_pairs[i][1] < n_links], np.int64)
-        self._rs_frame = np.array([block_of(body_pairs[i][0]) for i in self._rel_sphere], np.int64)
-        self._rs_block = np.array([block_of(body_pairs[i][1]) for i in self._rel_sphere], np.int64)
-        self._rs_radius = np.array(
-            [spheres[body_pairs[i][1] - n_links].radius for i in self._rel_sphere], dtype=float
+        rel_sphere = np.array([i for i in rel if body_pairs[i][1] >= n_links], np.int64)
+        rel_link = np.array([i for i in rel if body_pairs[i][1] < n_links], np.int64)
+        rs_frame = np.array([block_of(body_pairs[i][0]) for i in rel_sphere], np.int64)
+        rs_block = np.array([block_of(body_pairs[i][1]) for i in rel_sphere], np.int64)
+        rs_radius = np.array(
+            [spheres[body_pairs[i][1] - n_links].radius for i in rel_sphere], dtype=float
         )
-        self._rl_frame = np.array([block_of(body_pairs[i][0]) for i in self._rel_link], np.int64)
-        self._rl_link = np.array([body_pairs[i][1] for i in self._rel_link], np.int64)
+        rl_frame = np.array([block_of(body_pairs[i][0]) for i in rel_link], np.int64)
+        rl_link = np.array([body_pairs[i][1] for i in rel_link], np.int64)
         n_bp = len(body_pairs)
         self._n_bp = n_bp
         self._n_pairs = len(keyed)
@@ -180,7 +169,26 @@ class _MotionCertificate:
         self.body_joints: tuple[int, ...] = tuple(
             [robot.joint_id(k) for k in range(n_links)] + [s.joint for s in spheres]
         )
-        self._sphere_radii = np.array([s.radius for s in spheres], dtype=float)
+        ints = np.int64
+        sizes = [dim, n, n_links, len(spheres), self._n_blocks, self._n_pairs, n_bp]
+        self._layout = _kernel.WitnessLayout(
+            sizes=np.array([*sizes, self._dist_row, self._points_row], dtype=ints),
+            link_radius=float(link_radius),
+            block_centers=np.array(centers, dtype=float).reshape(-1, 3),
+            block_rot0_t=np.array([r.T for r in rot0], dtype=float).reshape(-1, 3, dim),
+            sphere_radii=np.array([s.radius for s in spheres], dtype=float),
+            bp_order=bp_order,
+            bp_starts=np.searchsorted(pair_bp[bp_order], np.arange(n_bp)).astype(ints),
+            bp_a=np.array([x for x, _ in body_pairs], dtype=ints),
+            bp_b=np.array([y for _, y in body_pairs], dtype=ints),
+            rs_pair=rel_sphere,
+            rs_frame=rs_frame,
+            rs_block=rs_block,
+            rs_radius=rs_radius,
+            rl_pair=rel_link,
+            rl_frame=rl_frame,
+            rl_link=rl_link,
+        )
 
     def _sphere(self, joint: int, objects: list[pin.GeometryObject]) -> _Sphere:
         """Bounding sphere of objects on one joint, in that joint's frame."""
@@ -215,34 +223,60 @@ class _MotionCertificate:
         """Smallest distance over every pair [m] and the motion witness W at ``q``.
 
         W (``witness_shape``: (rows, dim)) holds, per body that needs it, its bounding-sphere
-        centre (world) and its rotation (dim rows), then the link end points P_1..P_n, P_ee
-        as its LAST n+1 rows (so ``W[-1]`` is P_ee). In ``SEGMENTS`` mode without a satellite
-        W is exactly the end points of :meth:`clearance_and_points`. No input checks: ``q``
-        must be a valid (nq,) array.
+        centre (world) and its rotation (dim rows), then the smallest distance of each body
+        pair, then the link end points P_1..P_n, P_ee as its LAST n+1 rows (so ``W[-1]`` is
+        P_ee); the layout is that of :mod:`ovf_pin.geometry._certificate_kernel`. In
+        ``SEGMENTS`` mode without a satellite W is exactly the end points of
+        :meth:`clearance_and_points`. No input checks: ``q`` must be a valid (nq,) array.
         """
         self._compute(q)
-        points = self.robot._points_from(self._data)
         if self._legacy_bound:  # the paper's: clearance and link end points, as RRT had them
             clearance = min((r.min_distance for r in self._results), default=float("inf"))
-            return float(clearance), points
-        dim = self.robot.dim
+            return float(clearance), self.robot._points_from(self._data)
+        return self._witness_from(self._data, self._results)
+
+    def _witness_from(self, data: pin.Data, results: list) -> tuple[float, np.ndarray]:
+        """(clearance [m], W) of the configuration a distance pass placed in ``data``.
+
+        Args:
+            data: The ``pin.Data`` of that ``pin.computeDistances`` call (its placements).
+            results: Its ``GeometryData.distanceResults`` (one per collision pair).
+        """
         w = np.empty(self.witness_shape)
-        oMi = self._data.oMi
-        h = np.array([oMi[j].homogeneous for j in self._block_joints])  # (n_blocks, 4, 4)
-        rot = h[:, :3, :3]
-        blocks = w[: self._dist_row].reshape(self._n_blocks, dim + 1, dim)
-        centers = h[:, :3, 3] + (rot @ self._block_centers[:, :, None])[:, :, 0]
-        blocks[:, 0] = centers[:, :dim]
-        blocks[:, 1:] = rot if dim == 3 else rot[:, :2] @ self._block_rot0_t
-        flat = w[self._dist_row : self._points_row].reshape(-1)
-        flat[self._n_bp :] = math.inf
-        clearance = math.inf
-        if self._n_bp:
-            d = np.fromiter((r.min_distance for r in self._results), float, self._n_pairs)
-            flat[: self._n_bp] = np.minimum.reduceat(d[self._bp_order], self._bp_starts)
-            clearance = float(flat[: self._n_bp].min())
-        w[self._points_row :] = points
+        clearance = _kernel.fill_witness(w, self._raw_witness(data, results), self._layout)
         return float(clearance), w
+
+    def _raw_witness(self, data: pin.Data, results: list) -> np.ndarray:
+        """The raw data of :func:`~ovf_pin.geometry._certificate_kernel.fill_witness` (flat).
+
+        What ``RrtCalls.witness`` (``ovf_pin/_native/batch.cpp``) writes after its distance
+        pass, through the bindings: pair distances, block placements, link end points.
+        """
+        oMi = data.oMi
+        blocks, points, ee_joint, ee_local = self.witness_joints
+        return np.concatenate(
+            [
+                np.fromiter((r.min_distance for r in results), float, self._n_pairs),
+                *(oMi[j].homogeneous.reshape(-1) for j in blocks),
+                *(oMi[j].translation for j in points),
+                oMi[ee_joint].act(ee_local),
+            ]
+        )
+
+    @property
+    def witness_joints(self) -> tuple[list[int], list[int], int, np.ndarray]:
+        """The joints whose placements make a witness (``RrtCalls.set_witness``'s arguments).
+
+        (the Pinocchio joints of the blocks; of the link end points P_1..P_n; the end
+        effector's joint; P_ee (3,) [m] in that joint's frame).
+        """
+        robot = self.robot
+        return (
+            list(self._block_joints),
+            list(robot._joint_ids),
+            int(robot._ee_joint),
+            np.asarray(robot._ee_local, dtype=float),
+        )
 
     def _neutral_rotations(self, joints: list[int]) -> list[np.ndarray]:
         """World rotations (3, 3) of the given joints at the neutral configuration."""
@@ -269,28 +303,8 @@ class _MotionCertificate:
             Bounds (n_bodies,) [m]. The displacement between the two configurations only:
             along a path between them, bound each sub-step (as RRT does with its arc margin).
         """
-        dim = self.robot.dim
-        row0 = self._points_row
-        d = w_b[row0:] - w_a[row0:]
-        dp = np.sqrt(np.einsum("ij,ij->i", d, d))
-        out = np.empty(self._n_bodies)
-        n_spheres = len(self._spheres)
-        if self._n_blocks:
-            blocks_a = w_a[: self._dist_row].reshape(self._n_blocks, dim + 1, dim)
-            blocks_b = w_b[: self._dist_row].reshape(self._n_blocks, dim + 1, dim)
-            dc = np.linalg.norm(blocks_b[:, 0] - blocks_a[:, 0], axis=1)
-            rot = np.linalg.norm(blocks_b[:, 1:] - blocks_a[:, 1:], axis=(1, 2)) / _SQRT2
-        if self._segments_like:
-            n = self.robot.n_joints
-            out[:n] = np.maximum(dp[:-1], dp[1:])
-            if self._link_blocks:
-                out[:n] += self._link_radius * rot[n_spheres:]
-            first = n
-        else:
-            first = 0
-        if n_spheres:
-            out[first:] = dc[:n_spheres] + self._sphere_radii * rot[:n_spheres]
-        return out
+        w_a, w_b = _witnesses(w_a, w_b)
+        return _kernel.body_motion_bounds(w_a, w_b, self._layout)[:-1]
 
     def pair_motion_bounds(self, w_a: np.ndarray, w_b: np.ndarray) -> np.ndarray:
         """Per body pair (``body_pairs``), a bound [m] on the change of its distance, a -> b.
@@ -305,11 +319,8 @@ class _MotionCertificate:
         Returns:
             Bounds (len(body_pairs),) [m].
         """
-        bounds = np.append(self.body_motion_bounds(w_a, w_b), 0.0)  # last: the world
-        out = bounds[self._bp_a] + bounds[self._bp_b]
-        if len(self._rel_sphere) == 0 and len(self._rel_link) == 0:
-            return out
-        return np.minimum(out, self._relative_bounds(w_a, w_b))
+        w_a, w_b = _witnesses(w_a, w_b)
+        return _kernel.pair_motion_bounds(w_a, w_b, self._layout)
 
     def _relative_bounds(self, w_a: np.ndarray, w_b: np.ndarray) -> np.ndarray:
         """Per body pair, the motion [m] of the second body's points in the first's frame.
@@ -317,46 +328,8 @@ class _MotionCertificate:
         ``inf`` for pairs with the world. Unlike the distance bound, this also bounds the
         displacement of each point in that frame (what the tests sample).
         """
-        out = np.full(self._n_bp, math.inf)
-        dim = self.robot.dim
-        nb = self._n_blocks
-        blocks_a = w_a[: self._dist_row].reshape(nb, dim + 1, dim)
-        blocks_b = w_b[: self._dist_row].reshape(nb, dim + 1, dim)
-        if len(self._rel_sphere):
-            f, g = self._rs_frame, self._rs_block
-            turned = []
-            for blocks in (blocks_a, blocks_b):
-                c, rot = blocks[:, 0], blocks[:, 1:]
-                rot_t = rot[f].transpose(0, 2, 1)
-                c_rel = (rot_t @ (c[g] - c[f])[:, :, None])[:, :, 0]  # R_a^T (c_b - c_a)
-                turned.append((c_rel, rot_t @ rot[g]))
-            moved = np.linalg.norm(turned[1][0] - turned[0][0], axis=1)
-            spin = np.linalg.norm(turned[1][1] - turned[0][1], axis=(1, 2)) / _SQRT2
-            out[self._rel_sphere] = moved + self._rs_radius * spin
-        if len(self._rel_link):
-            f, k = self._rl_frame, self._rl_link
-            ends = []
-            for w, blocks in ((w_a, blocks_a), (w_b, blocks_b)):
-                pts = w[self._points_row :]
-                c, rot = blocks[:, 0], blocks[:, 1:]
-                rot_t = rot[f].transpose(0, 2, 1)
-                ends.append(
-                    (
-                        (rot_t @ (pts[k] - c[f])[:, :, None])[:, :, 0],
-                        (rot_t @ (pts[k + 1] - c[f])[:, :, None])[:, :, 0],
-                    )
-                )
-            rel = np.maximum(
-                np.linalg.norm(ends[1][0] - ends[0][0], axis=1),
-                np.linalg.norm(ends[1][1] - ends[0][1], axis=1),
-            )
-            if self._link_blocks:
-                g = len(self._spheres) + k
-                ra = blocks_a[f, 1:].transpose(0, 2, 1) @ blocks_a[g, 1:]
-                rb = blocks_b[f, 1:].transpose(0, 2, 1) @ blocks_b[g, 1:]
-                rel = rel + self._link_radius * np.linalg.norm(rb - ra, axis=(1, 2)) / _SQRT2
-            out[self._rel_link] = rel
-        return out
+        w_a, w_b = _witnesses(w_a, w_b)
+        return _kernel.relative_bounds(w_a, w_b, self._layout)
 
     def pair_distances(self, w: np.ndarray) -> np.ndarray:
         """Per body pair (``body_pairs``), its smallest signed distance [m] stored in ``w``."""
@@ -412,7 +385,10 @@ class _MotionCertificate:
         """
         if self._legacy_bound:
             return margin * self.motion_bound(w_a, w_b) < clear_a + clear_b
-        if self._n_bp == 0:
-            return True
-        need = margin * self.pair_motion_bounds(w_a, w_b)
-        return bool(np.all(need < self.pair_distances(w_a) + self.pair_distances(w_b)))
+        w_a, w_b = _witnesses(w_a, w_b)
+        return bool(_kernel.certifies(w_a, w_b, float(margin), self._layout))
+
+
+def _witnesses(w_a: np.ndarray, w_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Both witnesses as C-contiguous float64 arrays (what the compiled bounds take)."""
+    return np.ascontiguousarray(w_a, dtype=float), np.ascontiguousarray(w_b, dtype=float)

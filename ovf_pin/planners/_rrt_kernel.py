@@ -3,8 +3,10 @@
 Each sub-step of an edge is one zero-momentum RKMK4 step of the base
 (:func:`~ovf_pin.model._propagation_kernel.rkmk_step`, the step of
 :mod:`ovf_pin.model.propagation` and :meth:`ovf_pin.model.FreeFloatingRobot.propagate`),
-then a distance pass and the link end points (:func:`link_points`) for the certificate
-(:func:`certified`).
+then a distance pass and the certificate (:func:`edge_certified`): for the paper's segments
+the link end points (:func:`link_points`) against the clearances (:func:`certified`); with
+real geometry or a satellite body the collision checker's witnesses and per-pair test
+(:mod:`ovf_pin.geometry._certificate_kernel`).
 
 :func:`grow_edge` runs a whole edge (its sub-steps and their bisections) in one compiled call,
 making the Pinocchio/Coal calls of each sub-step through the compiled batch's ``RrtCalls``
@@ -22,7 +24,14 @@ import math
 import numba
 import numpy as np
 
-from ovf_pin._native.phases import RRT_CLEARANCE, RRT_CRBA, RRT_INTEGRATE, call_buffers
+from ovf_pin._native.phases import (
+    RRT_CLEARANCE,
+    RRT_CRBA,
+    RRT_INTEGRATE,
+    RRT_WITNESS,
+    call_buffers,
+)
+from ovf_pin.geometry import _certificate_kernel
 from ovf_pin.model._propagation_kernel import _BERNOULLI as _BERNOULLI
 from ovf_pin.model._propagation_kernel import dexpinv, right_jacobian, rkmk_step
 
@@ -33,12 +42,14 @@ __all__ = [
     "certified",
     "chain_of",
     "dexpinv",
+    "edge_certified",
     "grow_block",
     "grow_edge",
     "link_points",
     "nearest_row",
     "right_jacobian",
     "rkmk_step",
+    "step_toward",
 ]
 
 
@@ -54,6 +65,26 @@ def certified(pts_a: np.ndarray, pts_b: np.ndarray, clear_sum: float, margin: fl
         if s > best:
             best = s
     return margin * np.sqrt(best) < clear_sum
+
+
+@numba.njit(cache=True)
+def edge_certified(
+    clear_a: float,
+    pts_a: np.ndarray,
+    clear_b: float,
+    pts_b: np.ndarray,
+    margin: float,
+    cert: tuple,
+) -> bool:  # pragma: no cover - compiled
+    """The certificate of a sub-step a -> b: per pair with real geometry, else the paper's.
+
+    ``cert`` = (generic, layout, ...) as :func:`grow_edge` takes it: generic, the checker's
+    per-pair test (:func:`~ovf_pin.geometry._certificate_kernel.certifies`, witnesses
+    ``pts``); else :func:`certified` on the link end points against clear_a + clear_b.
+    """
+    if cert[0]:
+        return _certificate_kernel.certifies(pts_a, pts_b, margin, cert[1])
+    return certified(pts_a, pts_b, clear_a + clear_b, margin)
 
 
 @numba.njit(cache=True)
@@ -194,22 +225,47 @@ def link_points(
     return out
 
 
+@numba.njit(cache=True)
+def step_toward(theta: np.ndarray, x: np.ndarray, step: float) -> tuple[np.ndarray, float]:
+    """The joint step (n,) [rad] from theta toward x, at most ``step`` long, and its length.
+
+    The length is 0 when x lies within 1e-12 rad of theta (no edge to grow).
+    """
+    delta = x - theta
+    length = math.sqrt(np.dot(delta, delta))  # BLAS ddot, as numpy's ``delta @ delta``
+    if length < 1e-12:
+        return delta, 0.0
+    if length > step:
+        delta *= step / length
+        length = step
+    return delta, length
+
+
 #: Outcomes of :func:`grow_edge`.
 EDGE_DONE, EDGE_REJECTED, EDGE_CALL_FAILED = 0, 1, 2
 
 
 @numba.njit(cache=True)
 def _substep_end(
-    fns: np.ndarray, calls: int, q: np.ndarray, g: np.ndarray, joints_to: np.ndarray, arm: tuple
+    fns: np.ndarray,
+    calls: int,
+    q: np.ndarray,
+    g: np.ndarray,
+    joints_to: np.ndarray,
+    arm: tuple,
+    cert: tuple,
 ) -> tuple[int, np.ndarray, np.ndarray, float, np.ndarray]:  # pragma: no cover - compiled
-    """The end (q, G, clearance, link end points) of one zero-momentum sub-step q -> joints_to.
+    """The end (q, G, clearance, points) of one zero-momentum sub-step q -> joints_to.
 
     ``_EdgeKernel.substep`` before its certificate: CRBA at the middle and end joints,
-    :func:`rkmk_step`, ``integrate`` (joint part set to joints_to exactly), the distance pass
-    and :func:`link_points`. The first entry is 0, or EDGE_CALL_FAILED if a C++ call failed.
-    ``arm``: as :func:`grow_edge`.
+    :func:`rkmk_step`, ``integrate`` (joint part set to joints_to exactly), then the distance
+    pass: with real geometry (``cert[0]``) the witness from ``RrtCalls.witness``'s raw data
+    (:func:`~ovf_pin.geometry._certificate_kernel.fill_witness`), else the clearance and
+    :func:`link_points`. The first entry is 0, or EDGE_CALL_FAILED if a C++ call failed.
+    ``arm``, ``cert``: as :func:`grow_edge`.
     """
     nbq, rotations, translations, axes, kinds, ee_local, dim = arm
+    generic, layout, raw_size, rows = cert
     nv = q.shape[0] - nbq + g.shape[0]
     theta_a = q[nbq:]
     delta = joints_to - theta_a
@@ -217,71 +273,79 @@ def _substep_end(
     mass_mid = np.empty((nv, nv))
     mass_end = np.empty((nv, nv))
     q_b = np.empty(q.shape[0])
-    clear = np.empty(1)
+    failed = (EDGE_CALL_FAILED, q, g, 0.0, np.empty((0, dim)))
     if call_buffers(fns[RRT_CRBA], calls, mid, mid, mass_mid) != 0:
-        return EDGE_CALL_FAILED, q, g, 0.0, np.empty((0, dim))
+        return failed
     if call_buffers(fns[RRT_CRBA], calls, joints_to, joints_to, mass_end) != 0:
-        return EDGE_CALL_FAILED, q, g, 0.0, np.empty((0, dim))
+        return failed
     step, g_b = rkmk_step(g, mass_mid, mass_end, delta, _BERNOULLI)
     if call_buffers(fns[RRT_INTEGRATE], calls, q, step, q_b) != 0:
-        return EDGE_CALL_FAILED, q, g, 0.0, np.empty((0, dim))
+        return failed
     q_b[nbq:] = joints_to  # exact joint end point, as the Python sub-step
-    if call_buffers(fns[RRT_CLEARANCE], calls, q_b, q_b, clear) != 0:
-        return EDGE_CALL_FAILED, q, g, 0.0, np.empty((0, dim))
+    if generic:
+        raw = np.empty(raw_size)
+        if call_buffers(fns[RRT_WITNESS], calls, q_b, q_b, raw) != 0:
+            return failed
+        pts = np.empty((rows, dim))
+        clear = _certificate_kernel.fill_witness(pts, raw, layout)
+        return 0, q_b, g_b, clear, pts
+    out = np.empty(1)
+    if call_buffers(fns[RRT_CLEARANCE], calls, q_b, q_b, out) != 0:
+        return failed
     pts = link_points(q_b, nbq, rotations, translations, axes, kinds, ee_local, dim)
-    return 0, q_b, g_b, clear[0], pts
+    return 0, q_b, g_b, out[0], pts
 
 
 @numba.njit(cache=True)
 def grow_edge(
     fns: np.ndarray,
     calls: int,
-    q_from: np.ndarray,
-    g_from: np.ndarray,
-    clear_from: float,
-    pts_from: np.ndarray,
+    start: tuple,
     joints_to: np.ndarray,
     length: float,
-    resolution: float,
-    max_bisections: int,
-    margin: float,
+    growth: np.ndarray,
     arm: tuple,
+    cert: tuple,
 ) -> tuple[int, np.ndarray, np.ndarray, float, np.ndarray]:  # pragma: no cover - compiled
     """Propagate and certify the edge q_from -> joints_to: ``rrt._grow_edge`` compiled.
 
     ceil(length / resolution) sub-steps toward equally spaced joint targets; a sub-step
-    whose end touches an obstacle rejects the edge; one whose motion the link-point
-    certificate (:func:`certified`, margin) cannot vouch for is split at its middle joints,
-    first half first, up to ``max_bisections`` times. The order of the sub-steps and splits
-    is that of the recursive ``_EdgeKernel.substep``.
+    whose end touches an obstacle rejects the edge; one whose motion the certificate
+    (:func:`edge_certified`, margin) cannot vouch for is split at its middle joints, first
+    half first, up to ``max_bisections`` times. The order of the sub-steps and splits is
+    that of the recursive ``_EdgeKernel.substep``.
 
     Args:
         fns: :func:`ovf_pin._native.phases.rrt_addresses`.
         calls: The ``RrtCalls`` object's address.
-        q_from: Start configuration (nq,).
-        g_from: G (nb, n) at the start, C-ordered.
-        clear_from: Clearance at the start [m].
-        pts_from: Link end points (n+1, dim) at the start [m], world frame.
+        start: (q_from, the start configuration (nq,); G (nb, n) there, C-ordered; the
+            clearance there [m]; the link end points (n+1, dim) there [m], world frame, or
+            with real geometry the witness (rows, dim) of the checker's motion certificate).
         joints_to: Joint positions (n,) at the end [rad].
         length: Joint-space length of the edge [rad].
-        resolution: Largest sub-step length [rad].
-        max_bisections: How often a sub-step may be halved.
-        margin: The certificate's margin (``_ARC_MARGIN``).
+        growth: float (3,): the largest sub-step length [rad], how often a sub-step may be
+            halved, the certificate's margin (``_ARC_MARGIN``).
         arm: The arguments of :func:`link_points` after ``q``: (nbq, the base configuration
             size, 4 planar or 7 free flyer; rotations (n, 3, 3), translations (n, 3) [m],
             axes (n, 3) and kinds (n,) of the joints, as :func:`chain_of` gives them;
             ee_local, the end-effector point in the last joint's frame (3,) [m]; dim, 2
-            planar or 3).
+            planar or 3). Only nbq and dim are read with real geometry.
+        cert: (generic: whether the geometry is real (capsules, meshes) or there is a
+            satellite body, so that the certificate is the checker's per-pair one;
+            layout, the checker's :class:`~ovf_pin.geometry._certificate_kernel.WitnessLayout`;
+            raw_size, the length of ``RrtCalls.witness``'s output; rows, the witness's).
 
     Returns:
         (EDGE_DONE, q, G, clearance, points) at the end; EDGE_REJECTED or
         EDGE_CALL_FAILED (then read ``RrtCalls.last_error``) with the last certified state.
     """
     nbq = arm[0]
+    q_from, g_from, clear, pts_from = start
+    resolution, max_bisections, margin = growth[0], int(growth[1]), growth[2]
     n_sub = max(1, math.ceil(length / resolution))
     theta0 = q_from[nbq:].copy()
     n = theta0.shape[0]
-    q, g, clear, pts = q_from.copy(), g_from.copy(), clear_from, pts_from.copy()
+    q, g, pts = q_from.copy(), g_from.copy(), pts_from.copy()
     targets = np.empty((max_bisections + 2, n))  # pending sub-step ends, last on top
     depths = np.empty(max_bisections + 2, dtype=np.int64)
     for k in range(1, n_sub + 1):
@@ -292,12 +356,12 @@ def grow_edge(
             target = targets[top].copy()
             depth = depths[top]
             top -= 1
-            code, q_b, g_b, clear_b, pts_b = _substep_end(fns, calls, q, g, target, arm)
+            code, q_b, g_b, clear_b, pts_b = _substep_end(fns, calls, q, g, target, arm, cert)
             if code != 0:
                 return code, q, g, clear, pts
             if clear_b <= 0.0:
                 return EDGE_REJECTED, q, g, clear, pts
-            if certified(pts, pts_b, clear + clear_b, margin):
+            if edge_certified(clear, pts, clear_b, pts_b, margin, cert):
                 q, g, clear, pts = q_b, g_b, clear_b, pts_b
                 continue
             if depth <= 0:
@@ -330,6 +394,7 @@ def grow_block(
     points: np.ndarray,
     growth: np.ndarray,
     arm: tuple,
+    cert: tuple,
 ) -> int:  # pragma: no cover - compiled
     """The plain tree's growth loop of ``RRTPlanner.build`` over one block of samples, compiled.
 
@@ -359,9 +424,11 @@ def grow_block(
         cost: Joint-space path length from the root (capacity,) [rad].
         reactions: G (capacity, nb, n).
         clears: Clearances (capacity,) [m].
-        points: Link end points (capacity, n+1, dim) [m], world frame.
+        points: Link end points (capacity, n+1, dim) [m], world frame (with real geometry
+            the witnesses, (capacity, rows, dim)).
         growth: step [rad], resolution [rad], max bisections, certificate margin.
         arm: As :func:`grow_edge`.
+        cert: As :func:`grow_edge`.
 
     Returns:
         0, or EDGE_CALL_FAILED if a C++ call failed (read ``RrtCalls.last_error``).
@@ -369,7 +436,7 @@ def grow_block(
     j, count, samples, rejected = state[0], state[1], state[2], state[3]
     indexed, has_kd = state[4], state[5]
     cap, max_samples, rebuild_every, report_every = limits[0], limits[1], limits[2], limits[3]
-    step, resolution, depth, margin = growth[0], growth[1], int(growth[2]), growth[3]
+    step = growth[0]
     nbq = arm[0]
     code = 0
     while count < cap and samples < max_samples and j < block.shape[0]:
@@ -380,21 +447,16 @@ def grow_block(
         k = nearest_row(joints, indexed, count, block[j], best_d)
         if k >= 0:
             best_i = k
-        x = block[j]
-        j += 1
         theta_i = joints[best_i]
-        delta = x - theta_i
-        length = math.sqrt(np.dot(delta, delta))  # BLAS ddot, as numpy's ``delta @ delta``
-        if length < 1e-12:
+        delta, length = step_toward(theta_i, block[j], step)
+        j += 1
+        if length == 0.0:
             rejected += 1
             continue
-        if length > step:
-            delta *= step / length
-            length = step
+        start = (q[best_i], reactions[best_i], clears[best_i], points[best_i])
         code, q_new, g_new, clear_new, pts_new = grow_edge(
-            fns, calls, q[best_i], reactions[best_i], clears[best_i], points[best_i],
-            theta_i + delta, length, resolution, depth, margin, arm,
-        )  # fmt: skip
+            fns, calls, start, theta_i + delta, length, growth[1:].copy(), arm, cert
+        )
         if code == EDGE_CALL_FAILED:
             break
         if code == EDGE_REJECTED:

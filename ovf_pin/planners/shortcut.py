@@ -7,8 +7,8 @@ world too. A shortcut is therefore kept only if
 
 * the new edge i -> j and every later edge, re-propagated at zero momentum from the new base
   pose (:meth:`~ovf_pin.model.FreeFloatingRobot.propagate`), pass the RRT's own edge
-  certificate (the RRT's edge kernel, ``_EdgeKernel.substep``: sub-steps no
-  longer than ``resolution``, the swept motion bounded against the clearances, bisection);
+  certificate (the RRT's edge kernel, ``_grow_edge``: sub-steps no longer than
+  ``resolution``, the swept motion bounded against the clearances, bisection);
 * the end effector still ends within ``max(tolerance, the input's final error)`` of the
   target, if need be after up to ``reconnect_steps`` certified resolved-rate steps
   θ += J_D^# (P_T - P_ee) (the RRT's connection law);
@@ -19,13 +19,13 @@ Pairs (i, j) are drawn at random from a seeded ``numpy.random.Generator``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners.rrt import RRTPlanner
+from ovf_pin.planners.rrt.edges import _grow_edge
 from ovf_pin.planners.rrt.polyline import polyline_trajectory as _polyline
 from ovf_pin.trajectory import Trajectory
 
@@ -107,14 +107,9 @@ class _Certifier:
         g = robot.reaction(theta_a)
         kernel = self.planner._kernel()  # the RRT's own propagation and certificate
         clear, pts = kernel.clearance_and_points(q)
-        n_sub = max(1, math.ceil(length / o.resolution))
-        for k in range(1, n_sub + 1):
-            target = theta_a + (joints_to - theta_a) * (k / n_sub)
-            out = kernel.substep(q, g, clear, pts, target, o.max_bisections)
-            if out is None:
-                return None
-            q, g, clear, pts = out
-        return q
+        edge = _grow_edge(kernel, q, g, clear, pts, joints_to, length, o.resolution,
+                          o.max_bisections)  # fmt: skip
+        return None if edge is None else edge[0]
 
     def reconnect(
         self, qs: list[np.ndarray], target: np.ndarray, bound: float, steps: int

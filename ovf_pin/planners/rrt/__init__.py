@@ -35,10 +35,13 @@ Coal distance calls; the tree is the one of the plain NumPy formulation kept in
 propagate with the one compiled RKMK step of :mod:`ovf_pin.model._propagation_kernel`), the
 end effectors bit for bit in the plane and within 1e-15 m in 3D, where the kernel's own
 forward kinematics of the link end points rounds differently from Pinocchio's. With the
-compiled batch of :mod:`ovf_pin._native` (and the paper's segments), whole edges and the plain
-tree's whole growth loop run compiled too, those calls made by C++ (``RrtCalls``): the same
-tree bit for bit, about 3x faster; Python then only draws the sample blocks and rebuilds
-the KD-tree.
+compiled batch of :mod:`ovf_pin._native`, whole edges and the plain tree's whole growth loop
+run compiled too, those calls made by C++ (``RrtCalls``): the same tree bit for bit, about 3x
+faster on the paper's segments, 4x on meshes; Python then only draws the sample blocks and
+rebuilds the KD-tree. With real geometry (capsules, meshes) or a satellite body the
+certificate is the collision checker's per-pair one, compiled in
+:mod:`ovf_pin.geometry._certificate_kernel`; the sub-step loop of
+``planners/rrt/edges.py`` is the fallback without the compiled batch.
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ from scipy.linalg.lapack import dgesv as _dgesv
 from ovf_pin import _native
 from ovf_pin._native import phases
 from ovf_pin.errors import PlanningInputError
-from ovf_pin.model import CollisionMode
+from ovf_pin.geometry import _certificate_kernel
 from ovf_pin.model.propagation import propagate_segment
 from ovf_pin.planners import _rrt_kernel
 
@@ -24,15 +24,22 @@ class _EdgeKernel:
     """Zero-momentum propagation and certification of straight joint-space edges.
 
     The arithmetic of :meth:`~ovf_pin.model.FreeFloatingRobot.propagate` (one RKMK4 step per
-    sub-step, G = -M_bb^-1 M_bm from CRBA) and of
-    :meth:`~ovf_pin.geometry.CollisionChecker.clearance_and_points` (one
-    ``pin.computeDistances`` pass and the link end points), with its own Pinocchio and Coal
-    data: per sub-step two ``pin.crba``, one ``pin.integrate`` and one
+    sub-step, G = -M_bb^-1 M_bm from CRBA) and the checker's motion certificate, with its own
+    Pinocchio and Coal data: per sub-step two ``pin.crba``, one ``pin.integrate`` and one
     ``pin.computeDistances``; the small dense algebra between them (the solves, the RKMK
     stages with the base's right Jacobian, the certificate, the forward kinematics of the link
-    end points) is compiled in :mod:`ovf_pin.planners._rrt_kernel`. The Coal distance results
-    are fetched once as wrappers (Pinocchio's containers hand out references, so they see
-    every later pass).
+    end points) is compiled in :mod:`ovf_pin.planners._rrt_kernel`.
+
+    Two certificates, both those of :class:`~ovf_pin.geometry.CollisionChecker`: with real
+    geometry (capsules, meshes) or a satellite body that moves with the base, the checker's
+    witnesses and per-pair motion bounds (:mod:`ovf_pin.geometry._certificate_kernel`),
+    which certify every point of every body; for the paper's segments, the link end points
+    against the clearances at both ends (the same floats as the paper's RRT).
+
+    With the compiled batch of :mod:`ovf_pin._native`, a whole edge is one compiled call
+    (:func:`~ovf_pin.planners._rrt_kernel.grow_edge`), its Pinocchio/Coal calls made by C++
+    (``RrtCalls``); without it, :meth:`substep` makes them through the bindings: the same
+    calls on the same data, so the same edges bit for bit.
 
     Args:
         robot: The robot (planar or free-flyer base, any number of 1-DoF joints).
@@ -48,12 +55,13 @@ class _EdgeKernel:
         self._gmodel = checker.geometry_model
         self._fk_data = model.createData()
         self._gdata = checker.geometry_data("all")  # the checker's request settings
+        # The Coal results as wrappers fetched once (Pinocchio's containers hand out
+        # references, so they see every later pass).
         self._results = list(self._gdata.distanceResults)
-        # Real geometry (capsules, meshes), or a satellite body that moves with the base: the
-        # checker's witnesses and per-pair motion bounds certify every point of every body.
-        # The paper's segments keep the compiled link-point certificate (the same float).
         self._checker = checker
-        self._generic = checker.mode is not CollisionMode.SEGMENTS or robot.satellite is not None
+        # Whether the certificate is the checker's per-pair one (real geometry, a satellite
+        # body); else its witness is the link end points and its test the paper's.
+        self._generic = not checker._legacy_bound
         self._joint_placements = [
             self._fk_data.oMi[robot.joint_id(k)] for k in range(robot.n_joints)
         ]
@@ -72,14 +80,25 @@ class _EdgeKernel:
                 self._chain = _rrt_kernel.chain_of(model, joint_ids)
             except ValueError:  # a joint type the compiled kinematics does not know
                 self._chain = None
-        # Whole edges in one compiled call (the paper's segments and the compiled link
-        # points), its Pinocchio/Coal calls through the native batch; else sub-step by
+        chain = self._chain or _rrt_kernel.chain_of(model, [])
+        self._arm = (self.nbq, *chain, self._ee_local, self.dim)  # grow_edge's ``arm``
+        if self._generic:
+            rows = checker.witness_shape[0]
+            raw = len(self._results) + 16 * len(checker.witness_joints[0]) + 3 * self.n_points
+            self._cert = (True, checker._layout, raw, rows)
+        else:
+            self._cert = (False, _certificate_kernel.no_layout(self.dim), 0, 0)
+        # Whole edges in one compiled call, their Pinocchio/Coal calls through the native
+        # batch (the paper's segments need the compiled link points); else sub-step by
         # sub-step from Python (the same numbers, slower).
         self._calls = None
-        if not self._generic and self._chain is not None and (native := _native.load()):
+        compiled = self._generic or self._chain is not None
+        if compiled and (native := _native.load()):
             self._calls = native.RrtCalls(
                 model, self._crba_data, self._fk_data, self._gmodel, self._gdata
             )
+            if self._generic:
+                self._calls.set_witness(*checker.witness_joints)
             self._fns = phases.rrt_addresses(native)
 
     def reaction(self, joints: np.ndarray) -> np.ndarray:
@@ -94,15 +113,15 @@ class _EdgeKernel:
         return -x
 
     def clearance_and_points(self, q: np.ndarray) -> tuple[float, np.ndarray]:
-        """Smallest arm-obstacle distance [m] and the link end points (n+1, dim) at ``q``.
+        """Smallest distance over every checked pair [m] and the link end points at ``q``.
 
-        With real geometry: the smallest distance over every checked pair and the checker's
-        witnesses (:meth:`~ovf_pin.geometry.CollisionChecker.clearance_and_witness`; the last
-        row is the end effector).
+        The points (n+1, dim) are the joints P_1..P_n and the end effector, world frame; with
+        the per-pair certificate, the checker's witness instead (``witness_shape``; its last
+        row is the end effector), from this kernel's own distance pass.
         """
-        if self._generic:
-            return self._checker.clearance_and_witness(q)
         pin.computeDistances(self.model, self._fk_data, self._gmodel, self._gdata, q)
+        if self._generic:
+            return self._checker._witness_from(self._fk_data, self._results)
         clearance = min([r.min_distance for r in self._results], default=math.inf)
         dim = self.dim
         if self._chain is not None:
@@ -113,30 +132,6 @@ class _EdgeKernel:
             pts[k] = placement.translation[:dim]
         pts[-1] = self._ee_placement.act(self._ee_local)[:dim]
         return float(clearance), pts
-
-    def grow(
-        self,
-        q_from: np.ndarray,
-        g_from: np.ndarray,
-        clear_from: float,
-        pts_from: np.ndarray,
-        joints_to: np.ndarray,
-        length: float,
-        resolution: float,
-        max_bisections: int,
-    ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
-        """:func:`_grow_edge` in one compiled call (only when ``self._calls`` is set)."""
-        calls = self._calls
-        code, q, g, clear, pts = _rrt_kernel.grow_edge(
-            self._fns, calls.address, q_from, np.ascontiguousarray(g_from), float(clear_from),
-            pts_from, joints_to, float(length), float(resolution), int(max_bisections),
-            _ARC_MARGIN, (self.nbq, *self._chain, self._ee_local, self.dim),
-        )  # fmt: skip
-        if code == _rrt_kernel.EDGE_DONE:
-            return q, g, clear, pts
-        if code == _rrt_kernel.EDGE_REJECTED:
-            return None
-        raise RuntimeError(f"the native RRT sub-step failed: {calls.last_error}")
 
     def substep(
         self,
@@ -149,20 +144,22 @@ class _EdgeKernel:
     ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
         """Propagate q -> ``joints_to`` at zero momentum and certify it; None if rejected.
 
-        The end must be clear; the motion in between is certified when every link point
-        moves less than the clearances at both ends (see :mod:`ovf_pin.planners.rrt`), else the
-        sub-step is halved up to ``depth`` times.
+        The end must be clear; the motion in between is certified when no pair can reach
+        contact along it (:func:`~ovf_pin.planners._rrt_kernel.edge_certified`, see
+        :mod:`ovf_pin.planners.rrt`), else the sub-step is halved up to ``depth`` times. The
+        fallback of the compiled :func:`~ovf_pin.planners._rrt_kernel.grow_edge`, which
+        makes the same calls in the same order.
 
         Args:
             q: Start configuration (nq,).
             g: G (nb, n) at the start joints.
             clear_a: Clearance at the start [m].
-            pts_a: Link end points (n+1, dim) at the start [m].
+            pts_a: Link end points (n+1, dim) at the start [m] (or the witness).
             joints_to: Joint positions (n,) at the end.
             depth: Bisections left.
 
         Returns:
-            (q, G, clearance, link end points) at the end.
+            (q, G, clearance, link end points or witness) at the end.
         """
         theta_a = q[self.nbq :]
         try:
@@ -170,18 +167,11 @@ class _EdgeKernel:
                 self.model, self._crba_data, self._scratch_q, q, joints_to, g
             )
         except ZeroDivisionError:
-            raise PlanningInputError(
-                f"singular base inertia or RKMK Jacobian between joints {theta_a.tolist()} and "
-                f"{joints_to.tolist()}; check the URDF's satellite <inertial>"
-            ) from None
+            raise _singular(theta_a, joints_to) from None
         clear_b, pts_b = self.clearance_and_points(q_b)
         if clear_b <= 0.0:
             return None
-        if self._generic:
-            ok = self._checker.certifies(clear_a, pts_a, clear_b, pts_b, _ARC_MARGIN)
-        else:
-            ok = _rrt_kernel.certified(pts_a, pts_b, clear_a + clear_b, _ARC_MARGIN)
-        if ok:
+        if _rrt_kernel.edge_certified(clear_a, pts_a, clear_b, pts_b, _ARC_MARGIN, self._cert):
             return q_b, g_b, clear_b, pts_b
         if depth <= 0:
             return None
@@ -190,6 +180,15 @@ class _EdgeKernel:
         if first is None:
             return None
         return self.substep(*first, joints_to, depth - 1)
+
+
+def _singular(joints_from: np.ndarray, joints_to: np.ndarray) -> PlanningInputError:
+    """The error of a singular base inertia or RKMK Jacobian on a motion between joints."""
+    return PlanningInputError(
+        f"singular base inertia or RKMK Jacobian between joints "
+        f"{np.asarray(joints_from).tolist()} and {np.asarray(joints_to).tolist()}; check the "
+        "URDF's satellite <inertial>"
+    )
 
 
 def _grow_edge(
@@ -205,39 +204,51 @@ def _grow_edge(
 ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
     """Propagate and certify the edge q_from -> joints_to in sub-steps; None if rejected.
 
+    One compiled call (:func:`~ovf_pin.planners._rrt_kernel.grow_edge`) with the native
+    batch, else :meth:`_EdgeKernel.substep` per sub-step: the same edge bit for bit.
+
     Args:
         kernel: The edge kernel of the scenario.
         q_from: Start configuration (nq,).
         g_from: Zero-momentum map G (nb, n) at the start.
         clear_from: Clearance at the start [m].
-        pts_from: Link end points (n+1, dim) at the start [m], world frame.
+        pts_from: Link end points (n+1, dim) at the start [m], world frame (or the witness,
+            see :meth:`_EdgeKernel.clearance_and_points`).
         joints_to: Joint positions (n,) at the end.
         length: Joint-space length of the edge [rad].
         resolution: Largest sub-step length [rad].
         max_bisections: How often a sub-step may be halved.
 
     Returns:
-        (q (nq,), G (nb, n), clearance [m], link end points (n+1, dim)) at the end.
+        (q (nq,), G (nb, n), clearance [m], link end points or witness) at the end.
     """
-    if kernel._calls is not None:
+    calls = kernel._calls
+    if calls is not None:
         try:
-            return kernel.grow(
-                q_from, g_from, clear_from, pts_from, joints_to, length, resolution,
-                max_bisections,
+            start = (
+                np.ascontiguousarray(q_from, dtype=float),
+                np.ascontiguousarray(g_from, dtype=float),
+                float(clear_from),
+                np.ascontiguousarray(pts_from, dtype=float),
+            )
+            growth = np.array([resolution, max_bisections, _ARC_MARGIN], dtype=float)
+            code, q, g, clear, pts = _rrt_kernel.grow_edge(
+                kernel._fns, calls.address, start, np.ascontiguousarray(joints_to, dtype=float),
+                float(length), growth, kernel._arm, kernel._cert,
             )  # fmt: skip
         except ZeroDivisionError:
-            raise PlanningInputError(
-                f"singular base inertia or RKMK Jacobian on the edge from joints "
-                f"{q_from[kernel.nbq :].tolist()} to {np.asarray(joints_to).tolist()}; check "
-                "the URDF's satellite <inertial>"
-            ) from None
+            raise _singular(q_from[kernel.nbq :], joints_to) from None
+        if code == _rrt_kernel.EDGE_DONE:
+            return q, g, clear, pts
+        if code == _rrt_kernel.EDGE_REJECTED:
+            return None
+        raise RuntimeError(f"the native RRT sub-step failed: {calls.last_error}")
     n_sub = max(1, math.ceil(length / resolution))
     theta_a = q_from[kernel.nbq :]
     q, g, clear, pts = q_from, g_from, clear_from, pts_from
-    substep = kernel.substep
     for k in range(1, n_sub + 1):
         target = theta_a + (joints_to - theta_a) * (k / n_sub)
-        out = substep(q, g, clear, pts, target, max_bisections)
+        out = kernel.substep(q, g, clear, pts, target, max_bisections)
         if out is None:
             return None
         q, g, clear, pts = out

@@ -206,17 +206,12 @@ class RRTPlanner(Planner):
                 block, j = rng.uniform(lo, hi, size=(_SAMPLE_BLOCK, n)), 0
                 index.prefetch(block)
             i = index.nearest_in_block(j)
-            x = block[j]
-            j += 1
             theta_i = grown.joints[i]
-            delta = x - theta_i
-            length = math.sqrt(delta @ delta)
-            if length < 1e-12:
+            delta, length = _rrt_kernel.step_toward(theta_i, block[j], step)
+            j += 1
+            if length == 0.0:
                 rejected += 1
                 continue
-            if length > step:
-                delta *= step / length
-                length = step
             edge = _grow_edge(
                 kernel, *grown.start_of(i), theta_i + delta, length, resolution, depth
             )
@@ -283,8 +278,7 @@ class RRTPlanner(Planner):
             code = _rrt_kernel.grow_block(
                 kernel._fns, kernel._calls.address, block, kd_index, kd_d2, state, limits,
                 grown.joints, grown.q, grown.parent, grown.ee, grown.cost, grown.reactions,
-                grown.clears, grown.points, growth,
-                (kernel.nbq, *kernel._chain, kernel._ee_local, kernel.dim),
+                grown.clears, grown.points, growth, kernel._arm, kernel._cert,
             )  # fmt: skip
             if code != 0:
                 raise RuntimeError(f"the native RRT sub-step failed: {kernel._calls.last_error}")

@@ -32,9 +32,10 @@ __all__ = [
     "body_motion_bounds",
     "certifies",
     "fill_witness",
-    "no_layout",
     "pair_motion_bounds",
+    "raw_size",
     "relative_bounds",
+    "witness_shape",
 ]
 
 _SQRT2 = math.sqrt(2.0)
@@ -89,14 +90,18 @@ class WitnessLayout(NamedTuple):
     rl_link: np.ndarray
 
 
-def no_layout(dim: int) -> WitnessLayout:
-    """A layout with no blocks, pairs or points: the typed placeholder of compiled callers."""
-    ints, floats = np.zeros(0, np.int64), np.zeros(0)
-    return WitnessLayout(
-        np.array([dim, 0, 0, 0, 0, 0, 0, 0, 0], np.int64), 0.0, np.zeros((0, 3)),
-        np.zeros((0, 3, dim)), floats, ints, ints, ints, ints, ints, ints, ints, floats, ints,
-        ints, ints,
-    )  # fmt: skip
+@numba.njit(cache=True)
+def raw_size(layout: WitnessLayout) -> int:
+    """The length of a configuration's raw data (see the module docstring)."""
+    s = layout.sizes
+    return s[5] + 16 * s[4] + 3 * (s[1] + 1)
+
+
+@numba.njit(cache=True)
+def witness_shape(layout: WitnessLayout) -> tuple[int, int]:
+    """The witness's shape (rows, dim): blocks, pair distances, then the n + 1 points."""
+    s = layout.sizes
+    return s[8] + s[1] + 1, s[0]
 
 
 @numba.njit(cache=True)

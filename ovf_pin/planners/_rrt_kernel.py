@@ -32,6 +32,7 @@ from ovf_pin._native.phases import (
     call_buffers,
 )
 from ovf_pin.geometry import _certificate_kernel
+from ovf_pin.geometry._certificate_kernel import WitnessLayout
 from ovf_pin.model._propagation_kernel import _BERNOULLI as _BERNOULLI
 from ovf_pin.model._propagation_kernel import dexpinv, right_jacobian, rkmk_step
 
@@ -74,17 +75,18 @@ def edge_certified(
     clear_b: float,
     pts_b: np.ndarray,
     margin: float,
-    cert: tuple,
+    layout: WitnessLayout | None,
 ) -> bool:  # pragma: no cover - compiled
     """The certificate of a sub-step a -> b: per pair with real geometry, else the paper's.
 
-    ``cert`` = (generic, layout, ...) as :func:`grow_edge` takes it: generic, the checker's
-    per-pair test (:func:`~ovf_pin.geometry._certificate_kernel.certifies`, witnesses
-    ``pts``); else :func:`certified` on the link end points against clear_a + clear_b.
+    ``layout`` as :func:`grow_edge` takes it: the checker's witness layout, then its
+    per-pair test (:func:`~ovf_pin.geometry._certificate_kernel.certifies`, ``pts`` the
+    witnesses); None, then :func:`certified` on the link end points against clear_a +
+    clear_b (numba compiles each case on its own, without the other's branch).
     """
-    if cert[0]:
-        return _certificate_kernel.certifies(pts_a, pts_b, margin, cert[1])
-    return certified(pts_a, pts_b, clear_a + clear_b, margin)
+    if layout is None:
+        return certified(pts_a, pts_b, clear_a + clear_b, margin)
+    return _certificate_kernel.certifies(pts_a, pts_b, margin, layout)
 
 
 @numba.njit(cache=True)
@@ -253,19 +255,18 @@ def _substep_end(
     g: np.ndarray,
     joints_to: np.ndarray,
     arm: tuple,
-    cert: tuple,
+    layout: WitnessLayout | None,
 ) -> tuple[int, np.ndarray, np.ndarray, float, np.ndarray]:  # pragma: no cover - compiled
     """The end (q, G, clearance, points) of one zero-momentum sub-step q -> joints_to.
 
     ``_EdgeKernel.substep`` before its certificate: CRBA at the middle and end joints,
     :func:`rkmk_step`, ``integrate`` (joint part set to joints_to exactly), then the distance
-    pass: with real geometry (``cert[0]``) the witness from ``RrtCalls.witness``'s raw data
+    pass: with real geometry (a ``layout``) the witness from ``RrtCalls.witness``'s raw data
     (:func:`~ovf_pin.geometry._certificate_kernel.fill_witness`), else the clearance and
     :func:`link_points`. The first entry is 0, or EDGE_CALL_FAILED if a C++ call failed.
-    ``arm``, ``cert``: as :func:`grow_edge`.
+    ``arm``, ``layout``: as :func:`grow_edge`.
     """
     nbq, rotations, translations, axes, kinds, ee_local, dim = arm
-    generic, layout, raw_size, rows = cert
     nv = q.shape[0] - nbq + g.shape[0]
     theta_a = q[nbq:]
     delta = joints_to - theta_a
@@ -273,27 +274,26 @@ def _substep_end(
     mass_mid = np.empty((nv, nv))
     mass_end = np.empty((nv, nv))
     q_b = np.empty(q.shape[0])
-    failed = (EDGE_CALL_FAILED, q, g, 0.0, np.empty((0, dim)))
     if call_buffers(fns[RRT_CRBA], calls, mid, mid, mass_mid) != 0:
-        return failed
+        return EDGE_CALL_FAILED, q, g, 0.0, np.empty((0, dim))
     if call_buffers(fns[RRT_CRBA], calls, joints_to, joints_to, mass_end) != 0:
-        return failed
+        return EDGE_CALL_FAILED, q, g, 0.0, np.empty((0, dim))
     step, g_b = rkmk_step(g, mass_mid, mass_end, delta, _BERNOULLI)
     if call_buffers(fns[RRT_INTEGRATE], calls, q, step, q_b) != 0:
-        return failed
+        return EDGE_CALL_FAILED, q, g, 0.0, np.empty((0, dim))
     q_b[nbq:] = joints_to  # exact joint end point, as the Python sub-step
-    if generic:
-        raw = np.empty(raw_size)
-        if call_buffers(fns[RRT_WITNESS], calls, q_b, q_b, raw) != 0:
-            return failed
-        pts = np.empty((rows, dim))
-        clear = _certificate_kernel.fill_witness(pts, raw, layout)
-        return 0, q_b, g_b, clear, pts
-    out = np.empty(1)
-    if call_buffers(fns[RRT_CLEARANCE], calls, q_b, q_b, out) != 0:
-        return failed
-    pts = link_points(q_b, nbq, rotations, translations, axes, kinds, ee_local, dim)
-    return 0, q_b, g_b, out[0], pts
+    if layout is None:
+        out = np.empty(1)
+        if call_buffers(fns[RRT_CLEARANCE], calls, q_b, q_b, out) != 0:
+            return EDGE_CALL_FAILED, q, g, 0.0, np.empty((0, dim))
+        pts = link_points(q_b, nbq, rotations, translations, axes, kinds, ee_local, dim)
+        return 0, q_b, g_b, out[0], pts
+    raw = np.empty(_certificate_kernel.raw_size(layout))
+    if call_buffers(fns[RRT_WITNESS], calls, q_b, q_b, raw) != 0:
+        return EDGE_CALL_FAILED, q, g, 0.0, np.empty((0, dim))
+    pts = np.empty(_certificate_kernel.witness_shape(layout))
+    clear = _certificate_kernel.fill_witness(pts, raw, layout)
+    return 0, q_b, g_b, clear, pts
 
 
 @numba.njit(cache=True)
@@ -305,7 +305,7 @@ def grow_edge(
     length: float,
     growth: np.ndarray,
     arm: tuple,
-    cert: tuple,
+    layout: WitnessLayout | None,
 ) -> tuple[int, np.ndarray, np.ndarray, float, np.ndarray]:  # pragma: no cover - compiled
     """Propagate and certify the edge q_from -> joints_to: ``rrt._grow_edge`` compiled.
 
@@ -323,17 +323,18 @@ def grow_edge(
             with real geometry the witness (rows, dim) of the checker's motion certificate).
         joints_to: Joint positions (n,) at the end [rad].
         length: Joint-space length of the edge [rad].
-        growth: float (3,): the largest sub-step length [rad], how often a sub-step may be
-            halved, the certificate's margin (``_ARC_MARGIN``).
+        growth: float (4,), as :func:`grow_block` takes it: the largest edge length
+            [rad] (not read here), the largest sub-step length [rad], how often a sub-step
+            may be halved, the certificate's margin (``_ARC_MARGIN``).
         arm: The arguments of :func:`link_points` after ``q``: (nbq, the base configuration
             size, 4 planar or 7 free flyer; rotations (n, 3, 3), translations (n, 3) [m],
             axes (n, 3) and kinds (n,) of the joints, as :func:`chain_of` gives them;
             ee_local, the end-effector point in the last joint's frame (3,) [m]; dim, 2
             planar or 3). Only nbq and dim are read with real geometry.
-        cert: (generic: whether the geometry is real (capsules, meshes) or there is a
-            satellite body, so that the certificate is the checker's per-pair one;
-            layout, the checker's :class:`~ovf_pin.geometry._certificate_kernel.WitnessLayout`;
-            raw_size, the length of ``RrtCalls.witness``'s output; rows, the witness's).
+        layout: With real geometry (capsules, meshes) or a satellite body, the checker's
+            :class:`~ovf_pin.geometry._certificate_kernel.WitnessLayout`: the points are
+            its witnesses and the certificate its per-pair one; None for the paper's
+            segments (link end points, :func:`certified`).
 
     Returns:
         (EDGE_DONE, q, G, clearance, points) at the end; EDGE_REJECTED or
@@ -341,7 +342,7 @@ def grow_edge(
     """
     nbq = arm[0]
     q_from, g_from, clear, pts_from = start
-    resolution, max_bisections, margin = growth[0], int(growth[1]), growth[2]
+    resolution, max_bisections, margin = growth[1], int(growth[2]), growth[3]
     n_sub = max(1, math.ceil(length / resolution))
     theta0 = q_from[nbq:].copy()
     n = theta0.shape[0]
@@ -356,12 +357,12 @@ def grow_edge(
             target = targets[top].copy()
             depth = depths[top]
             top -= 1
-            code, q_b, g_b, clear_b, pts_b = _substep_end(fns, calls, q, g, target, arm, cert)
+            code, q_b, g_b, clear_b, pts_b = _substep_end(fns, calls, q, g, target, arm, layout)
             if code != 0:
                 return code, q, g, clear, pts
             if clear_b <= 0.0:
                 return EDGE_REJECTED, q, g, clear, pts
-            if edge_certified(clear, pts, clear_b, pts_b, margin, cert):
+            if edge_certified(clear, pts, clear_b, pts_b, margin, layout):
                 q, g, clear, pts = q_b, g_b, clear_b, pts_b
                 continue
             if depth <= 0:
@@ -394,7 +395,7 @@ def grow_block(
     points: np.ndarray,
     growth: np.ndarray,
     arm: tuple,
-    cert: tuple,
+    layout: WitnessLayout | None,
 ) -> int:  # pragma: no cover - compiled
     """The plain tree's growth loop of ``RRTPlanner.build`` over one block of samples, compiled.
 
@@ -428,7 +429,7 @@ def grow_block(
             the witnesses, (capacity, rows, dim)).
         growth: step [rad], resolution [rad], max bisections, certificate margin.
         arm: As :func:`grow_edge`.
-        cert: As :func:`grow_edge`.
+        layout: As :func:`grow_edge`.
 
     Returns:
         0, or EDGE_CALL_FAILED if a C++ call failed (read ``RrtCalls.last_error``).
@@ -455,7 +456,7 @@ def grow_block(
             continue
         start = (q[best_i], reactions[best_i], clears[best_i], points[best_i])
         code, q_new, g_new, clear_new, pts_new = grow_edge(
-            fns, calls, start, theta_i + delta, length, growth[1:].copy(), arm, cert
+            fns, calls, start, theta_i + delta, length, growth, arm, layout
         )
         if code == EDGE_CALL_FAILED:
             break

@@ -12,7 +12,6 @@ from scipy.linalg.lapack import dgesv as _dgesv
 from ovf_pin import _native
 from ovf_pin._native import phases
 from ovf_pin.errors import PlanningInputError
-from ovf_pin.geometry import _certificate_kernel
 from ovf_pin.model.propagation import propagate_segment
 from ovf_pin.planners import _rrt_kernel
 
@@ -82,12 +81,7 @@ class _EdgeKernel:
                 self._chain = None
         chain = self._chain or _rrt_kernel.chain_of(model, [])
         self._arm = (self.nbq, *chain, self._ee_local, self.dim)  # grow_edge's ``arm``
-        if self._generic:
-            rows = checker.witness_shape[0]
-            raw = len(self._results) + 16 * len(checker.witness_joints[0]) + 3 * self.n_points
-            self._cert = (True, checker._layout, raw, rows)
-        else:
-            self._cert = (False, _certificate_kernel.no_layout(self.dim), 0, 0)
+        self._layout = checker._layout if self._generic else None  # grow_edge's ``layout``
         # Whole edges in one compiled call, their Pinocchio/Coal calls through the native
         # batch (the paper's segments need the compiled link points); else sub-step by
         # sub-step from Python (the same numbers, slower).
@@ -171,7 +165,7 @@ class _EdgeKernel:
         clear_b, pts_b = self.clearance_and_points(q_b)
         if clear_b <= 0.0:
             return None
-        if _rrt_kernel.edge_certified(clear_a, pts_a, clear_b, pts_b, _ARC_MARGIN, self._cert):
+        if _rrt_kernel.edge_certified(clear_a, pts_a, clear_b, pts_b, _ARC_MARGIN, self._layout):
             return q_b, g_b, clear_b, pts_b
         if depth <= 0:
             return None
@@ -231,10 +225,10 @@ def _grow_edge(
                 float(clear_from),
                 np.ascontiguousarray(pts_from, dtype=float),
             )
-            growth = np.array([resolution, max_bisections, _ARC_MARGIN], dtype=float)
+            growth = np.array([length, resolution, max_bisections, _ARC_MARGIN], dtype=float)
             code, q, g, clear, pts = _rrt_kernel.grow_edge(
                 kernel._fns, calls.address, start, np.ascontiguousarray(joints_to, dtype=float),
-                float(length), growth, kernel._arm, kernel._cert,
+                float(length), growth, kernel._arm, kernel._layout,
             )  # fmt: skip
         except ZeroDivisionError:
             raise _singular(q_from[kernel.nbq :], joints_to) from None

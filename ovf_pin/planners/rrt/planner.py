@@ -278,7 +278,7 @@ class RRTPlanner(Planner):
             code = _rrt_kernel.grow_block(
                 kernel._fns, kernel._calls.address, block, kd_index, kd_d2, state, limits,
                 grown.joints, grown.q, grown.parent, grown.ee, grown.cost, grown.reactions,
-                grown.clears, grown.points, growth, kernel._arm, kernel._cert,
+                grown.clears, grown.points, growth, kernel._arm, kernel._layout,
             )  # fmt: skip
             if code != 0:
                 raise RuntimeError(f"the native RRT sub-step failed: {kernel._calls.last_error}")

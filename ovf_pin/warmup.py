@@ -12,7 +12,7 @@ Each job is small (a few field steps, a tree of a few vertices, one retimed plan
 result is discarded: what matters is that it reaches every compiled function. The jobs cover
 the planar and spatial field engine (point and pose targets, the attitude modes, the
 certified steps), both field laws, the RRT edge kernel on segments and on meshes, the
-shooting planner's propagation and the retimer.
+collision checker's motion certificate, the shooting planner's propagation and the retimer.
 """
 
 from __future__ import annotations
@@ -67,6 +67,11 @@ def _jobs() -> list[tuple[str, Callable[[], object]]]:
     def spatial_rrt() -> None:
         ur5 = load_scenario("ur5_satellite")
         make_planner("rrt", ur5, vertices=5, seed=0).build()
+        checker = ur5.checker  # its motion certificate, as shooting and certified steps call it
+        clear, witness = checker.clearance_and_witness(ur5.initial.q)
+        checker.certifies(clear, witness, clear, witness, 1.05)
+        checker.motion_bound(witness, witness)
+        checker.body_motion_bounds(witness, witness)
         demo = load_scenario("spatial_demo")
         make_planner("rrt", demo, vertices=5, seed=0).build()
 

@@ -1,7 +1,7 @@
 """Wall time this process has spent compiling code: numba kernels and the compiled batch.
 
 Planning times exclude it. The first plan in a fresh environment compiles the planners'
-numba kernels (about a minute and a half; later processes load them from numba's cache) and,
+numba kernels (about two minutes; later processes load them from numba's cache) and,
 when the installed extension does not match the running Pinocchio, the compiled batch; that
 time is reported as ``compile_time_s``, beside ``planning_time_s``, never inside it.
 

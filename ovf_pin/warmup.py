@@ -2,7 +2,7 @@
 
 The field engine, the field laws, the RRT edge kernel, the zero-momentum propagation and the
 retimer are numba functions compiled with ``cache=True``: the first process that runs them
-compiles them (about 1.5 min on a 2-core machine) and writes numba's disk cache, from which
+compiles them (about 2 min on a 2-core machine) and writes numba's disk cache, from which
 every later process loads them in a fraction of a second. :func:`compile_kernels` runs a
 short job of each kind on the bundled scenarios, so that the compilation happens here, once,
 and the user's first ``ovf-pin plan`` loads compiled code. It is idempotent: with a warm

@@ -12,7 +12,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     """The ``compile`` subcommand."""
     return sub.add_parser(
         "compile",
-        help="compile the numba kernels ahead of the first plan (once, ~1.5 min)",
+        help="compile the numba kernels ahead of the first plan (once, ~2 min)",
         description=(
             "Compile the planners' numba kernels into numba's disk cache by running a short "
             "job of each kind on the bundled scenarios. Later processes load them, so the "

@@ -1,8 +1,9 @@
 """``ovf-pin compile`` (:mod:`ovf_pin.warmup`): the numba kernels compiled ahead of the first plan.
 
 What counts is what a later process does: after the warm-up, plans of every planner family in
-a new process compile nothing (their ``compile_time_s`` is zero), read from numba's cache.
-The full check, from an empty cache, runs under the ``slow`` marker (about 1.5 min); the
+a new process compile nothing (their ``compile_time_s`` stays below
+``NOTHING_COMPILED_S``), read from numba's cache.
+The full check, from an empty cache, runs under the ``slow`` marker (about 2.5 min); the
 default suite checks the command on the cache the suite already uses.
 """
 
@@ -40,6 +41,12 @@ def _compile_time(out: str) -> float:
     return float(json.loads(out)["compile_time_s"])
 
 
+#: Compiling any of the kernels takes a tenth of a second or (much) more; numba may count a
+#: fraction of a millisecond of bookkeeping as a compilation event when it loads from its
+#: cache.
+NOTHING_COMPILED_S = 0.02
+
+
 def test_warm_up_reports_every_job_and_compiles_nothing_on_a_warm_cache():
     """Run twice in one process: the second run loads everything, compiling 0 s."""
     compile_kernels()
@@ -52,14 +59,14 @@ def test_warm_up_reports_every_job_and_compiles_nothing_on_a_warm_cache():
 
 
 def test_a_new_process_after_the_warm_up_plans_without_compiling():
-    """`ovf-pin compile`, then the default plan in a new process: compile_time_s is 0."""
+    """`ovf-pin compile`, then the default plan in a new process compiles nothing."""
     env = dict(os.environ)
     warm = _ovf_pin(["compile"], env)
     assert warm.returncode == 0, warm.stderr
     assert "compiled in" in warm.stdout
     done = _ovf_pin(["plan", "--json"], env)
     assert done.returncode == 0, done.stderr
-    assert _compile_time(done.stdout) == 0.0
+    assert _compile_time(done.stdout) < NOTHING_COMPILED_S
 
 
 @pytest.mark.slow
@@ -73,4 +80,4 @@ def test_from_an_empty_cache_the_warm_up_covers_the_first_plans(tmp_path):
     for args in FIRST_PLANS:
         done = _ovf_pin(args, env)
         assert done.returncode in (0, 1), (args, done.stderr)
-        assert _compile_time(done.stdout) == 0.0, args
+        assert _compile_time(done.stdout) < NOTHING_COMPILED_S, args

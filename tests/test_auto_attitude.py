@@ -230,3 +230,19 @@ def test_minimize_refines_a_success_beyond_the_tolerance_with_shooting(three_joi
             key=lambda t: t["attitude_final_deg"],
         )["method"]
     )
+
+
+def test_minimize_keeps_its_success_when_the_refinement_cannot_run(three_joints, monkeypatch):
+    """A shooting stage that refuses the problem does not lose the field stage's success."""
+    from ovf_pin.planners.shooting import ShootingPlanner
+
+    def refuse(self, target):
+        raise PlanningInputError("shooting: no final joints for this target")
+
+    monkeypatch.setattr(ShootingPlanner, "_plan", refuse)
+    auto = make_planner("auto", three_joints, attitude="minimize", attitude_tolerance_deg=0.001)
+    result = auto.plan()
+    assert result.success and result.extras["planned_by"] == "ovf"
+    stages = {t["method"]: t for t in result.extras["portfolio"]}
+    assert stages["shooting"]["status"] == "error"
+    assert "no final joints" in stages["shooting"]["message"]

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from ovf_pin._compile_time import Stopwatch
-from ovf_pin.errors import MissingDependencyError, PlanningInputError
+from ovf_pin.errors import MissingDependencyError, OvfPinError, PlanningInputError
 from ovf_pin.planners._attitude import (
     ATTITUDE_MODES,
     attitude_angles,
@@ -234,7 +234,14 @@ class AutoPlanner(Planner):
             except MissingDependencyError as exc:
                 tried.append({"method": method, "status": "not_run", "message": str(exc)})
                 continue
-            result = stage.plan(target)
+            try:
+                result = stage.plan(target)
+            except OvfPinError as exc:
+                if found is None:
+                    raise
+                # the refinement cannot run here: the success found stands
+                tried.append({"method": method, "status": "error", "message": str(exc)})
+                break
             spent = result.planning_time_s
             error = (
                 None
@@ -271,7 +278,7 @@ class AutoPlanner(Planner):
                     continue
                 self.producer = stage
                 return self._wrap(result, method, tried, "")
-        if found is not None:  # no time was left for the shooting stage
+        if found is not None:  # the shooting stage had no time, or could not run
             self.producer = found[1]
             return self._wrap(found[0], found[2], tried, "")
 

@@ -128,7 +128,7 @@ class OVFSteeredRRTPlanner(Planner):
                 target, tree_result.trajectory.q, int(tree_result.extras["vertex"]),
                 len(tree_result.trajectory.q), "rrt", tree_result,
             )  # fmt: skip
-        tries.best = tree_result if tries.best is None else tries.best
+        tries.consider(tree_result)
         order = np.argsort(np.linalg.norm(tree.ee - target, axis=1), kind="stable")
         for i in order:
             if o.time_limit > 0:  # tries until the time is spent
@@ -202,9 +202,13 @@ class _Tries:
         if result.status is Status.SUCCESS and result.trajectory is not None:
             self.found = (i, result)
             return True
+        self.consider(result)
+        return False
+
+    def consider(self, result: PlanResult) -> None:
+        """Keep ``result`` as the closest failure if it ended nearer P_T than the best so far."""
         if self.best is None or _distance(result, self.target) < _distance(self.best, self.target):
             self.best = result
-        return False
 
     def at_frontier(self, ee: np.ndarray, joints: np.ndarray, q: np.ndarray) -> bool:
         """The tree's checkpoint: OVF from its vertex nearest P_T; True on success.

@@ -75,9 +75,6 @@ _ATTITUDE_NUMBERS = (
     "attitude_damping",
 )
 
-
-#: The planners' default ``attitude_tolerance_deg`` [deg].
-_DEFAULT_TOLERANCE_DEG = 1.0
 #: Why a stage after the first success did not run with ``attitude = "minimize"``.
 _REFINING = "a plan was found; the shooting stage looks for a smaller final attitude change"
 
@@ -214,7 +211,8 @@ class AutoPlanner(Planner):
         tried: list[dict[str, Any]] = []
         results: list[tuple[float, PlanResult, Planner]] = []  # (final distance [m], ...)
         stages = list(o.methods) + (["shooting"] if o.attitude in SHOOTING_MODES else [])
-        found: tuple[PlanResult, Planner, str] | None = None  # "minimize": the first success
+        # "minimize": the first success beyond the tolerance, its planner, method, attitude [deg]
+        found: tuple[PlanResult, Planner, str, float] | None = None
         for k, method in enumerate(stages):
             left = o.budget - watch.work_s if o.budget > 0 else None
             if left is not None and left <= 0.0 and results:  # the first method always runs
@@ -259,22 +257,22 @@ class AutoPlanner(Planner):
                 }
             )
             results.append((np.inf if error is None else error, result, stage))
-            if result.success:
-                tried[-1]["attitude_final_deg"] = _final_attitude(result)
+            final = _final_attitude(result) if result.success else None
+            if final is not None:
+                tried[-1]["attitude_final_deg"] = final
             if found is not None:  # the shooting stage after a success: the smaller attitude
                 best = found
-                if result.success and _final_attitude(result) < _final_attitude(found[0]):
-                    best = (result, stage, method)
+                if final is not None and final < found[3]:
+                    best = (result, stage, method, final)
                 self.producer = best[1]
                 return self._wrap(best[0], best[2], tried, "")
-            if result.success:
-                tolerance = o.attitude_tolerance_deg or _DEFAULT_TOLERANCE_DEG
-                if (
-                    o.attitude == "minimize"
-                    and "shooting" in stages[k + 1 :]
-                    and _final_attitude(result) > tolerance
-                ):
-                    found = (result, stage, method)
+            if final is not None:
+                tolerance = (
+                    o.attitude_tolerance_deg
+                    or get_planner("shooting").Options.attitude_tolerance_deg
+                )
+                if o.attitude == "minimize" and "shooting" in stages[k + 1 :] and final > tolerance:
+                    found = (result, stage, method, final)
                     continue
                 self.producer = stage
                 return self._wrap(result, method, tried, "")

@@ -17,6 +17,7 @@ collision checker's motion certificate, the shooting planner's propagation and t
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -42,6 +43,8 @@ class CompileReport:
 def _jobs() -> list[tuple[str, Callable[[], object]]]:
     """(name, job) pairs; each job runs a small plan that reaches one family of kernels."""
     from ovf_pin import load_scenario, make_planner
+
+    load_scenario = functools.cache(load_scenario)  # each bundled scene is loaded once
 
     def planar_fields() -> None:
         case1 = load_scenario("case1")

@@ -82,6 +82,7 @@ def run(planner: Any, target: np.ndarray, field: Field) -> _Run:
     lower, upper = robot.lower_limits, robot.upper_limits
     nbq = robot.nbq
     eps, g_u, dt, max_rate = opts.epsilon, opts.g_u, opts.t_RK, opts.max_rate
+    rate_cap = opts.rate_cap
     rest = opts.rest_tolerance()  # None: success on the distance alone (the paper)
     max_rate2 = max_rate * max_rate
     target = np.array(target, dtype=float)
@@ -138,6 +139,9 @@ def run(planner: Any, target: np.ndarray, field: Field) -> _Run:
             if len(out) > 2:
                 extras.update(out[2])
             break
+        top = float(np.abs(out).max())
+        if rate_cap > 0.0 and top > rate_cap:  # FieldOptions.rate_cap
+            out = out * (rate_cap / top)
         ratio = g_u * dt / frame.inertia_min
         n_sub = substep_split(ratio)  # the stiffness guard
         if n_sub > MAX_SUBSTEPS:

@@ -123,6 +123,31 @@ def test_diverging_runs_stop_as_in_the_one_target_loop():
         _assert_same(one, many, tol=0.0)
 
 
+@pytest.mark.parametrize("engine", ["bindings", "auto"])
+def test_capped_rates_in_lock_step(engine):
+    """rate_cap scales θ̇_cmd in the engine as in the reference loop, bit for bit.
+
+    Case 1's default target: uncapped the joint rates peak at about 47 rad/s, capped at
+    1 rad/s the run still arrives, later; the second target's run that diverged uncapped
+    (526 rad/s) stays within the cap. The commanded rates are capped, the recorded ones
+    follow them through the torque loop (within 5 %).
+    """
+    scenario = load_scenario("case1")
+    targets = _targets(scenario, 2, seed=4)
+    cap = 1.0
+    batch = make_planner("ovf", scenario, rate_cap=cap, engine=engine).plan_many(targets, slots=3)
+    free = make_planner("ovf", scenario).plan_many(targets, slots=3)
+    nb = scenario.robot.nb
+    for target, many, uncapped in zip(targets, batch, free, strict=True):
+        one = reference_plan(make_planner("ovf", scenario, rate_cap=cap), target)
+        _assert_same(one, many, tol=0.0)
+        assert many.steps != uncapped.steps
+        assert np.abs(uncapped.trajectory.v[:, nb:]).max() > 20.0 * cap
+        assert np.abs(many.trajectory.v[:, nb:]).max() < 1.05 * cap
+    assert batch[0].success and free[0].success and batch[0].steps > free[0].steps
+    assert free[1].status.value == "diverged" and batch[1].status.value == "max_steps"
+
+
 def test_rows_of_a_chunk_and_the_automatic_sizes():
     scenario = load_scenario("case1")
     planner = make_planner("ovf", scenario)

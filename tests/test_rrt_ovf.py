@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import itertools
+import sys
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+import pytest
 
 from ovf_pin import load_scenario, make_planner
 from ovf_pin.planners.base import Status
@@ -39,8 +42,6 @@ def test_ovf_from_a_vertex_reaches_what_ovf_and_the_tree_miss():
 
 def test_options_are_checked():
     """A share above one is refused with the option's name."""
-    import pytest
-
     from ovf_pin.errors import PlanningInputError
 
     with pytest.raises(PlanningInputError, match="tree_share"):
@@ -58,7 +59,7 @@ def test_with_a_time_limit_ovf_runs_from_more_vertices_than_tries(monkeypatch):
 
     calls = []
 
-    def failing(self, q, target):
+    def failing(self, q, target, **options):
         calls.append(q.copy())
         return PlanResult(Status.MAX_STEPS, "ovf", target, None, 0.0, 0, 0.0, "stub", {})
 
@@ -108,3 +109,44 @@ def test_a_checkpoint_sees_the_tree_so_far_and_can_stop_it():
     assert len(calls) == 3 and len(cut) == len(calls[-1]) < len(plain)
     assert np.array_equal(cut.joints, plain.joints[: len(cut)])
     assert np.array_equal(calls[-1], cut.joints)
+
+
+#: A vertex of the seed-0 goal-biased tree on suite scene 15 (an SO-100 on a satellite's top
+#: face), 5.1 mm from an enlarged box, where the tree's straight goal steps stopped: q (nq,).
+_AGAINST_A_BOX = [
+    1.047065922269391e-07, -2.0743983285592408e-05, 0.00010084244316707107,
+    -7.55865960257774e-06, 4.28537809470454e-05, -0.00012253039056299946, 0.9999999915463617,
+    -0.01784791468076511, 0.5242291767735578, -1.0679169831914466, -1.9672866530578261,
+    -0.763174393613971,
+]  # fmt: skip
+
+
+def test_a_vertex_whose_ovf_run_diverges_gets_a_run_with_capped_rates(tmp_path):
+    """From a vertex against a box OVF's repulsion diverges at once; capped, OVF arrives.
+
+    The second run (rate_cap, one γ set, capped_steps) is what the vertex try returns, and
+    it ends within the tolerance, clear of every enlarged obstacle.
+    """
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks" / "suite"))
+    import generate
+
+    sc = load_scenario(generate.scene(15, 0, tmp_path))
+    target = np.asarray(sc.default_target)
+    q = np.array(_AGAINST_A_BOX)
+    assert 0.0 < sc.checker.all_clearance(q) < 0.006
+    first = make_planner("ovf", sc.at_rest_from(q), epsilon=0.002).plan(target)
+    assert first.status is Status.DIVERGED and first.steps < 10
+    from ovf_pin.planners.rrt_ovf import _Tries
+
+    planner = make_planner("rrt_ovf", sc)
+    tries = _Tries(planner, target)
+    assert tries.run(0, q[sc.robot.nbq :], q)
+    vertex, result = tries.found
+    assert vertex == 0 and result.steps <= planner.options.capped_steps
+    assert len(result.extras["attempts"]) == 1
+    assert np.linalg.norm(result.trajectory.ee[-1] - target) < 0.002
+    assert min(sc.checker.all_clearance(x) for x in result.trajectory.q) > 0.0
+    # without the second run the try fails with the first run's divergence
+    tries = _Tries(make_planner("rrt_ovf", sc, rate_cap=0.0), target)
+    assert not tries.run(0, q[sc.robot.nbq :], q)
+    assert tries.best.status is Status.DIVERGED

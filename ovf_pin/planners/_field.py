@@ -97,6 +97,11 @@ class FieldOptions(PlannerOptions):
             (σ ~ 1e-4 m/rad) and its maps depend on it. Raise it (e.g. 0.01) for smoother
             motion near singularities of real arms.
         damping_lambda: λ_max, the damping at a singularity [m/rad].
+        rate_cap: Largest commanded joint rate [rad/s]: where the law's θ̇_cmd (with the pose
+            and attitude tasks) has a component beyond it, the whole vector is scaled down
+            to it, its direction kept. 0 (the default): no cap, the paper's law. Near an
+            obstacle eq. (25) grows as 1/d^2 and an uncapped θ̇_cmd ends the run as
+            ``diverged`` within a few steps; capped, the arm moves away at the cap instead.
         certify_steps: Certify the swept motion of every step as RRT certifies its edges: the
             bound on how far any point of any checked body moves between two steps
             (:meth:`~ovf_pin.geometry.CollisionChecker.certifies`, with the arc margin
@@ -150,6 +155,7 @@ class FieldOptions(PlannerOptions):
     max_rate: float = 1.0e3
     damping_sigma: float = 1.0e-6
     damping_lambda: float = 1.0e-6
+    rate_cap: float = 0.0
     certify_steps: bool = False
     rest_rate: float | None = None
     target_orientation: tuple[float, ...] | None = None
@@ -170,7 +176,7 @@ class FieldOptions(PlannerOptions):
         self._positive("g_A1", "t_RK", "k_step", "epsilon", "t_f", "max_rate")
         if self.g_u is not None:
             self._positive("g_u")
-        self._nonnegative("g_A2", "g_A3", "g_v", "damping_sigma", "damping_lambda")
+        self._nonnegative("g_A2", "g_A3", "g_v", "damping_sigma", "damping_lambda", "rate_cap")
         if self.engine not in ENGINES:
             raise PlanningInputError(
                 f"option engine must be one of {', '.join(ENGINES)}, got {self.engine!r}"

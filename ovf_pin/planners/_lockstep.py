@@ -196,6 +196,7 @@ class LockstepField:
                 o.orientation_tolerance, o.orientation_gain, o.orientation_rate,
                 o.attitude_gain, o.attitude_rate, o.attitude_damping,
                 math.radians(o.attitude_limit_deg), math.radians(o.attitude_tolerance_deg),
+                o.rate_cap,
             ],
             float,
         )  # fmt: skip

@@ -103,6 +103,18 @@ def _frames(
         inertia[s] = _frame_algebra(jfull[s], mass[s], nb, rows, jac[s], work, iwork)
 
 
+@njit(cache=True, inline="always")
+def _cap_rates(out: np.ndarray, cap: float) -> None:  # pragma: no cover - compiled
+    """Scale the commanded rates out (n,) [rad/s] in place so that max |out_i| <= cap."""
+    top = 0.0
+    for c in range(out.shape[0]):
+        top = max(top, abs(out[c]))
+    if top > cap:
+        scale = cap / top
+        for c in range(out.shape[0]):
+            out[c] = out[c] * scale
+
+
 @njit(cache=True)
 def _step_slots(
     law: Any,
@@ -167,7 +179,9 @@ def _step_slots(
     (:mod:`~ovf_pin.planners._attitude`; 0: free): r_att (3, 3) the attitude the task turns
     toward (gain fpar[7], rate cap fpar[8], damping fpar[9]); ``hold`` stops a slot whose
     satellite is more than fpar[10] [rad] from r_att (code _ATTITUDE, aux the angle),
-    ``target`` also needs it within fpar[11] [rad] for success. An attitude mode shapes the
+    ``target`` also needs it within fpar[11] [rad] for success. fpar[12]: the cap on
+    max |θ̇_cmd,i| [rad/s] (0: none; :attr:`~ovf_pin.planners._field.FieldOptions.rate_cap`),
+    applied to the rates with their tasks. An attitude mode shapes the
     torque law by the zero-momentum joint inertia: u = g_u S (θ̇_cmd - θ̇) with
     S = shape[s] = H* / λ_min(H*) (n, n) from mass (slots, nv, nv)
     (:func:`~ovf_pin.planners._attitude.torque_shape`), so that the joint accelerations
@@ -263,6 +277,8 @@ def _step_slots(
                 jac[s], ee[s], ee_columns, posed, mode == HOLD, e_b, fpar[7], fpar[8], fpar[9],
                 out,
             )  # fmt: skip
+        if fpar[12] > 0.0:
+            _cap_rates(out, fpar[12])
         for c in range(n):
             rates[s, c] = out[c]
         aux[s] = ratio

@@ -16,6 +16,13 @@ start leads it into a trap. This planner joins the two:
    nearest the target, no two within ``spread`` [rad] of each other in joint space, until one
    reaches the target or the time is spent (without a time limit: ``tries`` have been made).
 
+The vertices nearest the target are often those the tree's straight goal steps left against
+an obstacle, where eq. (25)'s repulsion (∝ 1/d^2) commands joint rates that end OVF's run as
+``diverged`` within a few steps. From such a vertex OVF runs a second time with its commanded
+rates capped at ``rate_cap`` (:attr:`~ovf_pin.planners._field.FieldOptions.rate_cap`), for at
+most ``capped_steps`` steps and with OVF's first γ set only: the arm first moves away from the
+obstacle at the cap.
+
 A success is the tree path root -> vertex followed by OVF's states from the vertex, as a
 joint polyline at 1 rad/s (as RRT's paths) for rest-to-rest retiming; ``extras`` name the
 vertex, its tree path length and the stage that succeeded.
@@ -59,6 +66,9 @@ class OVFSteeredRRTOptions(PlannerOptions):
         frontier_share: With a time limit, the most share of the growth's time those runs
             take (a checkpoint beyond it lets the tree grow on); without one, every
             checkpoint runs (deterministic).
+        rate_cap: The cap on OVF's commanded joint rates [rad/s] of the second run from a
+            vertex whose first run diverged (0: no second run).
+        capped_steps: The step limit of that second run (of its one γ set, OVF's first).
     """
 
     time_limit: float = 0.0
@@ -72,13 +82,16 @@ class OVFSteeredRRTOptions(PlannerOptions):
     from_start: bool = True
     every: int = 200
     frontier_share: float = 0.25
+    rate_cap: float = 3.0
+    capped_steps: int = 600
 
     def validate(self) -> None:
         """Non-negative time, a share in (0, 1], positive sizes."""
-        self._nonnegative("time_limit", "goal_bias")
+        self._nonnegative("time_limit", "goal_bias", "rate_cap")
         self._positive(
-            "tree_share", "vertices", "tries", "spread", "tolerance", "every", "frontier_share"
-        )
+            "tree_share", "vertices", "tries", "spread", "tolerance", "every", "frontier_share",
+            "capped_steps",
+        )  # fmt: skip
         if self.tree_share > 1.0:
             from ovf_pin.errors import PlanningInputError
 
@@ -92,12 +105,12 @@ class OVFSteeredRRTPlanner(Planner):
     Options = OVFSteeredRRTOptions
     tolerance_option = "tolerance"
 
-    def _ovf_from(self, q: np.ndarray, target: np.ndarray) -> PlanResult:
-        """OVF's plan from configuration q (nq,) at rest."""
+    def _ovf_from(self, q: np.ndarray, target: np.ndarray, **options: Any) -> PlanResult:
+        """OVF's plan from configuration q (nq,) at rest, with OVF ``options``."""
         from ovf_pin.planners.registry import get_planner
 
         sc = self.scenario.at_rest_from(q)
-        return get_planner("ovf")(sc, epsilon=self.options.tolerance).plan(target)
+        return get_planner("ovf")(sc, epsilon=self.options.tolerance, **options).plan(target)
 
     def _plan(self, target: np.ndarray) -> PlanResult:
         from ovf_pin.planners.registry import get_planner
@@ -198,7 +211,13 @@ class _Tries:
             return False
         self.chosen.append(i)
         self._joints.append(np.array(joints))
+        o = self.planner.options
         result = self.planner._ovf_from(q, self.target)
+        if result.status is Status.DIVERGED and o.rate_cap > 0.0:
+            self.consider(result)
+            result = self.planner._ovf_from(
+                q, self.target, rate_cap=o.rate_cap, k_step=o.capped_steps, max_attempts=1
+            )
         if result.status is Status.SUCCESS and result.trajectory is not None:
             self.found = (i, result)
             return True

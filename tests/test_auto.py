@@ -132,7 +132,7 @@ def test_compilation_does_not_spend_the_budget(z1_scene, monkeypatch):
 
 
 def test_the_sampling_stages_share_the_time_left(z1_scene):
-    """Budget 2 s, OVF and APF failing: the RRT gets at most half the time left, OMPL the rest."""
+    """Budget 2 s, OVF and APF failing: the tree gets 3/4 of the time left, OMPL the rest."""
     pytest.importorskip("ompl")
     result = make_planner("auto", load_scenario(z1_scene), budget=2.0, seed=0).plan()
     stages = {t["method"]: t for t in result.extras["portfolio"]}
@@ -141,7 +141,8 @@ def test_the_sampling_stages_share_the_time_left(z1_scene):
     rrt = stages["rrt_ovf"]
     if rrt["status"] == "not_run":  # a machine so loaded that OVF and APF took it all
         return
-    assert 0.0 < rrt["time_limit_s"] <= (2.0 - spent) / 2.0 + 1e-9
+    assert 0.0 < rrt["time_limit_s"] <= 0.75 * (2.0 - spent) + 1e-9
+    assert rrt["time_limit_s"] > 0.5 * (2.0 - spent)
     ompl = stages.get("ompl_control")
     if ompl is not None and ompl["status"] != "not_run":
         assert 0.0 < ompl["time_limit_s"] <= 2.0 - spent - rrt["time_s"] + 1e-9

@@ -6,7 +6,8 @@ OVF-steered RRT (:mod:`~ovf_pin.planners.rrt_ovf`: a goal-biased tree certified 
 on the real geometry, then OVF from the vertices nearest the target; on the real-arm suite it
 solves 32 of 35 scenes against the plain goal-biased RRT's 26) and OMPL's control RRT with
 the same zero-momentum propagation (with the ``[ompl]`` extra): the two sampling stages share
-the time left, half each. ``methods`` may name the plain goal-biased RRT, ``"rrt"``, instead.
+the time left, three quarters to the tree (:data:`TIMED`). ``methods`` may name the plain
+goal-biased RRT, ``"rrt"``, instead.
 It returns the first success, with ``extras["planned_by"]`` naming the method that produced
 it; a failure says what each method reached (``extras["portfolio"]``: status, message, final
 distance, time) and carries the trajectory that ended closest to the target.
@@ -56,8 +57,10 @@ __all__ = ["AutoOptions", "AutoPlanner"]
 #: Methods the portfolio may run, in their default order: OVF, APF (milliseconds; on the
 #: real-arm suite it solves scenes OVF does not), the goal-biased RRT, OMPL's control RRT.
 PORTFOLIO = ("ovf", "apf", "rrt_ovf", "ompl_control")
-#: The stages that run until a time limit: they share the time left.
-TIMED = ("rrt", "rrt_ovf", "ompl_control")
+#: The stages that run until a time limit, with their weights: they share the time left in
+#: proportion. On the real-arm suite OMPL's control RRT succeeded within 1.5 s of its start or
+#: not within its share, while the trees' successes came over their whole share.
+TIMED = {"rrt": 3.0, "rrt_ovf": 3.0, "ompl_control": 1.0}
 #: Every method the portfolio may be given (``methods``): the default order and the plain
 #: goal-biased RRT.
 KNOWN = (*PORTFOLIO, "rrt")
@@ -226,7 +229,8 @@ class AutoPlanner(Planner):
                 tried.append({"method": method, "status": "not_run", "message": skip})
                 continue
             if left is not None and method in TIMED:  # share the time with the later ones
-                left /= sum(m in TIMED and not self._cannot(m) for m in stages[k:])
+                later = [m for m in stages[k:] if m in TIMED and not self._cannot(m)]
+                left *= TIMED[method] / sum(TIMED[m] for m in later)
             try:
                 stage = self._stage(method, left)
             except MissingDependencyError as exc:

@@ -99,8 +99,9 @@ class FieldOptions(PlannerOptions):
         damping_lambda: λ_max, the damping at a singularity [m/rad].
         rate_cap: Largest commanded joint rate [rad/s]: where the law's θ̇_cmd (with the pose
             and attitude tasks) has a component beyond it, the whole vector is scaled down
-            to it, its direction kept. 0 (the default): no cap, the paper's law. Near an
-            obstacle eq. (25) grows as 1/d^2 and an uncapped θ̇_cmd ends the run as
+            to it, its direction kept; the joint rates follow it through the torque loop
+            (case 1: within 1 % of the cap). 0 (the default): no cap, the paper's law. Near
+            an obstacle eq. (25) grows as 1/d^2, and an uncapped θ̇_cmd can end the run as
             ``diverged`` within a few steps; capped, the arm moves away at the cap instead.
         certify_steps: Certify the swept motion of every step as RRT certifies its edges: the
             bound on how far any point of any checked body moves between two steps

@@ -43,6 +43,7 @@ class CompileReport:
 def _jobs() -> list[tuple[str, Callable[[], object]]]:
     """(name, job) pairs; each job runs a small plan that reaches one family of kernels."""
     from ovf_pin import load_scenario, make_planner
+    from ovf_pin.geometry.certificate import ARC_MARGIN
 
     load_scenario = functools.cache(load_scenario)  # each bundled scene is loaded once
 
@@ -72,7 +73,7 @@ def _jobs() -> list[tuple[str, Callable[[], object]]]:
         make_planner("rrt", ur5, vertices=5, seed=0).build()
         checker = ur5.checker  # its motion certificate, as shooting and certified steps call it
         clear, witness = checker.clearance_and_witness(ur5.initial.q)
-        checker.certifies(clear, witness, clear, witness, 1.05)
+        checker.certifies(clear, witness, clear, witness, ARC_MARGIN)
         checker.motion_bound(witness, witness)
         checker.body_motion_bounds(witness, witness)
         demo = load_scenario("spatial_demo")

@@ -20,10 +20,10 @@ from typing import Any
 
 import numpy as np
 
+from ovf_pin.geometry.certificate import ARC_MARGIN
 from ovf_pin.planners._field import (
     MAX_SUBSTEPS,
     STIFF_RATIO,
-    SWEEP_MARGIN,
     _inside,
     _Run,
     advance,
@@ -158,7 +158,7 @@ def run(planner: Any, target: np.ndarray, field: Field) -> _Run:
         if certify:
             clear_b, witness_b = checker.clearance_and_witness(q_next)
             if clear_b > 0.0 and not checker.certifies(
-                clear_a, witness_a, clear_b, witness_b, SWEEP_MARGIN
+                clear_a, witness_a, clear_b, witness_b, ARC_MARGIN
             ):
                 status = Status.COLLISION
                 message = (

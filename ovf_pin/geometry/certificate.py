@@ -13,6 +13,10 @@ from ovf_pin.errors import GeometryError
 from ovf_pin.geometry import _certificate_kernel as _kernel
 from ovf_pin.model import CollisionMode
 
+#: Factor on the chord bound of a point's motion for the arc it travels in a short motion: the
+#: margin of every certified motion (RRT edges, certified field steps, shooting's samples).
+ARC_MARGIN = 1.05
+
 
 def _shape_points(shape: coal.CollisionGeometry) -> tuple[np.ndarray, float]:
     """Points (k, 3) in the shape's frame and a swept radius r [m] that cover the shape.
@@ -381,7 +385,7 @@ class _MotionCertificate:
             w_a: Witness at a.
             clear_b: Clearance [m] at b.
             w_b: Witness at b.
-            margin: Factor >= 1 on the chord bounds for the arc travelled (RRT: 1.05).
+            margin: Factor >= 1 on the chord bounds for the arc travelled (:data:`ARC_MARGIN`).
         """
         if self._legacy_bound:
             return margin * self.motion_bound(w_a, w_b) < clear_a + clear_b

@@ -65,9 +65,6 @@ AUTO_RATIO = 16.0
 #: with the ratio in the message, before integrating.
 MAX_SUBSTEPS = 64
 
-#: Margin on the straight-line bound of a point's motion between two steps, for the curved
-#: path in between (the RRT edge certificate's value).
-SWEEP_MARGIN = 1.05
 
 
 @dataclass(frozen=True)
@@ -106,10 +103,11 @@ class FieldOptions(PlannerOptions):
         certify_steps: Certify the swept motion of every step as RRT certifies its edges: the
             bound on how far any point of any checked body moves between two steps
             (:meth:`~ovf_pin.geometry.CollisionChecker.certifies`, with the arc margin
-            :data:`SWEEP_MARGIN`) must stay below the clearances at both ends; otherwise the
-            attempt ends as ``collision`` ("not certified": lower t_RK). Off by default: the
-            paper's loop checks the states only, and its numbers depend on that (case 1's
-            points move up to 15.6 mm per step against a 5.6 mm clearance).
+            :data:`~ovf_pin.geometry.certificate.ARC_MARGIN`) must stay below the clearances
+            at both ends; otherwise the attempt ends as ``collision`` ("not certified": lower
+            t_RK). Off by default: the paper's loop checks the states only, and its numbers
+            depend on that (case 1's points move up to 15.6 mm per step against a 5.6 mm
+            clearance).
         rest_rate: Success also needs every joint rate |θ̇_i| at or below this [rad/s]: the
             plan then ends at rest within ε. ``None``: the paper's rule (|P_ee - P_T| < ε
             alone, declared in mid-flight). OVF's smooth end game supplies a default

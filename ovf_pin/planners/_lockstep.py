@@ -48,11 +48,11 @@ from ovf_pin import _native
 from ovf_pin._compile_time import Stopwatch
 from ovf_pin._native import phases
 from ovf_pin.geometry import reset_warm_start
+from ovf_pin.geometry.certificate import ARC_MARGIN
 from ovf_pin.model import _ARG1
 from ovf_pin.orientation import orientation_error
 from ovf_pin.planners._attitude import base_rotation_of, mode_code
 from ovf_pin.planners._field import (
-    SWEEP_MARGIN,
     _Run,
     advance,
     collision_message,
@@ -676,7 +676,7 @@ class LockstepField:
             clear_b, witness_b = checker.clearance_and_witness(self.q[s])
             start = self._cert[s]
             assert start is not None
-            if clear_b > 0.0 and not checker.certifies(*start, clear_b, witness_b, SWEEP_MARGIN):
+            if clear_b > 0.0 and not checker.certifies(*start, clear_b, witness_b, ARC_MARGIN):
                 self.j[s] -= 1  # the run ends at the step's start
                 self.code[s] = _UNCERTIFIED
                 continue

@@ -325,7 +325,8 @@ def grow_edge(
         length: Joint-space length of the edge [rad].
         growth: float (4,), as :func:`grow_block` takes it: the largest edge length
             [rad] (not read here), the largest sub-step length [rad], how often a sub-step
-            may be halved, the certificate's margin (``_ARC_MARGIN``).
+            may be halved, the certificate's margin
+            (:data:`~ovf_pin.geometry.certificate.ARC_MARGIN`).
         arm: The arguments of :func:`link_points` after ``q``: (nbq, the base configuration
             size, 4 planar or 7 free flyer; rotations (n, 3, 3), translations (n, 3) [m],
             axes (n, 3) and kinds (n,) of the joints, as :func:`chain_of` gives them;

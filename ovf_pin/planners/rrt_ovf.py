@@ -206,12 +206,11 @@ class _Tries:
 
     def run(self, i: int, joints: np.ndarray, q: np.ndarray) -> bool:
         """OVF from vertex ``i`` unless one within ``spread`` was tried; True on success."""
-        spread = self.planner.options.spread
-        if any(np.linalg.norm(joints - other) < spread for other in self._joints):
+        o = self.planner.options
+        if any(np.linalg.norm(joints - other) < o.spread for other in self._joints):
             return False
         self.chosen.append(i)
         self._joints.append(np.array(joints))
-        o = self.planner.options
         result = self.planner._ovf_from(q, self.target)
         if result.status is Status.DIVERGED and o.rate_cap > 0.0:
             self.consider(result)

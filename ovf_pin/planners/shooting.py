@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from ovf_pin.errors import PlanningInputError
+from ovf_pin.geometry.certificate import ARC_MARGIN
 from ovf_pin.orientation import orientation_error
 from ovf_pin.planners._attitude import attitude_angles, final_attitude_rotation
 from ovf_pin.planners.base import Attempt, Planner, PlannerOptions, PlanResult, Status
@@ -40,8 +41,6 @@ from ovf_pin.planners.rrt import polyline_trajectory
 
 __all__ = ["ShootingOptions", "ShootingPlanner"]
 
-#: Margin on the straight-line bound of a point's motion along a segment (RRT's value).
-_ARC_MARGIN = 1.05
 
 
 @dataclass(frozen=True)
@@ -313,7 +312,7 @@ class ShootingPlanner(Planner):
                 cur = checker.clearance_and_witness(q_b)
                 if cur[0] <= 0.0:
                     return f"contact at sample {i} ({cur[0]:.4f} m)", qs
-                if checker.certifies(*prev, *cur, _ARC_MARGIN):
+                if checker.certifies(*prev, *cur, ARC_MARGIN):
                     out.append(q_b)
                     prev = cur
                     stack.pop()

@@ -12,11 +12,9 @@ from scipy.linalg.lapack import dgesv as _dgesv
 from ovf_pin import _native
 from ovf_pin._native import phases
 from ovf_pin.errors import PlanningInputError
+from ovf_pin.geometry.certificate import ARC_MARGIN
 from ovf_pin.model.propagation import propagate_segment
 from ovf_pin.planners import _rrt_kernel
-
-#: Margin on the chord displacement for the arc travelled by a point in a short sub-step.
-_ARC_MARGIN = 1.05
 
 
 class _EdgeKernel:
@@ -165,7 +163,7 @@ class _EdgeKernel:
         clear_b, pts_b = self.clearance_and_points(q_b)
         if clear_b <= 0.0:
             return None
-        if _rrt_kernel.edge_certified(clear_a, pts_a, clear_b, pts_b, _ARC_MARGIN, self._layout):
+        if _rrt_kernel.edge_certified(clear_a, pts_a, clear_b, pts_b, ARC_MARGIN, self._layout):
             return q_b, g_b, clear_b, pts_b
         if depth <= 0:
             return None
@@ -225,7 +223,7 @@ def _grow_edge(
                 float(clear_from),
                 np.ascontiguousarray(pts_from, dtype=float),
             )
-            growth = np.array([length, resolution, max_bisections, _ARC_MARGIN], dtype=float)
+            growth = np.array([length, resolution, max_bisections, ARC_MARGIN], dtype=float)
             code, q, g, clear, pts = _rrt_kernel.grow_edge(
                 kernel._fns, calls.address, start, np.ascontiguousarray(joints_to, dtype=float),
                 float(length), growth, kernel._arm, kernel._layout,

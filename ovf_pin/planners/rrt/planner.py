@@ -12,9 +12,10 @@ from scipy.spatial import cKDTree
 
 from ovf_pin._compile_time import Stopwatch
 from ovf_pin.errors import PlanningInputError
+from ovf_pin.geometry.certificate import ARC_MARGIN
 from ovf_pin.planners import _rrt_kernel
 from ovf_pin.planners.base import Planner, PlanResult, Status
-from ovf_pin.planners.rrt.edges import _ARC_MARGIN, _EdgeKernel, _grow_edge
+from ovf_pin.planners.rrt.edges import _EdgeKernel, _grow_edge
 from ovf_pin.planners.rrt.growth import _Growth
 from ovf_pin.planners.rrt.nearest import _NearestIndex
 from ovf_pin.planners.rrt.options import RRTOptions
@@ -262,7 +263,7 @@ class RRTPlanner(Planner):
         lo, hi = self._sample_lo, self._sample_hi
         state = np.array([0, grown.count, 0, 0, index._indexed, 0], dtype=np.int64)
         limits = np.array([cap, max_samples, index._rebuild_every, 1000], dtype=np.int64)
-        growth = np.array([o.step, o.resolution, o.max_bisections, _ARC_MARGIN], dtype=float)
+        growth = np.array([o.step, o.resolution, o.max_bisections, ARC_MARGIN], dtype=float)
         block = np.empty((0, n))
         growing = growing or Stopwatch()
         while state[1] < cap and state[2] < max_samples:

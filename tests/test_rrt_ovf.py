@@ -41,11 +41,19 @@ def test_ovf_from_a_vertex_reaches_what_ovf_and_the_tree_miss():
 
 
 def test_options_are_checked():
-    """A share above one is refused with the option's name."""
+    """A share above one, a negative rate cap, a zero step limit: refused with the name."""
     from ovf_pin.errors import PlanningInputError
 
+    sc = load_scenario("case1")
     with pytest.raises(PlanningInputError, match="tree_share"):
-        make_planner("rrt_ovf", load_scenario("case1"), tree_share=1.5)
+        make_planner("rrt_ovf", sc, tree_share=1.5)
+    with pytest.raises(PlanningInputError, match="rate_cap"):
+        make_planner("rrt_ovf", sc, rate_cap=-1.0)
+    with pytest.raises(PlanningInputError, match="capped_steps"):
+        make_planner("rrt_ovf", sc, capped_steps=0)
+    for bad in (-1.0, float("nan")):
+        with pytest.raises(PlanningInputError, match="rate_cap"):
+            make_planner("ovf", sc, rate_cap=bad)
 
 
 def test_with_a_time_limit_ovf_runs_from_more_vertices_than_tries(monkeypatch):

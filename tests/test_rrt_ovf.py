@@ -158,3 +158,107 @@ def test_a_vertex_whose_ovf_run_diverges_gets_a_run_with_capped_rates(tmp_path):
     tries = _Tries(make_planner("rrt_ovf", sc, rate_cap=0.0), target)
     assert not tries.run(0, q[sc.robot.nbq :], q)
     assert tries.best.status is Status.DIVERGED
+
+
+#: A vertex of the 3000-vertex case-1 goal-biased tree (seed 0, P_T = [0.8, -0.3]), 2.9 mm
+#: from an enlarged obstacle: q (nq,).
+_NEAR_AN_OBSTACLE = [
+    -0.005378771752772902, 0.01818260073096003, 0.8263953336837996, 0.563090359059399,
+    -0.9155959166615465, -1.5724380329726158,
+]  # fmt: skip
+
+
+def test_an_ovf_run_whose_centre_of_mass_drifts_is_not_a_success():
+    """From a case-1 vertex next to an obstacle, OVF reaches P_T but the CoM moves 9 mm.
+
+    Zero momentum keeps the system's centre of mass fixed; Pinocchio's centerOfMass along the
+    run says it moved by millimetres. The OVF-steered RRT's run from that vertex is a
+    ``diverged`` failure whose message says so; with a tolerance above the drift it is the
+    success OVF reported.
+    """
+    sc = load_scenario("case1")
+    target = np.array([0.8, -0.3])
+    q = np.array(_NEAR_AN_OBSTACLE)
+    plain = make_planner("ovf", sc.at_rest_from(q), epsilon=0.002).plan(target)
+    assert plain.status is Status.SUCCESS
+    model, data = sc.robot.model, sc.robot.model.createData()
+    com = np.array([pin.centerOfMass(model, data, x) for x in plain.trajectory.q])
+    drift = float(np.max(np.linalg.norm(com - com[0], axis=1)))
+    assert drift > 1e-3
+    checked = make_planner("rrt_ovf", sc)._ovf_from(q, target)
+    assert checked.status is Status.DIVERGED
+    assert "centre of mass moved" in checked.message and "com_tolerance" in checked.message
+    assert np.array_equal(checked.trajectory.q, plain.trajectory.q)  # the run is kept
+    lenient = make_planner("rrt_ovf", sc, com_tolerance=2 * drift)._ovf_from(q, target)
+    assert lenient.status is Status.SUCCESS
+
+
+def test_tries_share_ovf_runs_between_nearest_first_and_at_random(monkeypatch):
+    """The vertex tries: nearest P_T first with all γ sets, at random with a few, by share.
+
+    OVF from a vertex is replaced by a failure that records its vertex and options and
+    reports one run per γ set: 4 with all sets, ``max_attempts`` otherwise. Without a time
+    limit the tries are deterministic. A try is random while the random tries have made less
+    than ``explore_share`` of the runs: at a share of 1/4 and ``explore_sets = 1``, while the
+    random runs are fewer than a third of the others. The tries with all γ sets are the same
+    vertices in the same order as with ``explore_share = 0``; the others follow the seed's
+    permutation of the tree and keep ``spread`` from every vertex tried before them.
+    """
+    from ovf_pin.planners.base import PlanResult
+    from ovf_pin.planners.rrt_ovf import OVFSteeredRRTPlanner
+
+    calls: list[tuple[np.ndarray, dict]] = []
+
+    def failing(self, q, target, **options):
+        calls.append((q.copy(), options))
+        runs = [{}] * options.get("max_attempts", 4)
+        return PlanResult(
+            Status.MAX_STEPS, "ovf", target, None, 0.0, 0, 0.0, "stub", {"attempts": runs}
+        )
+
+    monkeypatch.setattr(OVFSteeredRRTPlanner, "_ovf_from", failing)
+    sc = load_scenario("case1")
+    target = np.array([0.8, -0.3])
+    options = {"vertices": 400, "tries": 12, "from_start": False, "every": 10_000}
+    make_planner("rrt_ovf", sc, explore_share=0.0, **options).plan(target)
+    nearest_only = [q for q, _ in calls]
+    assert len(nearest_only) == 12 and all(not o for _, o in calls)
+    calls.clear()
+    make_planner("rrt_ovf", sc, explore_sets=1, explore_share=0.25, **options).plan(target)
+    assert len(calls) == 12
+    pattern, nearest, drawn = "", 0, 0
+    while len(pattern) < 12:  # the share rule, counted independently
+        if 3 * drawn < nearest:
+            pattern, drawn = pattern + "R", drawn + 1
+        else:
+            pattern, nearest = pattern + "N", nearest + 4
+    assert pattern == "NRRNRNRNRRNR"
+    assert "".join("R" if o else "N" for _, o in calls) == pattern
+    assert all(o == {"max_attempts": 1} for _, o in calls if o)
+    full = [q for q, o in calls if not o]
+    for a, b in zip(full, nearest_only, strict=False):
+        assert np.array_equal(a, b)
+    tree = make_planner("rrt", sc, vertices=400, goal_bias=0.1).build(target=target)
+    index = {tuple(q): i for i, q in enumerate(tree.q)}
+    ranks = np.argsort(np.random.default_rng(0).permutation(len(tree)))  # vertex -> position
+    positions = [int(ranks[index[tuple(q)]]) for q, o in calls if o]
+    assert positions == sorted(positions)
+    nb = sc.robot.nbq
+    tried = [q[nb:] for q, _ in calls]
+    for k, (q, o) in enumerate(calls):
+        if o:
+            assert all(np.linalg.norm(q[nb:] - other) >= 0.3 for other in tried[:k])
+
+
+def test_explore_and_centre_of_mass_options_are_checked():
+    """explore_sets 0, explore_share 1, com_tolerance 0: refused with the option's name."""
+    from ovf_pin.errors import PlanningInputError
+
+    sc = load_scenario("case1")
+    with pytest.raises(PlanningInputError, match="explore_sets"):
+        make_planner("rrt_ovf", sc, explore_sets=0)
+    for bad in (1.0, -0.1):
+        with pytest.raises(PlanningInputError, match="explore_share"):
+            make_planner("rrt_ovf", sc, explore_share=bad)
+    with pytest.raises(PlanningInputError, match="com_tolerance"):
+        make_planner("rrt_ovf", sc, com_tolerance=0.0)

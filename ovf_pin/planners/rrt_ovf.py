@@ -25,17 +25,17 @@ mostly in free space away from the target, OVF's first γ set often goes around 
 
 The vertices nearest the target are often those the tree's straight goal steps left against
 an obstacle, where eq. (25)'s repulsion (∝ 1/d^2) commands joint rates that end OVF's run as
-``diverged`` within a few steps. From such a vertex OVF runs a second time with its commanded
-rates capped at ``rate_cap`` (:attr:`~ovf_pin.planners._field.FieldOptions.rate_cap`), for at
-most ``capped_steps`` steps and with OVF's first γ set only: the arm first moves away from the
-obstacle at the cap.
+``diverged`` within a few steps. From such a vertex (of the order nearest the target) OVF
+runs a second time with its commanded rates capped at ``rate_cap``
+(:attr:`~ovf_pin.planners._field.FieldOptions.rate_cap`), for at most ``capped_steps`` steps
+and with OVF's first γ set only: the arm first moves away from the obstacle at the cap.
 
 An OVF run counts as a success only if the system's centre of mass stays within
 ``com_tolerance`` of where it started (zero momentum keeps it fixed). A run that passes close
 to an obstacle can jump its joints by tenths of a radian in one step; there the torque
 dynamics' integration loses the zero momentum, and the centre of mass drifts at a steady rate
-(9 mm over 1 200 steps from a case-1 tree vertex). Such a run is a failure, ``diverged``, and
-gets the second run with capped rates.
+(9 mm over 1 200 steps from a case-1 tree vertex). Such a run is a failure, ``diverged``,
+and a try nearest the target then gets the second run with capped rates.
 
 A success is the tree path root -> vertex followed by OVF's states from the vertex, as a
 joint polyline at 1 rad/s (as RRT's paths) for rest-to-rest retiming; ``extras`` name the

@@ -369,14 +369,14 @@ def _both_paths(kernel, edge):
     Coal starts each GJK from the previous query's result on the same GeometryData (1e-13 m
     with meshes), so both growths start from the same state of the kernel's distance data.
     """
-    from ovf_pin.planners.rrt.edges import _grow_edge
+    from ovf_pin.planners.rrt.edges import certified_edge
 
     reset_warm_start(kernel._gdata)
-    compiled = _grow_edge(kernel, *edge)
+    compiled = certified_edge(kernel, *edge)
     calls, kernel._calls = kernel._calls, None
     try:
         reset_warm_start(kernel._gdata)
-        python = _grow_edge(kernel, *edge)
+        python = certified_edge(kernel, *edge)
     finally:
         kernel._calls = calls
     return compiled, python
@@ -391,7 +391,7 @@ def _assert_same_edge(a, b) -> None:
 
 @pytest.mark.parametrize("source", SOURCES, ids=["case1", "spatial_demo", "ur5"])
 def test_compiled_rrt_edges_equal_the_python_substeps(source):
-    """``_rrt_kernel.grow_edge`` (C++ calls by address) = ``_EdgeKernel.substep`` bit for bit.
+    """``_rrt_kernel.grow_edge`` (C++ calls by address) = ``EdgeKernel.substep`` bit for bit.
 
     Random edges from random clear states, long enough to take several sub-steps (with a
     fine resolution), some of them rejected; every output is compared exactly. On the UR5

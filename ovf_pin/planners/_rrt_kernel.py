@@ -11,7 +11,7 @@ real geometry or a satellite body the collision checker's witnesses and per-pair
 :func:`grow_edge` runs a whole edge (its sub-steps and their bisections) in one compiled call,
 making the Pinocchio/Coal calls of each sub-step through the compiled batch's ``RrtCalls``
 (``ovf_pin/_native/batch.cpp``) by address: the same calls, in the same order, as
-``_EdgeKernel.substep`` makes through the bindings, so the edge ends bit for bit the same.
+``EdgeKernel.substep`` makes through the bindings, so the edge ends bit for bit the same.
 
 Base velocity layout is Pinocchio's: (v_x, v_y, ω_z) for a planar base, (v, ω) for a free
 flyer, both in the base frame.
@@ -259,7 +259,7 @@ def _substep_end(
 ) -> tuple[int, np.ndarray, np.ndarray, float, np.ndarray]:  # pragma: no cover - compiled
     """The end (q, G, clearance, points) of one zero-momentum sub-step q -> joints_to.
 
-    ``_EdgeKernel.substep`` before its certificate: CRBA at the middle and end joints,
+    ``EdgeKernel.substep`` before its certificate: CRBA at the middle and end joints,
     :func:`rkmk_step`, ``integrate`` (joint part set to joints_to exactly), then the distance
     pass: with real geometry (a ``layout``) the witness from ``RrtCalls.witness``'s raw data
     (:func:`~ovf_pin.geometry._certificate_kernel.fill_witness`), else the clearance and
@@ -307,13 +307,13 @@ def grow_edge(
     arm: tuple,
     layout: WitnessLayout | None,
 ) -> tuple[int, np.ndarray, np.ndarray, float, np.ndarray]:  # pragma: no cover - compiled
-    """Propagate and certify the edge q_from -> joints_to: ``rrt._grow_edge`` compiled.
+    """Propagate and certify the edge q_from -> joints_to: ``rrt.edges.certified_edge`` compiled.
 
     ceil(length / resolution) sub-steps toward equally spaced joint targets; a sub-step
     whose end touches an obstacle rejects the edge; one whose motion the certificate
     (:func:`edge_certified`, margin) cannot vouch for is split at its middle joints, first
     half first, up to ``max_bisections`` times. The order of the sub-steps and splits is
-    that of the recursive ``_EdgeKernel.substep``.
+    that of the recursive ``EdgeKernel.substep``.
 
     Args:
         fns: :func:`ovf_pin._native.phases.rrt_addresses`.

@@ -45,7 +45,7 @@ from ovf_pin.planners._ompl import (
     state_values,
 )
 from ovf_pin.planners.base import Planner, PlannerOptions, PlanResult, Status
-from ovf_pin.planners.rrt.edges import _EdgeKernel, _grow_edge
+from ovf_pin.planners.rrt.edges import EdgeKernel, certified_edge
 from ovf_pin.planners.rrt.polyline import polyline_trajectory
 from ovf_pin.trajectory import Trajectory
 
@@ -121,7 +121,7 @@ class _Propagation:
     def __init__(self, planner: OMPLControlPlanner):
         sc = planner.scenario
         self.robot = sc.robot
-        self.kernel = _EdgeKernel(sc.robot, sc.checker)
+        self.kernel = EdgeKernel(sc.robot, sc.checker)
         self.options = planner.options
         self.lo, self.hi = planner._lo, planner._hi
         self.nbq, self.n = sc.robot.nbq, sc.robot.n_joints
@@ -166,7 +166,7 @@ class _Propagation:
         delta = joints_to - q[self.nbq :]
         length = math.sqrt(float(delta @ delta))
         o = self.options
-        edge = _grow_edge(self.kernel, q, g, clear, w, joints_to, length, o.resolution,
+        edge = certified_edge(self.kernel, q, g, clear, w, joints_to, length, o.resolution,
                           o.max_bisections)  # fmt: skip
         self.propagations += 1
         if edge is None:

@@ -7,7 +7,7 @@ world too. A shortcut is therefore kept only if
 
 * the new edge i -> j and every later edge, re-propagated at zero momentum from the new base
   pose (:meth:`~ovf_pin.model.FreeFloatingRobot.propagate`), pass the RRT's own edge
-  certificate (the RRT's edge kernel, ``_grow_edge``: sub-steps no longer than
+  certificate (the RRT's edge kernel, ``certified_edge``: sub-steps no longer than
   ``resolution``, the swept motion bounded against the clearances, bisection);
 * the end effector still ends within ``max(tolerance, the input's final error)`` of the
   target, if need be after up to ``reconnect_steps`` certified resolved-rate steps
@@ -25,7 +25,7 @@ import numpy as np
 
 from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners.rrt import RRTPlanner
-from ovf_pin.planners.rrt.edges import _grow_edge
+from ovf_pin.planners.rrt.edges import certified_edge
 from ovf_pin.planners.rrt.polyline import polyline_trajectory as _polyline
 from ovf_pin.trajectory import Trajectory
 
@@ -107,7 +107,7 @@ class _Certifier:
         g = robot.reaction(theta_a)
         kernel = self.planner._kernel()  # the RRT's own propagation and certificate
         clear, pts = kernel.clearance_and_points(q)
-        edge = _grow_edge(kernel, q, g, clear, pts, joints_to, length, o.resolution,
+        edge = certified_edge(kernel, q, g, clear, pts, joints_to, length, o.resolution,
                           o.max_bisections)  # fmt: skip
         return None if edge is None else edge[0]
 

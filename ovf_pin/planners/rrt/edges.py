@@ -16,8 +16,10 @@ from ovf_pin.geometry.certificate import ARC_MARGIN
 from ovf_pin.model.propagation import propagate_segment
 from ovf_pin.planners import _rrt_kernel
 
+__all__ = ["EdgeKernel", "certified_edge"]
 
-class _EdgeKernel:
+
+class EdgeKernel:
     """Zero-momentum propagation and certification of straight joint-space edges.
 
     The arithmetic of :meth:`~ovf_pin.model.FreeFloatingRobot.propagate` (one RKMK4 step per
@@ -183,8 +185,8 @@ def _singular(joints_from: np.ndarray, joints_to: np.ndarray) -> PlanningInputEr
     )
 
 
-def _grow_edge(
-    kernel: _EdgeKernel,
+def certified_edge(
+    kernel: EdgeKernel,
     q_from: np.ndarray,
     g_from: np.ndarray,
     clear_from: float,
@@ -197,7 +199,7 @@ def _grow_edge(
     """Propagate and certify the edge q_from -> joints_to in sub-steps; None if rejected.
 
     One compiled call (:func:`~ovf_pin.planners._rrt_kernel.grow_edge`) with the native
-    batch, else :meth:`_EdgeKernel.substep` per sub-step: the same edge bit for bit.
+    batch, else :meth:`EdgeKernel.substep` per sub-step: the same edge bit for bit.
 
     Args:
         kernel: The edge kernel of the scenario.
@@ -205,7 +207,7 @@ def _grow_edge(
         g_from: Zero-momentum map G (nb, n) at the start.
         clear_from: Clearance at the start [m].
         pts_from: Link end points (n+1, dim) at the start [m], world frame (or the witness,
-            see :meth:`_EdgeKernel.clearance_and_points`).
+            see :meth:`EdgeKernel.clearance_and_points`).
         joints_to: Joint positions (n,) at the end.
         length: Joint-space length of the edge [rad].
         resolution: Largest sub-step length [rad].

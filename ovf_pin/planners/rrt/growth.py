@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from ovf_pin.errors import PlanningInputError
-from ovf_pin.planners.rrt.edges import _EdgeKernel
+from ovf_pin.planners.rrt.edges import EdgeKernel
 
 
 class _Growth:
@@ -24,7 +24,7 @@ class _Growth:
         PlanningInputError: If the root touches an enlarged obstacle.
     """
 
-    def __init__(self, kernel: _EdgeKernel, robot: Any, q0: np.ndarray, capacity: int):
+    def __init__(self, kernel: EdgeKernel, robot: Any, q0: np.ndarray, capacity: int):
         self.kernel = kernel
         self.capacity = capacity
         n, nbq = robot.n_joints, robot.nbq

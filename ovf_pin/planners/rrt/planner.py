@@ -15,7 +15,7 @@ from ovf_pin.errors import PlanningInputError
 from ovf_pin.geometry.certificate import ARC_MARGIN
 from ovf_pin.planners import _rrt_kernel
 from ovf_pin.planners.base import Planner, PlanResult, Status
-from ovf_pin.planners.rrt.edges import _EdgeKernel, _grow_edge
+from ovf_pin.planners.rrt.edges import EdgeKernel, certified_edge
 from ovf_pin.planners.rrt.growth import _Growth
 from ovf_pin.planners.rrt.nearest import _NearestIndex
 from ovf_pin.planners.rrt.options import RRTOptions
@@ -66,7 +66,7 @@ class RRTPlanner(Planner):
         self._sample_hi = np.where(free, theta0 + math.pi, hi)
         self._tree: RRTTree | None = None
         self._ee_index: tuple[RRTTree, cKDTree] | None = None
-        self._edge_kernel: _EdgeKernel | None = None
+        self._edge_kernel: EdgeKernel | None = None
 
     @property
     def tree(self) -> RRTTree | None:
@@ -213,7 +213,7 @@ class RRTPlanner(Planner):
             if length == 0.0:
                 rejected += 1
                 continue
-            edge = _grow_edge(
+            edge = certified_edge(
                 kernel, *grown.start_of(i), theta_i + delta, length, resolution, depth
             )
             if edge is None:
@@ -327,7 +327,7 @@ class RRTPlanner(Planner):
             length = math.sqrt(delta @ delta)
             edge = None
             if length >= 1e-12:
-                edge = _grow_edge(
+                edge = certified_edge(
                     grown.kernel,
                     *grown.start_of(i),
                     theta_to,
@@ -343,9 +343,9 @@ class RRTPlanner(Planner):
             added += 1
         return added if added or grown.count >= grown.capacity else -1
 
-    def _kernel(self) -> _EdgeKernel:
+    def _kernel(self) -> EdgeKernel:
         if self._edge_kernel is None:
-            self._edge_kernel = _EdgeKernel(self.scenario.robot, self.scenario.checker)
+            self._edge_kernel = EdgeKernel(self.scenario.robot, self.scenario.checker)
         return self._edge_kernel
 
     # ------------------------------------------------------------------ queries
@@ -451,7 +451,7 @@ class RRTPlanner(Planner):
             joints_to = q[robot.nbq :] + step
             if not robot.within_limits(joints_to) or length < 1e-12:
                 return None
-            edge = _grow_edge(
+            edge = certified_edge(
                 kernel, q, g, clear, pts, joints_to, length, o.resolution, o.max_bisections
             )
             if edge is None:

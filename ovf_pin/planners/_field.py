@@ -66,7 +66,6 @@ AUTO_RATIO = 16.0
 MAX_SUBSTEPS = 64
 
 
-
 @dataclass(frozen=True)
 class FieldOptions(PlannerOptions):
     """Options of the attraction, joint-rate law, torque law, integration (Section 4.3).

@@ -167,7 +167,7 @@ class _Propagation:
         length = math.sqrt(float(delta @ delta))
         o = self.options
         edge = certified_edge(self.kernel, q, g, clear, w, joints_to, length, o.resolution,
-                          o.max_bisections)  # fmt: skip
+                              o.max_bisections)  # fmt: skip
         self.propagations += 1
         if edge is None:
             return None

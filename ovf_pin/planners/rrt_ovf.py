@@ -52,6 +52,7 @@ from typing import Any
 import numpy as np
 
 from ovf_pin._compile_time import Stopwatch
+from ovf_pin.errors import PlanningInputError
 from ovf_pin.planners.base import Planner, PlannerOptions, PlanResult, Status
 from ovf_pin.planners.rrt import polyline_trajectory
 
@@ -109,15 +110,12 @@ class OVFSteeredRRTOptions(PlannerOptions):
     com_tolerance: float = 1e-5
 
     def validate(self) -> None:
-        """Non-negative time, a share in (0, 1], positive sizes."""
-        self._nonnegative("time_limit", "goal_bias", "rate_cap")
+        """Non-negative time, tree_share in (0, 1], explore_share in [0, 1), positive sizes."""
+        self._nonnegative("time_limit", "goal_bias", "rate_cap", "explore_share")
         self._positive(
             "tree_share", "vertices", "tries", "spread", "tolerance", "every", "frontier_share",
             "capped_steps", "com_tolerance", "explore_sets",
         )  # fmt: skip
-        self._nonnegative("explore_share")
-        from ovf_pin.errors import PlanningInputError
-
         if self.tree_share > 1.0:
             raise PlanningInputError(f"option tree_share must be <= 1, got {self.tree_share}")
         if self.explore_share >= 1.0:

@@ -42,7 +42,6 @@ from ovf_pin.planners.rrt import polyline_trajectory
 __all__ = ["ShootingOptions", "ShootingPlanner"]
 
 
-
 @dataclass(frozen=True)
 class ShootingOptions(PlannerOptions):
     """Options of the attitude-shooting planner.

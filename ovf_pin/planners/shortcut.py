@@ -108,7 +108,7 @@ class _Certifier:
         kernel = self.planner._kernel()  # the RRT's own propagation and certificate
         clear, pts = kernel.clearance_and_points(q)
         edge = certified_edge(kernel, q, g, clear, pts, joints_to, length, o.resolution,
-                          o.max_bisections)  # fmt: skip
+                              o.max_bisections)  # fmt: skip
         return None if edge is None else edge[0]
 
     def reconnect(
